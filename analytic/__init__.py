@@ -110,9 +110,11 @@ def sweep(
 
     Notes
     -----
-    The posture-independent work (argument checks, BLAS thread limit, imports) is done once;
-    each posture is then one call of the method's ``natural_modes`` (frequencies and member
-    coefficients; no shapes). Spread a large map over processes by splitting ``angles``.
+    The posture-independent work (argument checks, BLAS thread limit, the member table) is
+    done once. The dynamic-stiffness method then searches batches of postures together
+    (:func:`analytic.dynamic_stiffness.sweep_frequencies`); the paper method calls its
+    ``natural_modes`` posture by posture. No shapes. Spread a large map over processes by
+    splitting ``angles``.
     """
     _check(theory, modes, method, rtol)
     a = np.asarray(angles, dtype=float)
@@ -122,6 +124,11 @@ def sweep(
             f"angles must be a finite array of shape (P, {want}) (theta_2 ... theta_n in "
             f"degrees); got shape {a.shape}"
         )
+    if method == "dynamic-stiffness":
+        from analytic.dynamic_stiffness import sweep_frequencies
+
+        omega = sweep_frequencies(manipulator, a, theory=theory, modes=modes, rtol=rtol)
+        return omega / (2.0 * math.pi)
     run = _runner(method)
     out = np.empty((a.shape[0], modes))
     with _one_blas_thread():

@@ -55,6 +55,7 @@ from analytic._ds_solve import REPEAT_RTOL, find_roots, make_plan, make_postures
 from analytic.fields import T, member_states, member_table
 from analytic.shapes import ExactModes
 from analytic.wittrick_williams import _check_omega, block
+from flexmodes.errors import SolverError
 from flexmodes.model import Link, Manipulator, check_theory
 
 #: Default relative tolerance of the root refinement (``rtol``).
@@ -475,8 +476,93 @@ def _natural_modes(manipulator: Manipulator, theory: str, modes: int, rtol: floa
     return ExactModes(omega=roots_arr[owner], coefficients=coef[:modes], details=details)
 
 
+#: Postures searched together by :func:`sweep_frequencies`: enough to amortise the Python
+#: work of a search over many postures, few enough that a batch's arrays stay in cache.
+SWEEP_BATCH = 64
+
+
+def sweep_frequencies(
+    manipulator: Manipulator,
+    angles_deg: np.ndarray,
+    *,
+    theory: str,
+    modes: int,
+    rtol: float = DEFAULT_RTOL,
+    batch: int = SWEEP_BATCH,
+) -> np.ndarray:
+    """The ``modes`` lowest natural frequencies of ``manipulator`` in many postures at once.
+
+    The count, bisection and refinement of :func:`natural_modes` run on ``batch`` postures
+    together (every array of the search carries a posture index), so the Python work of one
+    search is shared by the batch; no mode shapes.
+
+    Parameters
+    ----------
+    manipulator : Manipulator
+        Its link, joint and body data; its own angles are ignored.
+    angles_deg : ndarray, shape (P, n - 1)
+        theta_2 ... theta_n of each posture, degrees.
+    theory : {"timoshenko", "euler-bernoulli", "inextensible"}
+    modes : int
+        How many of the lowest natural frequencies, >= 1 (repeated roots repeated,
+        rigid-body modes first as 0.0).
+    rtol : float
+        As in :func:`natural_modes`.
+    batch : int
+        Postures per search, >= 1.
+
+    Returns
+    -------
+    ndarray, shape (P, modes)
+        rad/s, ascending in each row.
+
+    Raises
+    ------
+    flexmodes.errors.SolverError
+        When a root of some posture cannot be bracketed or refined (the batch is then
+        searched posture by posture, so that the error is that posture's).
+    """
+    check_theory(theory)
+    if isinstance(modes, bool) or not isinstance(modes, int) or modes < 1:
+        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
+    check_rtol(rtol)
+    if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
+        raise ValueError(f"batch must be an integer >= 1; got {batch!r}")
+    angles = np.asarray(angles_deg, dtype=float)
+    plan = make_plan(manipulator, theory)
+    out = np.zeros((angles.shape[0], modes))
+    with _blas().limit(limits=1, user_api="blas"):
+        for start in range(0, angles.shape[0], batch):
+            chunk = angles[start : start + batch]
+            out[start : start + chunk.shape[0]] = _batch_frequencies(plan, chunk, modes, float(rtol))
+    return out
+
+
+def _batch_frequencies(plan, angles: np.ndarray, modes: int, rtol: float) -> np.ndarray:
+    ps = make_postures(plan, angles)
+    dense = dof_map_of(plan, ps, 0).n_dofs <= DENSE_DOFS
+    try:
+        found = find_roots(plan, ps, modes, rtol, dense=dense)
+    except SolverError:
+        if angles.shape[0] == 1:
+            raise
+        # one posture's trouble: find it, and let its own search raise
+        return np.concatenate(
+            [_batch_frequencies(plan, row[None], modes, rtol) for row in angles]
+        )
+    out = np.zeros((angles.shape[0], modes))
+    # rigid-body modes (0.0) first, then each root repeated by its multiplicity
+    owner = np.repeat(found.post, found.multiplicity)
+    omega = np.repeat(found.omega, found.multiplicity)
+    rank = np.arange(owner.size) - np.searchsorted(owner, owner) + plan.zero
+    keep = rank < modes
+    out[owner[keep], rank[keep]] = omega[keep]
+    return out
+
+
 __all__ = [
     "DEFAULT_RTOL",
+    "SWEEP_BATCH",
     "REPEAT_RTOL",
     "assemble",
     "check_rtol",
@@ -484,4 +570,5 @@ __all__ = [
     "member_stiffness",
     "member_stiffness_from_basis",
     "natural_modes",
+    "sweep_frequencies",
 ]

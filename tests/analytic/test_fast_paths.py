@@ -141,6 +141,12 @@ def test_rtol_is_honoured(method: str) -> None:
     assert analytic.solve(arm, modes=3, method=method, rtol=1e-6).details["rtol"] == 1e-6
 
 
+#: A batched search refines the same brackets with the same stencils as a single posture's,
+#: but its bisection may place different trial points: both roots are within rtol (1e-12) of
+#: the exact one, so they agree to twice that.
+SWEEP_RTOL = 2e-12
+
+
 def test_sweep_is_natural_modes_posture_by_posture() -> None:
     arm = load_case(CASES / "three_link_industrial.toml")
     angles = np.array([[45.0, 90.0], [0.0, 0.0], [-120.0, 30.0]])
@@ -148,6 +154,55 @@ def test_sweep_is_natural_modes_posture_by_posture() -> None:
     assert got.shape == (3, 6)
     for row, a in zip(got, angles, strict=True):
         ref = analytic.natural_modes(arm.with_angles(list(a)), theory="euler-bernoulli", modes=6)
-        np.testing.assert_array_equal(row, ref.omega / (2.0 * math.pi))
+        np.testing.assert_allclose(row, ref.omega / (2.0 * math.pi), rtol=SWEEP_RTOL)
     with pytest.raises(ValueError, match="angles"):
         analytic.sweep(arm, np.zeros((4, 3)))
+
+
+@pytest.mark.parametrize("theory", THEORIES)
+def test_batched_sweep_matches_each_posture_alone(theory: str) -> None:
+    """Batches of 4 over 9 postures (a partial last batch), pins (0 Hz rigid-body modes
+    first), elastic joints and a chain long enough for the link-by-link path."""
+    rng = np.random.default_rng(11)
+    for label, arm in _variants():
+        angles = rng.uniform(-150.0, 150.0, size=(9, arm.n_links - 1))
+        got = ds.sweep_frequencies(arm, angles, theory=theory, modes=8, batch=4)
+        assert got.shape == (9, 8), label
+        for row, a in zip(got, angles, strict=True):
+            ref = ds.natural_modes(arm.with_angles(list(a)), theory=theory, modes=8).omega
+            np.testing.assert_allclose(row, ref, rtol=SWEEP_RTOL, atol=0.0, err_msg=label)
+
+
+def test_a_failing_batch_is_searched_posture_by_posture(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A SolverError in a batch reruns its postures alone: the others still come out and
+    the error raised is the failing posture's own."""
+    from flexmodes.errors import SolverError
+
+    arm = load_case(CASES / "three_link_industrial.toml")
+    real = ds.find_roots
+    seen: list[np.ndarray] = []
+
+    def fussy(plan, ps, wanted, rtol, dense):
+        seen.append(ps.angles.copy())
+        if np.any(ps.angles[:, 0] == 33.0):
+            raise SolverError("analytic", "refused for the test", mode=1)
+        return real(plan, ps, wanted, rtol, dense)
+
+    monkeypatch.setattr(ds, "find_roots", fussy)
+    angles = np.array([[0.0, 10.0], [20.0, 30.0], [33.0, 0.0]])
+    with pytest.raises(SolverError, match="refused for the test"):
+        ds.sweep_frequencies(arm, angles, theory="timoshenko", modes=3, batch=3)
+    # the batch, then the postures one by one up to the failing one
+    assert [a.shape[0] for a in seen] == [3, 1, 1, 1]
+    ok = ds.sweep_frequencies(arm, angles[:2], theory="timoshenko", modes=3, batch=3)
+    assert np.all(ok > 0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [({"modes": 0}, "modes"), ({"modes": 2, "batch": 0}, "batch"), ({"modes": 2, "rtol": 1}, "rtol")],
+)
+def test_sweep_frequencies_refuses_bad_arguments(kwargs: dict, match: str) -> None:
+    arm = load_case(CASES / "three_link_industrial.toml")
+    with pytest.raises(ValueError, match=match):
+        ds.sweep_frequencies(arm, np.zeros((2, 2)), theory="timoshenko", **kwargs)
