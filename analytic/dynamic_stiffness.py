@@ -534,7 +534,9 @@ def sweep_frequencies(
     with _blas().limit(limits=1, user_api="blas"):
         for start in range(0, angles.shape[0], batch):
             chunk = angles[start : start + batch]
-            out[start : start + chunk.shape[0]] = _batch_frequencies(plan, chunk, modes, float(rtol))
+            out[start : start + chunk.shape[0]] = _batch_frequencies(
+                plan, chunk, modes, float(rtol)
+            )
     return out
 
 
@@ -547,9 +549,7 @@ def _batch_frequencies(plan, angles: np.ndarray, modes: int, rtol: float) -> np.
         if angles.shape[0] == 1:
             raise
         # one posture's trouble: find it, and let its own search raise
-        return np.concatenate(
-            [_batch_frequencies(plan, row[None], modes, rtol) for row in angles]
-        )
+        return np.concatenate([_batch_frequencies(plan, row[None], modes, rtol) for row in angles])
     out = np.zeros((angles.shape[0], modes))
     # rigid-body modes (0.0) first, then each root repeated by its multiplicity
     owner = np.repeat(found.post, found.multiplicity)
@@ -562,8 +562,8 @@ def _batch_frequencies(plan, angles: np.ndarray, modes: int, rtol: float) -> np.
 
 __all__ = [
     "DEFAULT_RTOL",
-    "SWEEP_BATCH",
     "REPEAT_RTOL",
+    "SWEEP_BATCH",
     "assemble",
     "check_rtol",
     "dofs",

@@ -200,7 +200,11 @@ def test_a_failing_batch_is_searched_posture_by_posture(monkeypatch: pytest.Monk
 
 @pytest.mark.parametrize(
     ("kwargs", "match"),
-    [({"modes": 0}, "modes"), ({"modes": 2, "batch": 0}, "batch"), ({"modes": 2, "rtol": 1}, "rtol")],
+    [
+        ({"modes": 0}, "modes"),
+        ({"modes": 2, "batch": 0}, "batch"),
+        ({"modes": 2, "rtol": 1}, "rtol"),
+    ],
 )
 def test_sweep_frequencies_refuses_bad_arguments(kwargs: dict, match: str) -> None:
     arm = load_case(CASES / "three_link_industrial.toml")
