@@ -7,7 +7,7 @@
 - A chain longer than DENSE_DOFS (refined and its modes found by back substitution) gives
   the frequencies and shapes of the assembled-matrix path.
 - The refinement tolerance ``rtol`` of both methods: validated, and honoured.
-- The posture sweep is natural_modes posture by posture.
+- The posture sweep (postures searched in batches) gives natural_modes posture by posture.
 """
 
 from __future__ import annotations
