@@ -349,11 +349,19 @@ def _shapes(
     # member moving nearly rigidly keeps the relative precision of its deformation
     at = members.take(owner)
     coef = np.zeros((total, n, 6))
+    # the blocks solved in bordered form keep their coefficients from there; their D may be
+    # exactly singular (a root on a clamped-clamped frequency), so it is not solved with
+    d_bend = at.d_bending_rel.copy()
+    d_ax = at.axial_rel_all()[0].copy() if not table.axially_rigid else None
+    for mode, i, kind in extra:
+        if kind == 1:
+            d_bend[mode, i] = np.eye(4)
+        elif d_ax is not None:
+            d_ax[mode, i] = np.eye(2)
     with np.errstate(divide="ignore", invalid="ignore"):
         rhs = d_rel[:, :, BENDING]
-        coef[:, :, 2:6] = np.linalg.solve(at.d_bending_rel, rhs[..., None])[..., 0]
-        if not table.axially_rigid:
-            d_ax, _ = at.axial_rel_all()
+        coef[:, :, 2:6] = np.linalg.solve(d_bend, rhs[..., None])[..., 0]
+        if d_ax is not None:
             rhs = d_rel[:, :, AXIAL]
             coef[:, :, 0:2] = np.linalg.solve(d_ax, rhs[..., None])[..., 0]
     for (mode, i, kind), values in extra.items():

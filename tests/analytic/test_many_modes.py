@@ -71,12 +71,17 @@ def test_two_hundred_modes_of_a_ten_link_chain(theory: str) -> None:
         assert min(link.slenderness for link in past) < 10
 
 
+@pytest.mark.parametrize("theory", THEORIES)
 @pytest.mark.parametrize("path", CASES, ids=[p.stem for p in CASES])
 def test_two_hundred_modes_of_every_case_from_the_command_line(
-    path: Path, capsys: pytest.CaptureFixture
+    path: Path, theory: str, capsys: pytest.CaptureFixture
 ) -> None:
-    assert main(["solve", str(path), "--modes", str(MODES), "--json"]) == 0
+    """Every case and theory: single links put many roots on (or within rounding of) a
+    clamped-clamped member frequency, solved in bordered form, and their many short waves
+    make the Rayleigh-Ritz estimates too large to be worth building."""
+    args = ["solve", str(path), "--modes", str(MODES), "--theory", theory, "--json"]
+    assert main(args) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert doc["theory"] == "timoshenko"
+    assert doc["theory"] == theory
     omega = 2.0 * math.pi * np.array(doc["frequencies_hz"])
-    _assert_none_missing(load_case(path), "timoshenko", omega)
+    _assert_none_missing(load_case(path), theory, omega)
