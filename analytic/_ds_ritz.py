@@ -272,18 +272,32 @@ class Estimates:
     dofs: tuple[int, int]
 
 
-def estimates(spec: ChainSpec, angles_deg: np.ndarray, count: int, shift: float) -> Estimates:
+def estimates(
+    spec: ChainSpec,
+    angles_deg: np.ndarray,
+    count: int,
+    shift: float,
+    *,
+    max_dofs: int | None = None,
+) -> Estimates | None:
     """Two Rayleigh-Ritz models of the chain in P postures and the ``count`` lowest values.
 
     The coarser model has :func:`coarse_pieces`; the finer one :func:`fine_pieces` at the
     coarser model's bound on frequency ``count`` (the largest over the postures), so that it
-    resolves every wanted mode. ``count`` counts the pins' zero modes too.
+    resolves every wanted mode. ``count`` counts the pins' zero modes too. None when either
+    model would have more than ``max_dofs`` DOFs: their dense eigenproblems cost O(N^3), and
+    a model that large (a thick link whose many wanted modes span short waves) costs more
+    than the counts it would save.
     """
     coarse = coarse_pieces(spec, count)
     m_a = ritz_model(spec, coarse)
+    if max_dofs is not None and m_a.n_dofs > max_dofs:
+        return None
     w_a, _ = ritz_frequencies(m_a, angles_deg, shift)
     top = float(np.max(w_a[:, min(count, w_a.shape[1] - 1)]))
     m_b = ritz_model(spec, fine_pieces(spec, coarse, top))
+    if max_dofs is not None and m_b.n_dofs > max_dofs:
+        return None
     w_b, r_b = ritz_frequencies(m_b, angles_deg, shift)
     k = min(count, w_a.shape[1])
     upper = w_b[:, :k]

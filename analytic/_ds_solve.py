@@ -31,7 +31,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from analytic._ds_chain import Chain, chain, factor
-from analytic._ds_members import AXIAL, BENDING, MemberEval, evaluate_members
+from analytic._ds_members import (
+    AXIAL,
+    BENDING,
+    MemberEval,
+    evaluate_members,
+    off_count_jumps,
+)
 from analytic._ds_ritz import DOFS_PER_MODE, ChainSpec, estimates
 from analytic._ds_structure import (
     Geometry,
@@ -404,6 +410,9 @@ class Counter:
         }
 
     def _run(self, omega, post, mask, refine: bool) -> dict:
+        if not refine:
+            # J, not f, is wanted: no count on a jump of a member's count
+            omega = off_count_jumps(self.plan.table, omega)
         members = evaluate_members(self.plan.table, omega)
         if refine and self.dense:
             use = members.near if mask is None else mask
@@ -514,8 +523,8 @@ def _clusters(plan: Plan, ps: Postures, wanted: int) -> tuple[np.ndarray, np.nda
     if 2.0 * DOFS_PER_MODE * (count + 2) > RITZ_MAX_DOFS:
         return None
     shift = (plan.w_ref / 8.0) ** 2
-    est = estimates(spec, ps.angles, count, shift)
-    if est.dofs[1] > RITZ_MAX_DOFS or est.upper.shape[1] < count:
+    est = estimates(spec, ps.angles, count, shift, max_dofs=RITZ_MAX_DOFS)
+    if est is None or est.upper.shape[1] < count:
         return None
     up = est.upper[:, plan.zero : count]
     spread = np.maximum(est.spread[:, plan.zero : count], 0.0)

@@ -211,8 +211,8 @@ def test_one_batch_of_counts_brackets_every_root_of_the_three_link_arm(
 
 
 def _wrong(factor: float, spread: float):
-    def estimates(spec, angles, count, shift):
-        good = solve_mod_estimates(spec, angles, count, shift)
+    def estimates(spec, angles, count, shift, **kwargs):
+        good = solve_mod_estimates(spec, angles, count, shift, **kwargs)
         up = good.upper * factor
         return Estimates(
             upper=up,
@@ -225,6 +225,39 @@ def _wrong(factor: float, spread: float):
 
 
 solve_mod_estimates = solve_mod.estimates
+
+
+def test_estimates_too_large_to_be_worth_building_are_not_built(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A thick link and 200 modes want a finer Ritz model of thousands of DOFs (dense
+    O(N^3) eigenproblems, minutes): above max_dofs no estimate is made, and the search goes
+    on without (the ladder and bisection), with every root found."""
+    import analytic._ds_ritz as ritz_mod
+
+    arm = load_case(CASES / "cantilever_thick.toml")
+    plan = make_plan(arm, "euler-bernoulli")
+    ps = make_postures(plan, _angles(arm))
+    sizes: list[int] = []
+    real = ritz_mod.ritz_frequencies
+
+    def spy(model, angles, shift):
+        sizes.append(model.n_dofs)
+        return real(model, angles, shift)
+
+    monkeypatch.setattr(ritz_mod, "ritz_frequencies", spy)
+    cap = solve_mod.RITZ_MAX_DOFS
+    assert ritz_mod.estimates(plan.spec, ps.angles, 200, 1.0, max_dofs=cap) is None
+    assert sizes and max(sizes) <= cap
+    sizes.clear()
+    assert solve_mod._clusters(plan, ps, 200) is None
+    assert max(sizes, default=0) <= cap
+    # below the cap they are made as before
+    assert ritz_mod.estimates(plan.spec, ps.angles, 10, 1.0, max_dofs=cap) is not None
+    found = natural_modes(arm, theory="euler-bernoulli", modes=200)
+    assert found.details["estimated"] is False
+    mids = 0.5 * (found.omega[1:] + found.omega[:-1])
+    np.testing.assert_array_equal(count(arm, "euler-bernoulli", mids), np.arange(1, 200))
 
 
 @pytest.mark.parametrize("factor, spread", [(0.7, 0.01), (1.6, 0.0), (1.0, 0.0), (0.999, 1e-6)])
