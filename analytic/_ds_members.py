@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import lapack
 
-from analytic.fields import MemberTable, basis_states, end_bending, member_table
+from analytic.fields import MemberTable, _wavenumbers, basis_states, end_bending, member_table
 
 __all__ = ["MemberTable", "evaluate_members", "member_table"]
 
@@ -296,6 +296,53 @@ def _growth(k_hat: np.ndarray, z: np.ndarray) -> np.ndarray:
 def _axial_growth(kappa: np.ndarray) -> np.ndarray:
     """|kappa / sin kappa| / max(1, kappa): the axial counterpart of :func:`_growth`."""
     return 1.0 / np.abs(np.sinc(kappa / math.pi)) / np.maximum(1.0, kappa)
+
+
+#: A frequency within this relative distance of a jump of a member's clamped-clamped count
+#: (a clamped-clamped or, for Timoshenko, a pinned-pinned member frequency, or the cut-off)
+#: is on the jump to rounding: the closed-form count and the computed stiffness, whose sign
+#: the rest of J comes from, need not jump at the same floating-point number.
+ON_JUMP_RTOL = 8.0 * np.finfo(float).eps
+
+#: Such a frequency is counted this much (relative) below, where both have jumped or neither:
+#: J counts the natural frequencies strictly below omega, so the value just below is its value.
+OFF_JUMP_RTOL = 64.0 * np.finfo(float).eps
+
+
+def off_count_jumps(table: MemberTable, omega: np.ndarray) -> np.ndarray:
+    """``omega`` (m,), with each frequency on a jump of some member's count moved
+    :data:`OFF_JUMP_RTOL` below it, for the Wittrick-Williams count.
+
+    The jumps come from the closed forms of :func:`member_counts`: omega L / (pi c) an
+    integer (axial); cos b cosh b = 1 (Euler-Bernoulli); k_a L / pi or k_b L / pi an integer,
+    or omega = omega_c (Timoshenko).
+    """
+    omega = np.asarray(omega, dtype=float)
+    w = omega[:, None]
+    tol = ON_JUMP_RTOL
+    on = np.zeros(omega.shape, dtype=bool)
+
+    def near_integer(x: np.ndarray) -> np.ndarray:
+        k = np.rint(x)
+        return np.any((k >= 1) & (np.abs(x - k) <= tol * np.maximum(x, 1.0)), axis=1)
+
+    if not table.axially_rigid:
+        on |= near_integer(w * table.L / (math.pi * table.wave_speed))
+    if table.timoshenko:
+        mu_plus, mu_minus, _, _ = _wavenumbers(
+            w**2, table.EI, table.rhoS, table.rhoI, table.kGS, timoshenko=True
+        )
+        ka = np.sqrt(np.maximum(-mu_minus, 0.0)) * table.L / math.pi
+        kb = np.sqrt(np.maximum(-mu_plus, 0.0)) * table.L / math.pi
+        on |= near_integer(ka) | near_integer(kb)
+        on |= np.any(np.abs(w / table.cutoff_omega[None, :] - 1.0) <= tol, axis=1)
+    else:
+        b = table.L * np.sqrt(np.sqrt(w**2 * table.rhoS / table.EI))
+        e = np.exp(-b)
+        # 1 / cosh b - cos b vanishes at the jumps; b carries a rounding of eps b
+        g = 2.0 * e / (1.0 + e * e) - np.cos(b)
+        on |= np.any((b > math.pi) & (np.abs(g) <= 4.0 * tol * np.maximum(b, 1.0)), axis=1)
+    return np.where(on, omega * (1.0 - OFF_JUMP_RTOL), omega)
 
 
 def member_counts(

@@ -50,6 +50,7 @@ from analytic._ds_members import (
     ldl_inertia,
     member_table,
     near_pole,
+    off_count_jumps,
 )
 from flexmodes.model import Link, Manipulator
 
@@ -234,7 +235,7 @@ def evaluate_chain(
 ) -> dict[str, np.ndarray]:
     """:func:`evaluate` on a member table and a :class:`analytic._ds_chain.Chain` (which may
     hold several postures, ``omega`` then posture-major)."""
-    omega = np.asarray(omega, dtype=float)
+    omega = off_count_jumps(table, np.asarray(omega, dtype=float))
     mem = evaluate_members(table, omega)
     members, near = mem.counts, mem.near
     use = near if mask is None else np.asarray(mask, dtype=bool)
@@ -279,7 +280,7 @@ def evaluate_dense(dofs: DofMap, omega, *, mask: np.ndarray | None = None) -> di
         ``mask`` (m, n, 2) as used; ``near``
         (m, n, 2) the blocks :func:`near_pole` at omega.
     """
-    omega = np.asarray(omega, dtype=float)
+    omega = off_count_jumps(dofs.table, np.asarray(omega, dtype=float))
     mem = evaluate_members(dofs.table, omega)
     members, near = mem.counts, mem.near
     use = near if mask is None else np.asarray(mask, dtype=bool)

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.linalg import null_space
+from scipy.optimize import brentq
 
 from analytic.dynamic_stiffness import assemble, dofs
 from analytic.wittrick_williams import count, evaluate, member_j0, negative_count
@@ -191,6 +192,55 @@ def test_count_between_the_cantilever_frequencies() -> None:
     roots = roots[roots < bend[-1]]
     mids = 0.5 * (roots[1:] + roots[:-1])
     np.testing.assert_array_equal(count(arm, "euler-bernoulli", mids), np.arange(1, mids.size + 1))
+
+
+#: Just below a jump, in the count's terms: far outside the rounding of the jump (a few
+#: ulps) and far inside the gap to the nearest natural frequency of the cantilevers below
+#: (relative gaps above 1e-4 in the closed forms of the test above).
+BELOW_JUMP = 1e-10
+
+
+@pytest.mark.parametrize("theory", THEORIES)
+def test_count_on_a_member_jump_is_the_count_just_below(theory: str) -> None:
+    """J counts the natural frequencies strictly below omega, so at a frequency where a
+    member's J0 jumps (a clamped-clamped member frequency: axial k pi c / L, Euler-Bernoulli
+    cos b cosh b = 1, Timoshenko pinned-pinned frequencies and the cut-off) it is J just
+    below: the jump of J0 and the sign change of the stiffness that balances it may fall on
+    neighbouring floating-point numbers. Midpoints of a uniform cantilever's axial
+    frequencies (k -/+ 1/2) pi c / L land on k pi c / L exactly."""
+    jumps = []
+    for name in ("cantilever_slender", "cantilever_thick"):
+        arm = load_case(CASES / f"{name}.toml")
+        link = arm.links[0]
+        c, ell = link.material.wave_speed, link.length
+        om = []
+        if theory != "inextensible":
+            half = (np.arange(1, 80) - 0.5) * math.pi * c / ell
+            om += [0.5 * (half[1:] + half[:-1]), np.arange(1, 80) * math.pi * c / ell]
+        # the first clamped-clamped roots of cos b cosh b = 1, to rounding; further up they
+        # come within e^-b of the cantilever's own roots (cos b cosh b = -1), natural
+        # frequencies closer than BELOW_JUMP below
+        b = [
+            brentq(
+                lambda x: math.cos(x) * math.cosh(x) - 1.0,
+                (k + 0.3) * math.pi,
+                (k + 0.7) * math.pi,
+                xtol=1e-15,
+            )
+            for k in range(1, 5)
+        ]
+        om.append(np.array(b) ** 2 * math.sqrt(link.EI / link.rhoS) / ell**2)
+        if theory == "timoshenko":
+            om.append(np.array([link.cutoff_omega]))
+        omega = np.concatenate(om)
+        # every neighbouring float of each jump
+        omega = (omega[:, None] * (1.0 + np.arange(-6, 7) * np.finfo(float).eps)).ravel()
+        jumps.append((name, arm, omega))
+    for name, arm, omega in jumps:
+        on = count(arm, theory, omega)
+        below = count(arm, theory, omega * (1.0 - BELOW_JUMP))
+        bad = np.flatnonzero(on != below)
+        assert bad.size == 0, f"{name}: J {on[bad[:3]]} at {omega[bad[:3]]}, {below[bad[:3]]} below"
 
 
 @pytest.mark.parametrize("theory", THEORIES)
