@@ -188,6 +188,11 @@ def _solve(args: argparse.Namespace) -> int:
     except (SolverError, CaseError):
         raise
     except ValueError as exc:
+        from numpy.linalg import LinAlgError
+
+        if isinstance(exc, LinAlgError):
+            # a ValueError to numpy, but a breakdown of the solver, not bad input
+            raise SolverError(args.solver, f"numerical breakdown: {exc}") from exc
         # options the solver cannot honour for this model (e.g. more modes than DOFs)
         raise CaseError("<command line>", "options", str(exc), "what the solver accepts") from None
     except Exception as exc:  # a bug or a numerical breakdown: still no traceback for users

@@ -100,3 +100,22 @@ def test_exudyn_refuses_inextensible_with_exit_1() -> None:
     out = run("solve", str(THREE), "--solver", "exudyn", "--theory", "inextensible")
     assert out.returncode == 1
     assert "exudyn" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_a_linear_algebra_breakdown_is_a_solver_failure(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    """numpy's LinAlgError is a ValueError; from inside a solver it is not bad input (exit 2,
+    "options") but the solver failing (exit 1, named)."""
+    import numpy as np
+
+    import validation.solvers
+    from flexmodes.cli import main
+
+    def broken(*args, **kwargs):
+        raise np.linalg.LinAlgError("Singular matrix")
+
+    monkeypatch.setattr(validation.solvers, "solve", broken)
+    assert main(["solve", str(THREE)]) == 1
+    err = capsys.readouterr().err
+    assert "analytic" in err and "Singular matrix" in err and "options" not in err
