@@ -320,9 +320,12 @@ def _lowest_root_bound(plan: Plan, system: _System, stats: _Stats) -> float:
     """A lower bound on the lowest non-zero root of the subsystem, rad/s."""
     lam_ref = min(m.EI / (m.rhoS * m.L**4) for m in plan.members)
     step = 1e-8 * lam_ref
-    # the secant's rounding error is ~ eps / (step * sum 1/lambda_j) (times 1 / step per pin,
-    # whose near-null pivots are ~ step); its truncation bias is ~ step / lambda_1
-    target = 1e-5 if system.pins else 1e-6
+    # the secant's truncation bias, ~ step / lambda_1, is on the safe side (the slope's
+    # magnitude grows with lambda); its rounding is not, and grows like cond(M) / step (cond
+    # itself ~ 1 / step per pin, whose near-null pivots are ~ step): a longer step, with the
+    # rounding bound added to the slope's magnitude
+    target = 1e-3
+    eps = np.finfo(float).eps
     bound = math.nan
     for _ in range(40):
         lam = np.array([0.5 * step if system.pins else 0.0, step])
@@ -338,12 +341,15 @@ def _lowest_root_bound(plan: Plan, system: _System, stats: _Stats) -> float:
         rise = logdet[1] - logdet[0]
         if system.pins:
             rise -= system.pins * math.log(lam[1] / lam[0])
-        slope = rise / (lam[1] - lam[0])
-        if slope >= 0:
-            # |det| cannot grow for a real-rooted product: rounding swamped the step
+        # log |det| moves by at most sum_i |d sigma_i| / sigma_i <= N cond eps at each point
+        cond = np.linalg.cond(scaled)
+        rounding = float(np.sum(np.minimum(cond, 1.0 / eps))) * scaled.shape[-1] * eps
+        if rise >= 0 or rounding > 0.1 * -rise:
+            # |det| cannot grow for a real-rooted product, or it falls by less than its
+            # rounding: the step is too short
             step *= 10.0
             continue
-        bound = -1.0 / slope
+        bound = -(lam[1] - lam[0]) / (rise - rounding)
         if 0.1 * target <= step / bound <= 10.0 * target:
             return math.sqrt(bound)
         step = target * bound

@@ -203,6 +203,46 @@ def test_lower_bound_is_below_the_lowest_root() -> None:
     assert 0.95 * found.omega[0] < bound < found.omega[0]
 
 
+def _soft_link_under_heavy_ones() -> Manipulator:
+    """A thin link (L/h = 437) carrying two thick ones (L/h = 5 and 11) behind a pin, a
+    stiff spring (1.8e9 N m/rad) at the last joint: the matrix near 0 is conditioned about
+    1e11 / (lambda / lambda_1), which swamped the old secant's step of 1e-5 lambda_1."""
+
+    def link(length: float, thickness: float, m: float = 0.0, j: float = 0.0) -> Link:
+        sec = Rectangle(width=0.03, thickness=thickness)
+        return Link(length=length, material=ALUMINIUM, section=sec, tip_mass=m, tip_inertia=j)
+
+    links = (
+        link(0.8069, 0.02245, 0.951, 4.27e-4),
+        link(0.7623, 0.001744),
+        link(0.3791, 0.07957, 0.1769, 4.60e-3),
+        link(0.8022, 0.07043),
+    )
+    joints = (
+        Joint(),
+        Joint(angle_deg=-90.0, stiffness=7.18e4),
+        Joint(angle_deg=-90.0, stiffness=0.0),
+        Joint(angle_deg=143.1, stiffness=1.83e9),
+    )
+    return Manipulator(name="soft link, heavy links", links=links, joints=joints)
+
+
+@pytest.mark.parametrize("theory", THEORIES)
+def test_lower_bound_survives_an_ill_conditioned_matrix(theory: str) -> None:
+    """The bound's secant is taken with its rounding (N cond eps of log |det| at each point)
+    added to the slope: still below the first elastic root, 1.076 rad/s here (the count J of
+    the dynamic-stiffness method puts exactly one root, the pin's, below 1.07 rad/s and two
+    below 1.08), which the old bound (1.079 rad/s) started the scan above and so missed."""
+    from analytic.wittrick_williams import count
+
+    case = _soft_link_under_heavy_ones()
+    np.testing.assert_array_equal(count(case, theory, np.array([1.07, 1.08])), [1, 2])
+    found = natural_modes(case, theory=theory, modes=4)
+    assert found.omega[0] == 0.0
+    assert found.details["lowest_root_bound_rad_s"] <= found.omega[1]
+    assert 1.07 < found.omega[1] < 1.08
+
+
 def test_soft_joint_mode_far_below_the_links() -> None:
     """A soft shoulder spring puts a mode 1e-3 of the links' own frequencies; it is found
     (the scan begins below it), and the first modes agree with a finer grid."""
