@@ -263,3 +263,39 @@ def test_arguments_are_checked() -> None:
         natural_modes(case, theory="timoshenko", modes=3, oversampling=0.0)
     with pytest.raises(ValueError, match="decouple"):
         natural_modes(case, theory="timoshenko", modes=3, decouple="yes")
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known bug, not fixed: the zoom's local linear models see two roots in a 1e-12 "
+    "window where there is one (the dynamic-stiffness count and fem at 128 el/link agree), "
+    "and the same mode is reported twice; found in 1 of 6000 random arms",
+)
+def test_no_spurious_double_root_on_four_identical_inextensible_links() -> None:
+    from analytic.wittrick_williams import count
+
+    def link(m: float, j: float) -> Link:
+        sec = Rectangle(width=0.03, thickness=0.0013084623415703014)
+        return Link(
+            length=0.836046255359389, material=ALUMINIUM, section=sec, tip_mass=m, tip_inertia=j
+        )
+
+    arm = Manipulator(
+        name="four identical links",
+        links=(
+            link(0.1816147073078891, 0.00958215931422966),
+            link(0.1527034899813389, 0.002804955357875113),
+            link(0.0, 0.0),
+            link(0.17777445789007054, 0.006897140893774075),
+        ),
+        joints=(
+            Joint(),
+            Joint(angle_deg=90.0, stiffness=12813198.225150747),
+            Joint(angle_deg=-159.84766716405366),
+            Joint(angle_deg=-90.0),
+        ),
+    )
+    # one root between 340 and 341 rad/s, by the count
+    np.testing.assert_array_equal(count(arm, "inextensible", np.array([340.0, 341.0])), [18, 19])
+    found = natural_modes(arm, theory="inextensible", modes=20)
+    assert found.omega[19] > 341.0
