@@ -664,9 +664,12 @@ def _search(plan, systems, needed, oversampling, stats, rtol=1e-12) -> tuple[lis
                 np.concatenate([np.zeros(start, dtype=x.dtype), x])
                 for x in _excess(smp.tail(start))
             )
-            for c in np.flatnonzero(change[done:upto]) + done:
+            # a window may reach past the last extension's cells: those it covers are its
+            # zoom's (an event of theirs would refine the zoom's root a second time)
+            first = max(done, claimed[si])
+            for c in np.flatnonzero(change[first:upto]) + first:
                 events.append(_Event(w[c], w[c + 1], int(iv[c]), si, guess=guess[c]))
-            for j in np.flatnonzero(d[done:upto] == 0.0) + done:
+            for j in np.flatnonzero(d[first:upto] == 0.0) + first:
                 events.append(_Event(w[j], w[j], int(iv[j]), si, located=True))
             for lo, hi in _windows(excess, smp, done, upto):
                 # windows never overlap, so that no root is counted by two of them

@@ -265,13 +265,11 @@ def test_arguments_are_checked() -> None:
         natural_modes(case, theory="timoshenko", modes=3, decouple="yes")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known bug, not fixed: the zoom's local linear models see two roots in a 1e-12 "
-    "window where there is one (the dynamic-stiffness count and fem at 128 el/link agree), "
-    "and the same mode is reported twice; found in 1 of 6000 random arms",
-)
-def test_no_spurious_double_root_on_four_identical_inextensible_links() -> None:
+def test_no_root_refined_twice_on_four_identical_inextensible_links() -> None:
+    """A suspect window that reaches past the scanned cells: the cells it covers, examined
+    on the next extension, are its zoom's. They used to add their sign change as a second
+    event, and the one root at 340.479 rad/s came out twice (found in 1 of 6000 random arms;
+    the dynamic-stiffness count and fem at 128 el/link agree on one root)."""
     from analytic.wittrick_williams import count
 
     def link(m: float, j: float) -> Link:
