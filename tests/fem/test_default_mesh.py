@@ -52,3 +52,41 @@ def test_default_mesh_is_within_1e6_of_converged(man, theory):
     reference = (16.0 * _frequencies(man, theory, 4 * n) - _frequencies(man, theory, 2 * n)) / 15
     error = np.abs(f / reference - 1.0)
     assert np.all(error < TARGET), f"worst {error.max():.2e} at mode {error.argmax() + 1}"
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known limit, not fixed: two thin links (L/h ~ 500) carrying a thick one (L/h = 5.7, "
+    "E I 1e6 times theirs); the eigenvectors carry rounding whose strain energy in the thick "
+    "link grows with the mesh, so the soft modes (0.06 Hz) drift: 2e-7 at 32 el/link, 5e-4 "
+    "at 192, 10 % at 512. Seen in 4 of 300 random arms",
+)
+def test_default_mesh_on_thin_links_carrying_a_thick_one() -> None:
+    """Reference: 32 el/link, where rounding has not set in yet: 16 and 32 differ by 3e-6 at
+    most (the 4th mode), so with h^4 convergence 32 is within 2e-7 of converged."""
+    from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+
+    alu = Material(youngs_modulus=70e9, density=2700.0, poisson_ratio=0.33)
+
+    def link(length: float, h: float, m: float = 0.0, j: float = 0.0) -> Link:
+        sec = Rectangle(width=0.03, thickness=h)
+        return Link(length=length, material=alu, section=sec, tip_mass=m, tip_inertia=j)
+
+    arm = Manipulator(
+        name="thin links, thick link",
+        links=(
+            link(1.02455, 0.00154),
+            link(0.73399, 0.0015655),
+            link(0.83055, 0.146695, 1.839, 8.856e-3),
+        ),
+        joints=(
+            Joint(stiffness=5.2344e4),
+            Joint(angle_deg=96.666),
+            Joint(angle_deg=119.259),
+        ),
+    )
+    coarse = fem.solve(arm, theory="euler-bernoulli", modes=4, elements=16).frequencies_hz
+    ref = fem.solve(arm, theory="euler-bernoulli", modes=4, elements=32).frequencies_hz
+    np.testing.assert_allclose(coarse, ref, rtol=5e-6)
+    default = fem.solve(arm, theory="euler-bernoulli", modes=4).frequencies_hz
+    np.testing.assert_allclose(default, ref, rtol=TARGET)
