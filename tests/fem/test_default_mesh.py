@@ -59,7 +59,9 @@ def test_default_mesh_is_within_1e6_of_converged(man, theory):
     reason="known limit, not fixed: two thin links (L/h ~ 500) carrying a thick one (L/h = 5.7, "
     "E I 1e6 times theirs); the eigenvectors carry rounding whose strain energy in the thick "
     "link grows with the mesh, so the soft modes (0.06 Hz) drift: 2e-7 at 32 el/link, 5e-4 "
-    "at 192, 10 % at 512. Seen in 4 of 300 random arms",
+    "at 192, 10 % at 512. Seen in 4 of 300 random arms. The stiffness ratio alone does not "
+    "predict it (a three-link arm on 1e2 N m/rad springs, as contrasted, is accurate to 3e-10 "
+    "at 512 el/link), so no warning is raised either",
 )
 def test_default_mesh_on_thin_links_carrying_a_thick_one() -> None:
     """Reference: 32 el/link, where rounding has not set in yet: 16 and 32 differ by 3e-6 at
