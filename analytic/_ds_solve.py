@@ -68,6 +68,13 @@ MAX_REFINE = 200
 #: secant step, an upper bound).
 FAIL_RTOL = 1e-8
 
+#: Every refined root is checked by the count: J must step by one across
+#: root (1 -/+ VERIFY_RTOL). The refinement works on a determinant, which rounding can bend on
+#: an ill-conditioned assembled matrix (a 4-link arm with a pin and a 2e7 N m/rad joint: its
+#: sign wandered over 1e-8 of the root while the count stayed exact); the count decides. At
+#: 1e-11 the count's pivot is far above its rounding for any root the refinement resolves.
+VERIFY_RTOL = 1e-11
+
 #: Smallest relative spacing of the refinement points: well above the rounding level of det B
 #: (a few ulps of omega for a well-conditioned root), so that their polynomial is not noise.
 PAIR_RTOL = 1e-13
@@ -861,6 +868,56 @@ def _refine(
     return x, accuracy
 
 
+def _misplaced(counter, post, lo, hi, j_lo, roots, rel) -> np.ndarray:
+    """Which refined roots the count does not confirm: J must be j_lo just below the root and
+    j_lo + 1 just above it (within VERIFY_RTOL, or the claimed accuracy if looser)."""
+    if roots.size == 0:
+        return np.zeros(0, dtype=bool)
+    w = np.maximum(VERIFY_RTOL, 4.0 * rel) * roots
+    below = np.maximum(lo, roots - w)
+    above = np.minimum(hi, roots + w)
+    ev = counter(np.concatenate([below, above]), np.concatenate([post, post]))
+    j = ev["j"]
+    n = roots.size
+    return (j[:n] != j_lo) | (j[n:] != j_lo + 1)
+
+
+def _bisect_by_count(counter, post, lo, hi, j_lo) -> tuple[np.ndarray, np.ndarray]:
+    """The root in each bracket (one count each) by bisection on J alone, to VERIFY_RTOL."""
+    lo, hi = lo.copy(), hi.copy()
+    while True:
+        todo = np.flatnonzero(hi - lo > VERIFY_RTOL * hi)
+        if todo.size == 0:
+            break
+        mid = 0.5 * (lo[todo] + hi[todo])
+        up = counter(mid, post[todo])["j"] > j_lo[todo]
+        hi[todo] = np.where(up, mid, hi[todo])
+        lo[todo] = np.where(up, lo[todo], mid)
+    root = 0.5 * (lo + hi)
+    return root, (hi - lo) / hi
+
+
+def _verified(counter, plan, ps, post, lo, hi, j_lo, roots, rel, x, err, s_lo, mask, rtol):
+    """The refined roots, those the count rejects refined again on the link-by-link
+    factorisation (where the first refinement used the assembled matrix), and those it still
+    rejects found by bisection on the count (slow, but J is exact)."""
+    bad = np.flatnonzero(_misplaced(counter, post, lo, hi, j_lo, roots, rel))
+    if bad.size and counter.dense:
+        chain = Counter(plan, ps, dense=False)
+        r2, a2 = _refine(
+            chain, post[bad], lo[bad], hi[bad], x[bad], err[bad], s_lo[bad], mask[bad], rtol
+        )
+        counter.batches += chain.batches
+        counter.frequencies += chain.frequencies
+        roots, rel = roots.copy(), rel.copy()
+        roots[bad], rel[bad] = r2, a2
+        bad = bad[_misplaced(counter, post[bad], lo[bad], hi[bad], j_lo[bad], r2, a2)]
+    if bad.size:
+        roots, rel = roots.copy(), rel.copy()
+        roots[bad], rel[bad] = _bisect_by_count(counter, post[bad], lo[bad], hi[bad], j_lo[bad])
+    return roots, rel
+
+
 def _multisection_step(ev, k_ms, ms, pts, sign_lo, lo, hi, x, err, mask, accuracy, n):
     """The multisection of the brackets ``ms``: the cell where det K changes sign, and the
     estimates of :func:`_estimate` from the samples around it (one posture per bracket)."""
@@ -966,7 +1023,11 @@ def find_roots(plan: Plan, ps: Postures, wanted: int, rtol: float, dense: bool) 
     x, err = _estimate(om, points.sign, points.logabs, points.near, mm, pp, simple)
     s_lo = jj[simple] - mm[simple].sum(axis=(1, 2))
     mask = points.near[simple] | points.near[simple + 1]
-    roots, rel = _refine(counter, pp[simple], om[simple], om[simple + 1], x, err, s_lo, mask, rtol)
+    lo, hi, ps_simple = om[simple], om[simple + 1], pp[simple]
+    roots, rel = _refine(counter, ps_simple, lo, hi, x, err, s_lo, mask, rtol)
+    roots, rel = _verified(
+        counter, plan, ps, ps_simple, lo, hi, jj[simple], roots, rel, x, err, s_lo, mask, rtol
+    )
     limit = max(FAIL_RTOL, rtol)
     bad = ~(rel <= limit)
     if np.any(bad):

@@ -210,3 +210,83 @@ def test_sweep_frequencies_refuses_bad_arguments(kwargs: dict, match: str) -> No
     arm = load_case(CASES / "three_link_industrial.toml")
     with pytest.raises(ValueError, match=match):
         ds.sweep_frequencies(arm, np.zeros((2, 2)), theory="timoshenko", **kwargs)
+
+
+def _ill_conditioned_four_links() -> Manipulator:
+    """A thin first link (L/h = 151) on a 2.1e7 N m/rad shoulder, a pin, then three thick
+    links (L/h 5 to 14) with heavy bodies: the assembled 14-DOF matrix is so ill-conditioned
+    near 16626 rad/s that its determinant's sign wanders over 1e-8 of the root, while the
+    link-by-link count stays exact (found in 1 of 12000 random arms)."""
+
+    def link(length: float, h: float, m: float, j: float) -> Link:
+        return Link(
+            length=length,
+            material=ALU,
+            section=Rectangle(width=0.03, thickness=h),
+            tip_mass=m,
+            tip_inertia=j,
+        )
+
+    links = (
+        link(0.3036567599052615, 0.002009671142468772, 0.0, 0.0),
+        link(0.574717299462382, 0.041078525568194406, 1.4717549374072731, 0.008875996567770382),
+        link(0.9694574448684194, 0.19338158643208964, 1.8697007893299433, 0.0037686375283288685),
+        link(0.7061074093055606, 0.1249893408276933, 1.528535019478013, 0.003557293801057818),
+    )
+    joints = (
+        Joint(stiffness=21475787.567869022),
+        Joint(stiffness=0.0),
+        Joint(angle_deg=90.0),
+        Joint(angle_deg=108.48998744436413),
+    )
+    return Manipulator(name="ill-conditioned", links=links, joints=joints)
+
+
+#: The count's check of a refined root: J steps by one across root (1 -/+ this). Wide enough
+#: for the count's own rounding, narrow enough to catch the 4e-9 misplacement seen.
+COUNT_CHECK_RTOL = 1e-10
+
+
+@pytest.mark.parametrize("arm", ["ill-conditioned", "three-link", "seven links"])
+def test_every_refined_root_is_where_the_count_steps(arm: str) -> None:
+    """Each simple root has J = k just below it and k + 1 just above (the determinant the
+    refinement works on can be bent by rounding; the count cannot), and the paper method
+    agrees on the arm that showed it (its roots are the determinant's, on another matrix)."""
+    from analytic.wittrick_williams import count
+
+    manip = _ill_conditioned_four_links() if arm == "ill-conditioned" else dict(_variants())[arm]
+    theory = "euler-bernoulli"
+    found = ds.natural_modes(manip, theory=theory, modes=30)
+    w = found.omega[found.omega > 0]
+    simple = np.flatnonzero(np.array(found.details["multiplicity"])[found.omega > 0] == 1)
+    k = np.searchsorted(found.omega, w[simple], side="left")
+    below = count(manip, theory, w[simple] * (1 - COUNT_CHECK_RTOL))
+    above = count(manip, theory, w[simple] * (1 + COUNT_CHECK_RTOL))
+    np.testing.assert_array_equal(below, k)
+    np.testing.assert_array_equal(above, k + 1)
+    if arm == "ill-conditioned":
+        paper = analytic.natural_modes(manip, theory=theory, modes=20, method="paper").omega
+        np.testing.assert_allclose(found.omega[:20], paper, rtol=1e-9)
+
+
+@pytest.mark.parametrize("broken", ["dense refinement", "every refinement"])
+def test_a_root_the_count_rejects_is_found_again(broken: str, monkeypatch) -> None:
+    """A refinement that lands 1e-7 off (on purpose): the count rejects it; the root is
+    refined again on the link-by-link factorisation, or, if that is off too, bisected on the
+    count to VERIFY_RTOL."""
+    import analytic._ds_solve as solve_mod
+
+    arm = load_case(CASES / "three_link_industrial.toml")
+    right = ds.natural_modes(arm, theory="timoshenko", modes=8).omega
+    real = solve_mod._refine
+
+    def off(counter, *args, **kwargs):
+        roots, rel = real(counter, *args, **kwargs)
+        if counter.dense or broken == "every refinement":
+            roots = roots * (1.0 + 1e-7)
+        return roots, rel
+
+    monkeypatch.setattr(solve_mod, "_refine", off)
+    got = ds.natural_modes(arm, theory="timoshenko", modes=8).omega
+    tol = LONG_RTOL if broken == "dense refinement" else 2 * solve_mod.VERIFY_RTOL
+    np.testing.assert_allclose(got, right, rtol=tol)
