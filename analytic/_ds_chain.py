@@ -36,19 +36,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from analytic._ds_members import AXIAL, BENDING, MemberEval, ldl_inertia
-from analytic._ds_structure import exact_cos_sin_deg
+from analytic.fields import exact_cos_sin_deg
 from flexmodes.model import Manipulator
-
-
-def exact_cos_sin(angle_deg: float) -> tuple[float, float]:
-    """cos and sin of an angle in degrees, exact at multiples of 90 degrees (so that the axial
-    and bending motions of a straight or folded chain stay exactly decoupled)."""
-    r = float(angle_deg) % 360.0
-    table = {0.0: (1.0, 0.0), 90.0: (0.0, 1.0), 180.0: (-1.0, 0.0), 270.0: (0.0, -1.0)}
-    if r in table:
-        return table[r]
-    a = math.radians(float(angle_deg))
-    return math.cos(a), math.sin(a)
 
 
 @dataclass(frozen=True)

@@ -559,3 +559,30 @@ def _evaluate_members(table: MemberTable, omega: np.ndarray) -> MemberEval:
         kappa=kappa,
         table=table,
     )
+
+
+def members_for_count(table: MemberTable, omega, mask) -> tuple[np.ndarray, MemberEval, np.ndarray]:
+    """For a count at ``omega`` (m,): the frequencies moved off the member count jumps
+    (:func:`off_count_jumps`), the members there and the blocks to border (``mask``, by
+    default those near a pole)."""
+    omega = off_count_jumps(table, np.asarray(omega, dtype=float))
+    mem = evaluate_members(table, omega)
+    use = mem.near if mask is None else np.asarray(mask, dtype=bool)
+    return omega, mem, use
+
+
+def count_result(mem: MemberEval, use: np.ndarray, s, sign, logabs) -> dict[str, np.ndarray]:
+    """The dict of :func:`analytic.wittrick_williams.evaluate` from the members, the bordered
+    blocks ``use``, the inertia ``s`` and f = ``sign`` exp(``logabs``), each (m,)."""
+    j0 = mem.counts.sum(axis=(1, 2))
+    return {
+        "j": j0 + s,
+        "j0": j0,
+        "s": s,
+        "members": mem.counts,
+        "sign": sign,
+        "sign_k": np.where(s % 2 == 0, 1.0, -1.0),
+        "logabs": logabs,
+        "mask": use,
+        "near": mem.near,
+    }

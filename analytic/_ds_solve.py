@@ -35,6 +35,7 @@ from analytic._ds_members import (
     AXIAL,
     BENDING,
     MemberEval,
+    count_result,
     evaluate_members,
     off_count_jumps,
 )
@@ -406,15 +407,7 @@ class Counter:
     def _chain(self, omega, post, mask, members: MemberEval) -> dict:
         use = members.near if mask is None else mask
         s, sign, logabs, _, _ = factor(self.ps.chain, omega, members, use, posture=post)
-        j0 = members.counts.sum(axis=(1, 2))
-        return {
-            "j": j0 + s,
-            "members": members.counts,
-            "sign": sign,
-            "logabs": logabs,
-            "sign_k": np.where(s % 2 == 0, 1.0, -1.0),
-            "near": members.near,
-        }
+        return count_result(members, use, s, sign, logabs)
 
     def _run(self, omega, post, mask, refine: bool) -> dict:
         if not refine:

@@ -16,19 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-
-def exact_cos_sin_deg(angles_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """cos and sin of angles in degrees, exact at multiples of 90 degrees (so that the axial and
-    bending motions of a straight or folded chain stay exactly decoupled). Any shape."""
-    a = np.asarray(angles_deg, dtype=float)
-    r = np.mod(a, 360.0)
-    quarter = np.isin(r, (0.0, 90.0, 180.0, 270.0))
-    rad = np.radians(a)
-    c, s = np.cos(rad), np.sin(rad)
-    k = np.where(quarter, r / 90.0, 0.0).astype(int)
-    exact_c = np.array([1.0, 0.0, -1.0, 0.0])[k]
-    exact_s = np.array([0.0, 1.0, 0.0, -1.0])[k]
-    return np.where(quarter, exact_c, c), np.where(quarter, exact_s, s)
+from analytic.fields import exact_cos_sin_deg
 
 
 @dataclass(frozen=True)
@@ -256,4 +244,4 @@ def static_reference_omega(L: np.ndarray, EI: np.ndarray, rhoS: np.ndarray) -> f
     return float(np.min((1.875 / L) ** 2 * np.sqrt(EI / rhoS)))
 
 
-__all__ = ["Geometry", "Layout", "exact_cos_sin_deg", "geometry", "layout", "member_pencil"]
+__all__ = ["Geometry", "Layout", "geometry", "layout", "member_pencil"]

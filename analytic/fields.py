@@ -287,6 +287,20 @@ class MemberTable:
         )
 
 
+def exact_cos_sin_deg(angles_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """cos and sin of angles in degrees, exact at multiples of 90 degrees (so that the axial and
+    bending motions of a straight or folded chain stay exactly decoupled). Any shape."""
+    a = np.asarray(angles_deg, dtype=float)
+    r = np.mod(a, 360.0)
+    quarter = np.isin(r, (0.0, 90.0, 180.0, 270.0))
+    rad = np.radians(a)
+    c, s = np.cos(rad), np.sin(rad)
+    k = np.where(quarter, r / 90.0, 0.0).astype(int)
+    exact_c = np.array([1.0, 0.0, -1.0, 0.0])[k]
+    exact_s = np.array([0.0, 1.0, 0.0, -1.0])[k]
+    return np.where(quarter, exact_c, c), np.where(quarter, exact_s, s)
+
+
 def member_table(members: Sequence[Link] | Sequence[Member], theory: str | None) -> MemberTable:
     """The :class:`MemberTable` of ``members``: links under ``theory``, or :class:`Member`
     constants (``theory`` ignored; all must share one theory)."""

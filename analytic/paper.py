@@ -37,6 +37,7 @@ from analytic.fields import (
     Member,
     MemberTable,
     basis_states,
+    exact_cos_sin_deg,
     member,
     member_table,
     regime,
@@ -48,20 +49,6 @@ from flexmodes.model import Manipulator, check_theory
 __all__ = ["characteristic_matrix", "natural_modes"]
 
 _U, _V, _PSI, _N, _T, _M = range(6)
-
-
-def _exact_cos_sin(angle_deg: float) -> tuple[float, float]:
-    """cos and sin of an angle in degrees, exact at multiples of 90 degrees.
-
-    Exact zeros keep the axial and bending equations of a straight (or folded) arm exactly
-    decoupled, which the root finder relies on to separate coincident roots.
-    """
-    r = float(angle_deg) % 360.0
-    table = {0.0: (1.0, 0.0), 90.0: (0.0, 1.0), 180.0: (-1.0, 0.0), 270.0: (0.0, -1.0)}
-    if r in table:
-        return table[r]
-    a = math.radians(float(angle_deg))
-    return math.cos(a), math.sin(a)
 
 
 @dataclass(frozen=True)
@@ -143,20 +130,22 @@ def make_plan(manipulator: Manipulator, theory: str) -> Plan:
         if mem not in distinct:
             distinct.append(mem)
         which.append(distinct.index(mem))
-    cs = [_exact_cos_sin(j.angle_deg) for j in manipulator.joints[1:]]
+    # exact zeros keep the axial and bending equations of a straight (or folded) arm exactly
+    # decoupled, which the root finder relies on to separate coincident roots
+    cos, sin = exact_cos_sin_deg(np.array([j.angle_deg for j in manipulator.joints[1:]]))
     bps = np.unique(np.concatenate([regime_breakpoints(m) for m in distinct]))
     # sample each interval strictly inside to read off its (constant) regime labels
     edges = np.concatenate([[0.0], bps, [2.0 * bps[-1] if bps.size else 1.0]])
     mids = 0.5 * (edges[:-1] + edges[1:])
     labels = np.stack([regime(mem, mids) for mem in members], axis=1).astype(int)
-    decoupled = all(s == 0.0 for _, s in cs)
+    decoupled = bool(np.all(sin == 0.0))
     return Plan(
         n=manipulator.n_links,
         members=members,
         distinct=tuple(distinct),
         which=tuple(which),
-        cos=tuple(c for c, _ in cs),
-        sin=tuple(s for _, s in cs),
+        cos=tuple(float(c) for c in cos),
+        sin=tuple(float(s) for s in sin),
         stiffness=tuple(None if j.is_rigid else float(j.stiffness) for j in manipulator.joints),
         tip_mass=tuple(float(link.tip_mass) for link in manipulator.links),
         tip_inertia=tuple(float(link.tip_inertia) for link in manipulator.links),

@@ -46,11 +46,12 @@ from analytic._ds_members import (
     NEAR_POLE,
     MemberEval,
     MemberTable,
+    count_result,
     evaluate_members,
     ldl_inertia,
     member_table,
+    members_for_count,
     near_pole,
-    off_count_jumps,
 )
 from flexmodes.model import Link, Manipulator
 
@@ -235,55 +236,18 @@ def evaluate_chain(
 ) -> dict[str, np.ndarray]:
     """:func:`evaluate` on a member table and a :class:`analytic._ds_chain.Chain` (which may
     hold several postures, ``omega`` then posture-major)."""
-    omega = off_count_jumps(table, np.asarray(omega, dtype=float))
-    mem = evaluate_members(table, omega)
-    members, near = mem.counts, mem.near
-    use = near if mask is None else np.asarray(mask, dtype=bool)
+    omega, mem, use = members_for_count(table, omega, mask)
     s, sign, logabs, _, _ = factor(ch, omega, mem, use)
-    j0 = members.sum(axis=(1, 2))
-    return {
-        "j": j0 + s,
-        "j0": j0,
-        "s": s,
-        "members": members,
-        "sign": sign,
-        "sign_k": np.where(s % 2 == 0, 1.0, -1.0),
-        "logabs": logabs,
-        "mask": use,
-        "near": near,
-    }
+    return count_result(mem, use, s, sign, logabs)
 
 
 def evaluate_dense(dofs: DofMap, omega, *, mask: np.ndarray | None = None) -> dict[str, np.ndarray]:
-    """:func:`evaluate` from the assembled (bordered) matrix and its Bunch-Kaufman LDL^T
-    (O(n^3) a frequency), whose pivoting keeps every member's rounding at its own scale: the
-    solver's final refinement steps use it on chains of up to
+    """:func:`evaluate` (same parameters and returns) from the assembled (bordered) matrix and
+    its Bunch-Kaufman LDL^T (O(n^3) a frequency), whose pivoting keeps every member's rounding
+    at its own scale: the solver's final refinement steps use it on chains of up to
     :data:`analytic.dynamic_stiffness.DENSE_DOFS` DOFs.
-
-    Parameters
-    ----------
-    dofs : DofMap
-    omega : ndarray, shape (m,)
-        rad/s.
-    mask : ndarray of bool, shape (m, n, 2), optional
-        Member blocks to keep in bordered form (:func:`bordered`) at each frequency; by
-        default those :func:`near_pole`. Any choice gives the same count.
-
-    Returns
-    -------
-    dict with
-        ``j`` (m,) = ``j0`` + ``s``; ``j0`` (m,); ``s`` (m,) negative eigenvalues of K;
-        ``members`` (m, n, 2) clamped-clamped counts (axial, bending) of each member;
-        ``sign`` (m,) and ``logabs`` (m,): f = det B / prod det D_p = sign exp(logabs), B the
-        (bordered) matrix, D_p the bordered blocks' end matrices (so that f changes sign at
-        roots only, not at the bordered blocks' poles); ``sign_k`` (m,) the sign (-1)^s of det K;
-        ``mask`` (m, n, 2) as used; ``near``
-        (m, n, 2) the blocks :func:`near_pole` at omega.
     """
-    omega = off_count_jumps(dofs.table, np.asarray(omega, dtype=float))
-    mem = evaluate_members(dofs.table, omega)
-    members, near = mem.counts, mem.near
-    use = near if mask is None else np.asarray(mask, dtype=bool)
+    omega, mem, use = members_for_count(dofs.table, omega, mask)
     m = omega.size
     flat = use.reshape(m, -1)
     s = np.empty(m, dtype=int)
@@ -314,18 +278,7 @@ def evaluate_dense(dofs: DofMap, omega, *, mask: np.ndarray | None = None) -> di
         # with them; divided out, the function changes sign at the roots only
         sign[idx] = np.where(neg % 2 == 0, 1.0, -1.0) * d_sign
         logabs[idx] = la - d_log
-    j0 = members.sum(axis=(1, 2))
-    return {
-        "j": j0 + s,
-        "j0": j0,
-        "s": s,
-        "members": members,
-        "sign": sign,
-        "sign_k": np.where(s % 2 == 0, 1.0, -1.0),
-        "logabs": logabs,
-        "mask": use,
-        "near": near,
-    }
+    return count_result(mem, use, s, sign, logabs)
 
 
 def j0(manipulator: Manipulator, theory: str, omega) -> np.ndarray:
