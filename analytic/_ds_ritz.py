@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from analytic._ds_structure import Layout, geometry, layout, member_pencil
+from analytic.fields import MemberTable, _wavenumbers
 
 #: Sub-pieces per half wavelength of the fastest wave of a link at the top wanted frequency
 #: in the finer model: 3 pieces of Hermite-cubic-like shapes put the bending frequency error
@@ -41,51 +42,39 @@ class ChainSpec:
 
     Attributes
     ----------
-    L, EI, ES, kGS, rhoS, rhoI : ndarray, shape (n,)
-        As in :class:`analytic.fields.MemberTable`.
+    table : MemberTable
+        The links' section constants and theory.
     tip_mass, tip_inertia : ndarray, shape (n,)
         kg, kg m^2.
     joint_k : tuple of (float or None), length n
         k_T of joint i + 1 (index 0 the shoulder), None for rigid.
-    rigid_axial : bool
-    timoshenko : bool
     """
 
-    L: np.ndarray
-    EI: np.ndarray
-    ES: np.ndarray
-    kGS: np.ndarray
-    rhoS: np.ndarray
-    rhoI: np.ndarray
+    table: MemberTable
     tip_mass: np.ndarray
     tip_inertia: np.ndarray
     joint_k: tuple
-    rigid_axial: bool
-    timoshenko: bool
 
     @property
     def n(self) -> int:
         """Number of links."""
-        return self.L.size
+        return self.table.n
 
     @property
     def dofs_per_piece(self) -> int:
         """Deformation coordinates of one piece (e, b, r, or b, r inextensible)."""
-        return 2 if self.rigid_axial else 3
+        return 2 if self.table.axially_rigid else 3
 
     def wavenumber(self, omega: float) -> np.ndarray:
         """The largest wavenumber of each link at omega (bending sqrt(-mu_-) and, unless
         inextensible, axial omega / c), 1/m, shape (n,)."""
-        w2 = omega * omega
-        if self.timoshenko:
-            a = self.EI * self.rhoS / (self.kGS * self.rhoI)
-            b = w2 * self.rhoI * (1.0 + a)
-            disc = np.sqrt((w2 * self.rhoI * (1.0 - a)) ** 2 + 4.0 * w2 * self.rhoS * self.EI)
-            k = np.sqrt((b + disc) / (2.0 * self.EI))
-        else:
-            k = np.sqrt(np.sqrt(w2 * self.rhoS / self.EI))
-        if not self.rigid_axial:
-            k = np.maximum(k, omega / np.sqrt(self.ES / self.rhoS))
+        t = self.table
+        _, mu_minus, _, _ = _wavenumbers(
+            omega * omega, t.EI, t.rhoS, t.rhoI, t.kGS, timoshenko=t.timoshenko
+        )
+        k = np.sqrt(-mu_minus)
+        if not t.axially_rigid:
+            k = np.maximum(k, omega / t.wave_speed)
         return k
 
 
@@ -127,7 +116,8 @@ def ritz_model(spec: ChainSpec, pieces: np.ndarray) -> RitzModel:
     owner = np.repeat(np.arange(spec.n), pieces)
     last = np.cumsum(pieces) - 1
     first = last - pieces + 1
-    lengths = spec.L[owner] / pieces[owner]
+    t = spec.table
+    lengths = t.L[owner] / pieces[owner]
     tip_mass = np.zeros(owner.size)
     tip_inertia = np.zeros(owner.size)
     tip_mass[last] = spec.tip_mass
@@ -137,16 +127,16 @@ def ritz_model(spec: ChainSpec, pieces: np.ndarray) -> RitzModel:
         joint_k[first[i]] = spec.joint_k[i]
     k0, m1 = member_pencil(
         lengths,
-        spec.EI[owner],
-        spec.ES[owner],
-        spec.kGS[owner],
-        spec.rhoS[owner],
-        spec.rhoI[owner],
-        spec.rigid_axial,
+        t.EI[owner],
+        t.ES[owner],
+        t.kGS[owner],
+        t.rhoS[owner],
+        t.rhoI[owner],
+        t.axially_rigid,
     )
     return RitzModel(
         pieces=pieces,
-        lay=layout(owner.size, spec.rigid_axial, tuple(joint_k)),
+        lay=layout(owner.size, t.axially_rigid, tuple(joint_k)),
         k0=k0,
         m1=m1,
         lengths=lengths,
@@ -233,7 +223,7 @@ def coarse_pieces(spec: ChainSpec, wanted: int) -> np.ndarray:
 def fine_pieces(spec: ChainSpec, coarse: np.ndarray, omega_top: float) -> np.ndarray:
     """Pieces per link of the finer model: twice the coarser, and at least
     PIECES_PER_HALF_WAVE a half wavelength of each link's fastest wave at ``omega_top``."""
-    half_waves = spec.wavenumber(float(omega_top)) * spec.L / math.pi
+    half_waves = spec.wavenumber(float(omega_top)) * spec.table.L / math.pi
     need = np.ceil(PIECES_PER_HALF_WAVE * half_waves).astype(int)
     return np.maximum(2 * coarse, need)
 

@@ -158,17 +158,10 @@ def make_plan(manipulator: Manipulator, theory: str) -> Plan:
     table = member_table(manipulator.links, theory)
     joint_k = tuple(None if j.is_rigid else float(j.stiffness) for j in manipulator.joints)
     spec = ChainSpec(
-        L=table.L,
-        EI=table.EI,
-        ES=table.ES,
-        kGS=table.kGS,
-        rhoS=table.rhoS,
-        rhoI=table.rhoI,
+        table=table,
         tip_mass=np.array([link.tip_mass for link in manipulator.links]),
         tip_inertia=np.array([link.tip_inertia for link in manipulator.links]),
         joint_k=joint_k,
-        rigid_axial=table.axially_rigid,
-        timoshenko=table.timoshenko,
     )
     k0, m1 = member_pencil(
         table.L, table.EI, table.ES, table.kGS, table.rhoS, table.rhoI, table.axially_rigid
@@ -227,7 +220,7 @@ def make_postures(plan: Plan, angles_deg: np.ndarray) -> Postures:
     """The :class:`Postures` of ``plan`` at ``angles_deg`` (P, n - 1), degrees."""
     angles = np.asarray(angles_deg, dtype=float)
     spec = plan.spec
-    geo = geometry(plan.lay, spec.L, spec.tip_mass, spec.tip_inertia, angles)
+    geo = geometry(plan.lay, spec.table.L, spec.tip_mass, spec.tip_inertia, angles)
     rel = geo.relative
     stiff = np.einsum("pnaj,nab,pnbj->pj", rel, plan.k0, rel) + plan.lay.springs[None]
     mass = np.einsum("pnaj,nab,pnbj->pj", rel, plan.m1, rel)
