@@ -11,8 +11,6 @@ Run with ``python -m benchmarks.analytic_paper``; :func:`measure` returns the nu
 
 from __future__ import annotations
 
-import statistics
-import time
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +18,7 @@ from threadpoolctl import threadpool_limits
 
 import analytic
 from analytic.paper import natural_modes
+from benchmarks.timing import median_call
 from flexmodes.cases import load_case
 from flexmodes.model import THEORIES, Manipulator
 
@@ -31,16 +30,6 @@ AIM_S = 0.020
 
 def _arm() -> Manipulator:
     return load_case(CASE).with_angles(list(POSTURE))
-
-
-def _median_time(fn, repeats: int) -> tuple[float, Any]:
-    out = fn()  # warm-up
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), out
 
 
 def measure(
@@ -64,15 +53,15 @@ def measure(
     with threadpool_limits(limits=1):
         for theory in theories:
             for n in modes:
-                t_modes, found = _median_time(
+                t_modes, found = median_call(
                     lambda n=n, theory=theory: natural_modes(arm, theory=theory, modes=n),
-                    repeats,
+                    repeats=repeats,
                 )
-                t_solve, _ = _median_time(
+                t_solve, _ = median_call(
                     lambda n=n, theory=theory: analytic.solve(
                         arm, theory=theory, modes=n, method="paper"
                     ),
-                    max(3, repeats // 4),
+                    repeats=max(3, repeats // 4),
                 )
                 runs.append(
                     {

@@ -35,9 +35,7 @@ Where the time went before the speed work (cProfile, 50 runs, Timoshenko, theta 
 
 from __future__ import annotations
 
-import statistics
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +43,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 import analytic
+from benchmarks.timing import median_call, time_call
 from flexmodes import Joint, Link, Manipulator, Material, Rectangle, load_case
 
 CASE = Path(__file__).resolve().parents[1] / "cases" / "three_link_industrial.toml"
@@ -72,22 +71,6 @@ def ten_link_chain(seed: int = 2024) -> Manipulator:
         )
     joints = [Joint()] + [Joint(angle_deg=float(rng.uniform(-150, 150))) for _ in range(9)]
     return Manipulator(name="ten-link chain", links=tuple(links), joints=tuple(joints))
-
-
-def _median(fn: Callable[[], Any], repeats: int) -> tuple[float, Any]:
-    med, _, _, out = _timed(fn, repeats)
-    return med, out
-
-
-def _timed(fn: Callable[[], Any], repeats: int) -> tuple[float, float, float, Any]:
-    """Median, min and max wall time (s) of ``repeats`` runs after one warm-up."""
-    fn()  # warm-up
-    times, out = [], None
-    for _ in range(repeats):
-        start = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), min(times), max(times), out
 
 
 def chain_of(n: int, seed: int = 1) -> Manipulator:
@@ -140,27 +123,27 @@ def measure(
             row = {}
             for angle in POSTURES:
                 arm = base.with_angles([angle, angle])
-                nm = _timed(
+                nm, found = time_call(
                     lambda arm=arm, th=theory: analytic.natural_modes(arm, theory=th, modes=10),
-                    repeats,
+                    repeats=repeats,
                 )
-                so = _timed(
-                    lambda arm=arm, th=theory: analytic.solve(arm, theory=th, modes=10), repeats
+                so, _ = time_call(
+                    lambda arm=arm, th=theory: analytic.solve(arm, theory=th, modes=10),
+                    repeats=repeats,
                 )
-                t_paper, _ = _median(
+                t_paper, _ = median_call(
                     lambda arm=arm, th=theory: analytic.natural_modes(
                         arm, theory=th, modes=10, method="paper"
                     ),
-                    max(3, repeats // 3),
+                    repeats=max(3, repeats // 3),
                 )
-                found = nm[3]
                 row[f"{angle:g}"] = {
-                    "natural_modes": nm[0],
-                    "natural_modes_min": nm[1],
-                    "natural_modes_max": nm[2],
-                    "solve": so[0],
-                    "solve_min": so[1],
-                    "solve_max": so[2],
+                    "natural_modes": nm.median_s,
+                    "natural_modes_min": nm.min_s,
+                    "natural_modes_max": nm.max_s,
+                    "solve": so.median_s,
+                    "solve_min": so.min_s,
+                    "solve_max": so.max_s,
                     "paper": t_paper,
                     "batches": found.details["count_batches"],
                     "evaluations": found.details["count_evaluations"],
@@ -168,9 +151,9 @@ def measure(
             out["three_link"][theory] = row
         chain = ten_link_chain()
         for theory in THEORIES:
-            t, found = _median(
+            t, found = median_call(
                 lambda theory=theory: analytic.natural_modes(chain, theory=theory, modes=200),
-                max(3, repeats // 5),
+                repeats=max(3, repeats // 5),
             )
             out["chain"][theory] = {
                 "natural_modes": t,
@@ -191,9 +174,9 @@ def measure(
         seconds = []
         for n in links:
             arm = chain_of(n)
-            t, _ = _median(
+            t, _ = median_call(
                 lambda arm=arm: analytic.natural_modes(arm, theory="timoshenko", modes=10),
-                max(3, repeats // 5),
+                repeats=max(3, repeats // 5),
             )
             seconds.append(t)
         sel = np.array(links) >= 3

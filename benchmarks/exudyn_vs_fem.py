@@ -21,9 +21,6 @@ Run with ``python -m benchmarks.exudyn_vs_fem``; :func:`measure` and
 
 from __future__ import annotations
 
-import statistics
-import time
-from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -31,6 +28,7 @@ from typing import Any
 import numpy as np
 
 import fem
+from benchmarks.timing import median_call
 from fem import exudyn_model as em
 from flexmodes.cases import load_case
 from flexmodes.model import Manipulator
@@ -45,16 +43,6 @@ MODES = 10
 TARGET = 1e-5
 #: The fixed mesh the default was before it was chosen per case, for comparison.
 FORMER_DEFAULT = 112
-
-
-def _time(fn: Callable[[], Any], repeats: int) -> tuple[float, Any]:
-    fn()  # warm-up
-    times, out = [], None
-    for _ in range(repeats):
-        start = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), out
 
 
 def _fem_elements_for(arm: Manipulator, theory: str, unknowns: int) -> int:
@@ -72,21 +60,27 @@ def _measure_theory(
 ) -> dict[str, Any]:
     t_mesh = 0.0
     if elements is None:
-        t_mesh, mesh = _time(partial(em.default_mesh, arm, theory=theory, modes=modes), repeats)
+        t_mesh, mesh = median_call(
+            partial(em.default_mesh, arm, theory=theory, modes=modes), repeats=repeats
+        )
         elements = mesh.elements
-    t_build, model = _time(partial(em.build, arm, theory=theory, elements=elements), repeats)
-    t_lin, lin = _time(partial(em.linearise, model), repeats)
-    t_eig, found = _time(partial(em.eigen, model, lin, modes=modes), repeats)
-    t_axial, _ = _time(partial(em.axial_energy_fraction, model, lin, found), repeats)
-    t_total, result = _time(
+    t_build, model = median_call(
+        partial(em.build, arm, theory=theory, elements=elements), repeats=repeats
+    )
+    t_lin, lin = median_call(partial(em.linearise, model), repeats=repeats)
+    t_eig, found = median_call(partial(em.eigen, model, lin, modes=modes), repeats=repeats)
+    t_axial, _ = median_call(partial(em.axial_energy_fraction, model, lin, found), repeats=repeats)
+    t_total, result = median_call(
         partial(em.solve, arm, theory=theory, modes=modes, elements=None if t_mesh else elements),
-        repeats,
+        repeats=repeats,
     )
     n_fem = _fem_elements_for(arm, theory, found.reduced_size)
-    t_asm, fem_model = _time(partial(fem.assemble, arm, theory=theory, elements=n_fem), repeats)
-    t_fem_eig, _ = _time(partial(fem.eigen, fem_model, modes=modes), repeats)
-    t_fem_total, fem_result = _time(
-        partial(fem.solve, arm, theory=theory, modes=modes, elements=n_fem), repeats
+    t_asm, fem_model = median_call(
+        partial(fem.assemble, arm, theory=theory, elements=n_fem), repeats=repeats
+    )
+    t_fem_eig, _ = median_call(partial(fem.eigen, fem_model, modes=modes), repeats=repeats)
+    t_fem_total, fem_result = median_call(
+        partial(fem.solve, arm, theory=theory, modes=modes, elements=n_fem), repeats=repeats
     )
     diff = np.abs(result.frequencies_hz / fem_result.frequencies_hz - 1.0).max()
     return {

@@ -13,14 +13,13 @@ a combined benchmark.
 from __future__ import annotations
 
 import math
-import statistics
-import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 import fem
+from benchmarks.timing import median_call
 from flexmodes.cases import load_case
 from flexmodes.model import Manipulator
 
@@ -34,16 +33,6 @@ CANDIDATES = (4, 6, 8, 12, 16, 24, 32, 48, 64, 96, 128, 192, 256)
 
 def _arm() -> Manipulator:
     return load_case(CASE).with_angles(list(POSTURE))
-
-
-def _time(fn, repeats: int) -> tuple[float, Any]:
-    fn()  # warm-up
-    times, out = [], None
-    for _ in range(repeats):
-        start = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), out
 
 
 def _frequencies(arm: Manipulator, theory: str, elements: int, modes: int) -> np.ndarray:
@@ -106,8 +95,10 @@ def measure(
         meshes.append(math.ceil(TARGET_DOF / per_link))
     rows = []
     for n in meshes:
-        t_asm, model = _time(lambda n=n: fem.assemble(arm, theory=theory, elements=n), repeats)
-        t_eig, sol = _time(lambda model=model: fem.eigen(model, modes=modes), repeats)
+        t_asm, model = median_call(
+            lambda n=n: fem.assemble(arm, theory=theory, elements=n), repeats=repeats
+        )
+        t_eig, sol = median_call(lambda model=model: fem.eigen(model, modes=modes), repeats=repeats)
         total = t_asm + t_eig
         rows.append(
             {

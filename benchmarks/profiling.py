@@ -38,8 +38,7 @@ from typing import Any
 
 from benchmarks.timing import Timing, ratio
 from benchmarks.workloads import ROOT, Setting, Workload
-
-_BLAS_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+from validation.runner import BLAS_THREAD_VARIABLES
 
 #: The last commit of fem/ before the benchmark suite's performance fix of fem.
 BEFORE_FEM_COMMIT = "55f5c05"
@@ -232,7 +231,7 @@ def _run_child(
     if profile:
         cmd.append("--profile")
     # one BLAS thread, as the suite's own timed calls (see benchmarks.suite.BLAS_THREADS)
-    env = {**os.environ, **dict.fromkeys(_BLAS_VARIABLES, str(blas_threads))}
+    env = {**os.environ, **dict.fromkeys(BLAS_THREAD_VARIABLES, str(blas_threads))}
     done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, check=False, env=env)
     if done.returncode != 0:
         raise RuntimeError(

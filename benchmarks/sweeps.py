@@ -14,11 +14,8 @@ before the first round and its start-up time is reported apart.
 from __future__ import annotations
 
 import multiprocessing
-import os
 import time
-from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
-from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,8 +23,7 @@ import numpy as np
 
 from benchmarks.timing import paired, ratio
 from benchmarks.workloads import three_link
-
-_BLAS_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+from validation.runner import single_threaded_blas
 
 
 @dataclass(frozen=True)
@@ -76,21 +72,6 @@ def map_chunk(angles_deg: np.ndarray, theory: str, modes: int) -> np.ndarray:
     return analytic.sweep(three_link(), np.asarray(angles_deg, float), theory=theory, modes=modes)
 
 
-@contextmanager
-def _one_blas_thread_environment() -> Iterator[None]:
-    # Spawned workers read these at start-up, before numpy loads its BLAS.
-    saved = {n: os.environ.get(n) for n in _BLAS_VARIABLES}
-    os.environ.update({n: "1" for n in _BLAS_VARIABLES})
-    try:
-        yield
-    finally:
-        for n, v in saved.items():
-            if v is None:
-                os.environ.pop(n, None)
-            else:
-                os.environ[n] = v
-
-
 def _parallel_map(
     pool: ProcessPoolExecutor, postures: np.ndarray, config: SweepConfig
 ) -> np.ndarray:
@@ -116,7 +97,7 @@ def measure(config: SweepConfig) -> dict[str, Any]:
     postures = grid(config.angles_deg)
     n = len(postures)
     start = time.perf_counter()
-    with _one_blas_thread_environment():
+    with single_threaded_blas():
         pool = ProcessPoolExecutor(
             max_workers=config.jobs, mp_context=multiprocessing.get_context("spawn")
         )

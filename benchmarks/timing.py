@@ -121,6 +121,13 @@ def time_call(fn: Callable[[], Any], *, repeats: int, warmup: int = 1) -> tuple[
     return Timing.of(samples), out
 
 
+def median_call(fn: Callable[[], Any], *, repeats: int) -> tuple[float, Any]:
+    """Median wall time (s) of ``repeats`` timed calls of ``fn()`` after one warm-up, and what
+    the last call returned (:func:`time_call` without the spread)."""
+    timing, out = time_call(fn, repeats=repeats)
+    return timing.median_s, out
+
+
 def repeats_for(first_s: float, *, budget_s: float, least: int, most: int) -> int:
     """How many timed calls fit in ``budget_s`` for a call that took ``first_s``, in [least, most].
 

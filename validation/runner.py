@@ -128,11 +128,19 @@ def _quiet_worker() -> None:
     sys.stdout = open(os.devnull, "w")  # lives as long as the worker
 
 
+#: The environment variables that set the BLAS thread count of a process at its start-up.
+BLAS_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
 @contextmanager
-def _single_threaded_blas() -> Iterator[None]:
-    # Each worker already has a core of its own; BLAS threads on top would oversubscribe the
-    # two cores. Workers are spawned, so they read these variables at start-up.
-    names = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+def single_threaded_blas() -> Iterator[None]:
+    """Within: processes started (spawned) get one BLAS thread each.
+
+    Each worker of a pool already has a core of its own; BLAS threads on top would
+    oversubscribe the cores. Spawned workers read these variables at start-up, before numpy
+    loads its BLAS; the environment is restored on exit.
+    """
+    names = BLAS_THREAD_VARIABLES
     saved = {n: os.environ.get(n) for n in names}
     os.environ.update({n: "1" for n in names})
     try:
@@ -197,7 +205,7 @@ def pool_runner(
     cache: dict[SolveTask, Outcome] = {}
     executor: ProcessPoolExecutor | None = None
     if jobs > 1:
-        with _single_threaded_blas():
+        with single_threaded_blas():
             executor = ProcessPoolExecutor(
                 max_workers=jobs,
                 mp_context=multiprocessing.get_context("spawn"),
@@ -220,7 +228,7 @@ def pool_runner(
 
     try:
         if executor is not None:
-            with _single_threaded_blas():
+            with single_threaded_blas():
                 # spawn the workers now, while the environment says one BLAS thread
                 list(executor.map(int, range(jobs)))
         yield run
