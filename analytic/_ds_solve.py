@@ -37,7 +37,7 @@ from analytic._ds_members import (
     MemberEval,
     count_result,
     evaluate_members,
-    off_count_jumps,
+    members_for_count,
 )
 from analytic._ds_ritz import DOFS_PER_MODE, ChainSpec, estimates
 from analytic._ds_structure import (
@@ -397,22 +397,20 @@ class Counter:
         self.batches = 0
         self.frequencies = 0
 
-    def _chain(self, omega, post, mask, members: MemberEval) -> dict:
-        use = members.near if mask is None else mask
-        s, sign, logabs, _, _ = factor(self.ps.chain, omega, members, use, posture=post)
-        return count_result(members, use, s, sign, logabs)
-
     def _run(self, omega, post, mask, refine: bool) -> dict:
-        if not refine:
-            # J, not f, is wanted: no count on a jump of a member's count
-            omega = off_count_jumps(self.plan.table, omega)
-        members = evaluate_members(self.plan.table, omega)
-        if refine and self.dense:
+        table = self.plan.table
+        if refine:
+            # f, not J, is wanted: the trial frequencies stay where they are
+            members = evaluate_members(table, omega)
             use = members.near if mask is None else mask
+        else:
+            omega, members, use = members_for_count(table, omega, mask)
+        if refine and self.dense:
             out = dense_determinant(self.ps, members, omega, post, use)
             out["near"] = members.near
             return out
-        return self._chain(omega, post, mask, members)
+        s, sign, logabs, _, _ = factor(self.ps.chain, omega, members, use, posture=post)
+        return count_result(members, use, s, sign, logabs)
 
     def __call__(
         self,

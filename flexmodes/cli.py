@@ -12,6 +12,8 @@ import math
 import sys
 from collections.abc import Sequence
 
+from numpy.linalg import LinAlgError
+
 from flexmodes.cases import load_case
 from flexmodes.errors import CaseError, SolverError
 from flexmodes.model import THEORIES
@@ -188,8 +190,6 @@ def _solve(args: argparse.Namespace) -> int:
     except (SolverError, CaseError):
         raise
     except ValueError as exc:
-        from numpy.linalg import LinAlgError
-
         if isinstance(exc, LinAlgError):
             # a ValueError to numpy, but a breakdown of the solver, not bad input
             raise SolverError(args.solver, f"numerical breakdown: {exc}") from exc
