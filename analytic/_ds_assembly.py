@@ -141,17 +141,6 @@ def dof_map_of(plan: Plan, ps: Postures, p: int) -> DofMap:
     )
 
 
-def _diagonal(dofs: DofMap, omega: np.ndarray) -> np.ndarray:
-    """The diagonal of :func:`assemble_hat` without assembling (O(n N)), shape (m, N)."""
-    local = evaluate_members(dofs.table, omega).local_rel  # (m, n, 6, 6)
-    g = dofs.gather_rel  # (n, 6, N)
-    s = dofs.scale
-    out = np.einsum("iaj,miab,ibj->mj", g, local, g, optimize=True)
-    out += np.diag(dofs.springs * s[:, None] * s[None, :])[None, :]
-    out -= (omega**2)[:, None] * np.diag(dofs.bodies * s[:, None] * s[None, :])[None, :]
-    return out
-
-
 def apply_hat(dofs: DofMap, local: np.ndarray, omega: np.ndarray, q_hat: np.ndarray) -> np.ndarray:
     """K_hat(omega) q_hat without assembling K_hat (O(n N) a vector).
 
