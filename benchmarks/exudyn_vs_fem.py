@@ -11,7 +11,7 @@ n_dof). Times are medians of repeated runs after a warm-up.
 Default mesh: for every bundled case (cases/*.toml), both theories, the file's posture,
 theta_2 .. theta_n = 0, 45, 90 deg for the multi-link ones and (45, 90), (90, -90) for the
 three-link arm, the largest relative error of the first 10 frequencies at the default mesh
-against the exact solver (``validation.solvers.solve(..., solver="analytic")``), beside the
+against the exact solver (``flexmodes.solvers.solve(..., solver="analytic")``), beside the
 error of the former fixed mesh of 112 elements a link, the estimated rounding noise and the
 cost of the pre-solve (see :func:`default_mesh_study`).
 
@@ -32,7 +32,7 @@ from benchmarks.timing import median_call
 from fem import exudyn_model as em
 from flexmodes.cases import load_case
 from flexmodes.model import Manipulator
-from validation.solvers import solve as solve_with
+from flexmodes.solvers import solve as solve_with
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
 CASE = CASES / "three_link_industrial.toml"

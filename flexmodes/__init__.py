@@ -6,7 +6,7 @@ command line (:mod:`flexmodes.cli`).
 """
 
 from flexmodes.cases import load_case, loads_case, parse_case
-from flexmodes.errors import CaseError, SolverError
+from flexmodes.errors import AccuracyWarning, CaseError, SolverError
 from flexmodes.model import (
     STATIONS_PER_LINK,
     THEORIES,
@@ -21,13 +21,15 @@ from flexmodes.model import (
     Tube,
     stations,
 )
-from flexmodes.results import ModalResult, make_result
+from flexmodes.results import Accuracy, ModalResult, make_result
 
 __version__ = "0.1.0"
 
 __all__ = [
     "STATIONS_PER_LINK",
     "THEORIES",
+    "Accuracy",
+    "AccuracyWarning",
     "Box",
     "CaseError",
     "Circle",

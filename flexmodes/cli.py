@@ -10,12 +10,13 @@ import argparse
 import json
 import math
 import sys
+import warnings
 from collections.abc import Sequence
 
 from numpy.linalg import LinAlgError
 
 from flexmodes.cases import load_case
-from flexmodes.errors import CaseError, SolverError
+from flexmodes.errors import AccuracyWarning, CaseError, SolverError
 from flexmodes.model import THEORIES
 from flexmodes.results import SOLVERS, ModalResult
 
@@ -121,8 +122,10 @@ def _table(result: ModalResult) -> str:
     lines = [
         f"{result.case}: solver {result.solver}, theory {result.theory}, "
         f"angles {', '.join(f'{a:g}' for a in result.angles_deg)} deg",
-        f"{'mode':>4}  {'frequency (Hz)':>18}  {'kind':<8}  {'axial share':>11}",
+        f"{'mode':>4}  {'frequency (Hz)':>18}  {'kind':<8}  {'axial share':>11}"
+        + ("  est. rel. error" if result.accuracy is not None else ""),
     ]
+    errors = None if result.accuracy is None else result.accuracy.frequency_error
     fractions = result.axial_energy_fraction
     for i, f in enumerate(result.frequencies_hz):
         share = math.nan if fractions is None else float(fractions[i])
@@ -133,13 +136,25 @@ def _table(result: ModalResult) -> str:
         else:
             kind = "axial" if share > 0.5 else "bending"
             share_text = f"{100 * share:.3g} %"
-        lines.append(f"{i + 1:>4}  {f:>18.10g}  {kind:<8}  {share_text:>11}")
+        row = f"{i + 1:>4}  {f:>18.10g}  {kind:<8}  {share_text:>11}"
+        if errors is not None:
+            row += f"  {_error_text(float(errors[i])):>16}"
+        lines.append(row)
     lines.append(f"({result.elapsed_s * 1e3:.1f} ms)")
     return "\n".join(lines)
 
 
+def _error_text(value: float) -> str:
+    """An error estimate for the table: round-off shown as a bound, not as data."""
+    if math.isnan(value):
+        return "-"
+    if value < 1e-12:
+        return "< 1e-12"
+    return f"{value:.1e}"
+
+
 def _solve(args: argparse.Namespace) -> int:
-    from validation.solvers import solve
+    from flexmodes.solvers import solve
 
     manipulator = load_case(args.case)
     if args.angles is not None:
@@ -179,14 +194,16 @@ def _solve(args: argparse.Namespace) -> int:
                     "a number in (0, 1] in the section or the link, for the timoshenko theory",
                 )
     try:
-        result = solve(
-            manipulator,
-            solver=args.solver,
-            theory=args.theory,
-            modes=args.modes,
-            elements=args.elements,
-            method=args.method,
-        )
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", AccuracyWarning)
+            result = solve(
+                manipulator,
+                solver=args.solver,
+                theory=args.theory,
+                modes=args.modes,
+                elements=args.elements,
+                method=args.method,
+            )
     except (SolverError, CaseError):
         raise
     except ValueError as exc:
@@ -197,6 +214,11 @@ def _solve(args: argparse.Namespace) -> int:
         raise CaseError("<command line>", "options", str(exc), "what the solver accepts") from None
     except Exception as exc:  # a bug or a numerical breakdown: still no traceback for users
         raise SolverError(args.solver, f"unexpected {type(exc).__name__}: {exc}") from exc
+    for w in caught:
+        if issubclass(w.category, AccuracyWarning):
+            print(f"flexmodes: warning: {w.message}", file=sys.stderr)
+        else:
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
     if args.json:
         print(json.dumps(result.to_dict(include_shapes=args.shapes), allow_nan=False))
     else:

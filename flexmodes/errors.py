@@ -1,4 +1,5 @@
-"""The errors flexmodes raises on purpose: bad input, and a solver that failed."""
+"""The errors flexmodes raises on purpose (bad input, a solver that failed) and its warning
+(a solver that delivered, but not to the accuracy it promises)."""
 
 from __future__ import annotations
 
@@ -47,4 +48,34 @@ class SolverError(RuntimeError):
         self.mode = mode
         self.reason = reason
         at = f" (mode {mode})" if mode is not None else ""
+        super().__init__(f"solver {solver}{at}: {reason}")
+
+
+class AccuracyWarning(UserWarning):
+    """A solver delivered, but its estimate of a mode's error exceeds what it promises.
+
+    Issued with :func:`warnings.warn` by the solvers (which never print); the command line
+    shows each on standard error, and the result's :class:`~flexmodes.results.Accuracy`
+    carries the same text.
+
+    Parameters
+    ----------
+    solver : str
+        ``"analytic"``, ``"fem"`` or ``"exudyn"``.
+    reason : str
+        What is wrong and what to do (more elements, the exact solver, ...).
+    modes : sequence of int, optional
+        1-based numbers of the modes concerned.
+    """
+
+    def __init__(self, solver: str, reason: str, modes: tuple[int, ...] = ()) -> None:
+        self.solver = solver
+        self.reason = reason
+        self.modes = tuple(int(m) for m in modes)
+        if not self.modes:
+            at = ""
+        elif len(self.modes) == 1:
+            at = f" (mode {self.modes[0]})"
+        else:
+            at = f" (modes {', '.join(str(m) for m in self.modes)})"
         super().__init__(f"solver {solver}{at}: {reason}")

@@ -23,6 +23,81 @@ SCHEMA = "flexmodes.result/1"
 SOLVERS: tuple[str, ...] = ("analytic", "fem", "exudyn")
 
 
+@dataclass(frozen=True)
+class Accuracy:
+    """What a solver states about the accuracy of each frequency it returns.
+
+    Every solver fills one: the exact solver from its root brackets and the conditioning of
+    its determinant, the discretisations from their eigen residuals and discretisation error
+    estimates. A solver whose estimate exceeds what it promises says so here (``warnings``)
+    and with a :class:`~flexmodes.errors.AccuracyWarning`; it never returns silently wrong.
+
+    Attributes
+    ----------
+    promised : float
+        The relative frequency accuracy the solver promises for this request (e.g. 1e-6 for
+        fem at its default mesh), dimensionless.
+    frequency_error : ndarray, shape (m,)
+        Estimated relative error |f - f_exact| / f_exact of each frequency (absolute error
+        over the first elastic frequency for a rigid-body mode); NaN where nothing is known.
+    backward_error : ndarray, shape (m,), optional
+        Normwise backward error of each eigenpair of a discretisation,
+        ||K phi - lambda M phi|| / ((||K|| + |lambda| ||M||) ||phi||); None for the exact
+        solver.
+    warnings : tuple of str
+        One line per broken promise, naming the mode, the estimate and what to do.
+    """
+
+    promised: float
+    frequency_error: np.ndarray
+    backward_error: np.ndarray | None = None
+    warnings: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        fe = np.array(self.frequency_error, dtype=float).reshape(-1)
+        fe.setflags(write=False)
+        object.__setattr__(self, "frequency_error", fe)
+        if self.backward_error is not None:
+            be = np.array(self.backward_error, dtype=float).reshape(fe.shape)
+            be.setflags(write=False)
+            object.__setattr__(self, "backward_error", be)
+        object.__setattr__(self, "promised", float(self.promised))
+        object.__setattr__(self, "warnings", tuple(str(w) for w in self.warnings))
+
+    @property
+    def met(self) -> bool:
+        """True when no frequency's estimated error exceeds :attr:`promised`."""
+        fe = self.frequency_error
+        return not bool(np.any(fe[np.isfinite(fe)] > self.promised)) and not self.warnings
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``accuracy`` object of the JSON document."""
+        return {
+            "promised_rtol": self.promised,
+            "frequency_error": _jsonable(self.frequency_error),
+            "backward_error": (
+                None if self.backward_error is None else _jsonable(self.backward_error)
+            ),
+            "met": self.met,
+            "warnings": list(self.warnings),
+        }
+
+    @classmethod
+    def from_dict(cls, doc: Mapping[str, Any]) -> Accuracy:
+        """Rebuild from :meth:`to_dict` output (JSON nulls become NaN)."""
+
+        def floats(v: Any) -> np.ndarray:
+            return np.array([math.nan if x is None else x for x in v], dtype=float)
+
+        be = doc.get("backward_error")
+        return cls(
+            promised=float(doc["promised_rtol"]),
+            frequency_error=floats(doc["frequency_error"]),
+            backward_error=None if be is None else floats(be),
+            warnings=tuple(doc.get("warnings", ())),
+        )
+
+
 def normalise_shapes(shapes: np.ndarray) -> np.ndarray:
     """Scale each mode so that its largest displacement magnitude is 1.
 
@@ -81,6 +156,8 @@ class ModalResult:
         a rigid-body mode.
     details : Mapping
         Solver-specific metadata (method, mesh, residuals, multiplicities, ...), JSON-able.
+    accuracy : Accuracy, optional
+        The solver's statement of each frequency's accuracy (see :class:`Accuracy`).
     """
 
     case: str
@@ -94,6 +171,7 @@ class ModalResult:
     elapsed_s: float = 0.0
     axial_energy_fraction: np.ndarray | None = None
     details: Mapping[str, Any] = field(default_factory=dict)
+    accuracy: Accuracy | None = None
 
     def __post_init__(self) -> None:
         if self.solver not in SOLVERS:
@@ -120,6 +198,11 @@ class ModalResult:
             a.setflags(write=False)
             object.__setattr__(self, "axial_energy_fraction", a)
         object.__setattr__(self, "details", MappingProxyType(dict(self.details)))
+        if self.accuracy is not None and len(self.accuracy.frequency_error) != len(f):
+            raise ValueError(
+                f"accuracy.frequency_error must have one entry per mode ({len(f)}); got "
+                f"{len(self.accuracy.frequency_error)}"
+            )
 
     def __reduce__(self):
         # the read-only details proxy does not pickle; rebuild from plain fields (process pools)
@@ -166,6 +249,8 @@ class ModalResult:
                 for f, shape in zip(self.frequencies_hz, self.shapes, strict=True)
             ]
         doc["elapsed_s"] = float(self.elapsed_s)
+        if self.accuracy is not None:
+            doc["accuracy"] = self.accuracy.to_dict()
         doc["details"] = _jsonable(dict(self.details))
         return doc
 
@@ -189,6 +274,7 @@ class ModalResult:
             shapes=np.array([m["displacement"] for m in modes], dtype=float),
             elapsed_s=float(doc.get("elapsed_s", 0.0)),
             details=doc.get("details", {}),
+            accuracy=Accuracy.from_dict(doc["accuracy"]) if doc.get("accuracy") else None,
         )
 
 
@@ -222,6 +308,7 @@ def make_result(
     elapsed_s: float,
     axial_energy_fraction: np.ndarray | None = None,
     details: Mapping[str, Any] | None = None,
+    accuracy: Accuracy | None = None,
 ) -> ModalResult:
     """Build a :class:`ModalResult` from local displacements at the common stations.
 
@@ -236,6 +323,7 @@ def make_result(
     elapsed_s : float
     axial_energy_fraction : ndarray, shape (m,), optional
     details : Mapping, optional
+    accuracy : Accuracy, optional
     """
     st = stations(manipulator)
     shapes = st.to_global(np.asarray(u_local, float), np.asarray(v_local, float))
@@ -251,4 +339,5 @@ def make_result(
         elapsed_s=elapsed_s,
         axial_energy_fraction=axial_energy_fraction,
         details=details or {},
+        accuracy=accuracy,
     )

@@ -21,12 +21,12 @@ from dataclasses import dataclass
 from flexmodes.errors import SolverError
 from flexmodes.model import Manipulator
 from flexmodes.results import ModalResult
-from validation.solvers import solve
+from flexmodes.solvers import solve
 
 
 @dataclass(frozen=True)
 class SolveTask:
-    """One call of :func:`validation.solvers.solve` (hashable: it is its own cache key).
+    """One call of :func:`flexmodes.solvers.solve` (hashable: it is its own cache key).
 
     Attributes
     ----------

@@ -13,7 +13,7 @@ import fem
 from flexmodes.cases import load_case
 from flexmodes.errors import SolverError
 from flexmodes.model import STATIONS_PER_LINK
-from validation.solvers import solve as dispatch
+from flexmodes.solvers import solve as dispatch
 
 CASES = Path(__file__).resolve().parents[2] / "cases"
 

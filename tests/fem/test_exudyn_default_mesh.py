@@ -1,6 +1,6 @@
 """The default mesh of the exudyn models: its rule, and its accuracy on every bundled case.
 
-The reference is the exact solver (``validation.solvers.solve(..., solver="analytic")``, the
+The reference is the exact solver (``flexmodes.solvers.solve(..., solver="analytic")``, the
 dynamic-stiffness method refined to near machine precision), which is what a user compares
 ``--solver exudyn`` against. The issue's requirement: the first 10 frequencies of every
 bundled case (cases/*.toml), both theories, within 1e-5 of converged at the default mesh;
@@ -22,7 +22,7 @@ from fem import exudyn_model as em
 from flexmodes.cases import load_case
 from flexmodes.model import Manipulator
 from flexmodes.results import ModalResult
-from validation.solvers import solve as solve_with
+from flexmodes.solvers import solve as solve_with
 
 CASES = Path(__file__).resolve().parents[2] / "cases"
 THEORIES = ("timoshenko", "euler-bernoulli")

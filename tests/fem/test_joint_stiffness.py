@@ -2,7 +2,7 @@
 
 k_T runs from 1e2 to 1e11 N m/rad, up to ~1e12 E I / L for the paper's two-link arm. The
 reference is the exact solver's paper method, reached as an outside reference through the
-harness dispatch (``validation.solvers.solve(..., solver="analytic", method="paper")``; fem
+harness dispatch (``flexmodes.solvers.solve(..., solver="analytic", method="paper")``; fem
 itself never imports analytic). The stiff end is also checked against the rigid joint, which it
 must approach as 1 / k_T, and the small meshes of the dense eigen path are checked on their own
 (residuals, dense against sparse, the shift), since the exact solver cannot judge a coarse mesh.
@@ -19,7 +19,7 @@ import fem
 from fem.spectrum import DENSE_MAX_DOF
 from flexmodes.cases import load_case
 from flexmodes.model import Manipulator
-from validation.solvers import solve as dispatch
+from flexmodes.solvers import solve as dispatch
 
 CASES = Path(__file__).resolve().parents[2] / "cases"
 THEORIES = ["timoshenko", "euler-bernoulli", "inextensible"]

@@ -109,13 +109,41 @@ def test_a_linear_algebra_breakdown_is_a_solver_failure(
     "options") but the solver failing (exit 1, named)."""
     import numpy as np
 
-    import validation.solvers
+    import flexmodes.solvers
     from flexmodes.cli import main
 
     def broken(*args, **kwargs):
         raise np.linalg.LinAlgError("Singular matrix")
 
-    monkeypatch.setattr(validation.solvers, "solve", broken)
+    monkeypatch.setattr(flexmodes.solvers, "solve", broken)
     assert main(["solve", str(THREE)]) == 1
     err = capsys.readouterr().err
     assert "analytic" in err and "Singular matrix" in err and "options" not in err
+
+
+def test_an_accuracy_warning_is_one_line_on_stderr_and_the_table_shows_the_estimate(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    """A solver that warns (it never prints) is shown as one line, exit 0, with the estimated
+    error as a column of the table."""
+    import dataclasses
+    import warnings
+
+    import flexmodes.solvers
+    from flexmodes.cli import main
+    from flexmodes.errors import AccuracyWarning
+    from flexmodes.results import Accuracy
+
+    real = flexmodes.solvers.solve
+
+    def warning_solver(*args, **kwargs):
+        result = real(*args, **kwargs)
+        warnings.warn(AccuracyWarning("fem", "estimated error 3e-4 > 1e-6", (2,)), stacklevel=1)
+        errors = [1e-13] * (result.n_modes - 1) + [3e-4]
+        return dataclasses.replace(result, accuracy=Accuracy(promised=1e-6, frequency_error=errors))
+
+    monkeypatch.setattr(flexmodes.solvers, "solve", warning_solver)
+    assert main(["solve", str(THREE), "--modes", "3"]) == 0
+    out = capsys.readouterr()
+    assert out.err.strip() == "flexmodes: warning: solver fem (mode 2): estimated error 3e-4 > 1e-6"
+    assert "est. rel. error" in out.out and "< 1e-12" in out.out and "3.0e-04" in out.out

@@ -111,3 +111,26 @@ def test_result_pickles_for_process_pools() -> None:
     assert dict(back.details)["method"] == "paper"
     with pytest.raises(TypeError):
         back.details["method"] = "x"  # type: ignore[index]
+
+
+def test_accuracy_round_trips_through_json_and_states_whether_it_is_met() -> None:
+    import dataclasses
+
+    from flexmodes.results import Accuracy
+
+    acc = Accuracy(
+        promised=1e-6,
+        frequency_error=[2e-8, np.nan],
+        backward_error=[1e-15, 3e-14],
+        warnings=(),
+    )
+    r = dataclasses.replace(_result(), accuracy=acc)
+    doc = json.loads(json.dumps(r.to_dict(include_shapes=True), allow_nan=False))
+    assert doc["accuracy"]["met"] is True and doc["accuracy"]["frequency_error"][1] is None
+    back = ModalResult.from_dict(doc)
+    np.testing.assert_array_equal(back.accuracy.frequency_error, acc.frequency_error)
+    np.testing.assert_array_equal(back.accuracy.backward_error, acc.backward_error)
+    worse = Accuracy(promised=1e-6, frequency_error=[2e-5, 0.0])
+    assert not worse.met and worse.backward_error is None
+    with pytest.raises(ValueError, match="one entry per mode"):
+        dataclasses.replace(_result(), accuracy=Accuracy(promised=1e-6, frequency_error=[0.0]))

@@ -1,7 +1,10 @@
-"""One entry point to the three solvers, each returning a :class:`ModalResult`.
+"""The solver registry: one entry point to the three solvers, each returning a
+:class:`~flexmodes.results.ModalResult`.
 
-The validation harness and the command line reach the solvers only through :func:`solve`, so
-that every comparison is a function of results and nothing else.
+The hub owns it, so that ``flexmodes solve`` and any user script reach every solver without
+the validation harness; each solver package is imported only when it is asked for. The
+harness and the command line reach the solvers only through :func:`solve`, so that every
+comparison is a function of results and nothing else.
 """
 
 from __future__ import annotations
