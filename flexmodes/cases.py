@@ -9,7 +9,6 @@ computation starts.
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -28,6 +27,7 @@ from flexmodes.model import (
     Section,
     Tube,
 )
+from flexmodes.tomlfile import parse_toml, read_toml
 
 _TOP_KEYS = ("name", "description", "material", "section", "links", "joints")
 _MATERIAL_KEYS = ("youngs_modulus", "poisson_ratio", "shear_modulus", "density")
@@ -292,11 +292,7 @@ def parse_case(doc: Mapping[str, Any], *, source: str = "<case>") -> Manipulator
 
 def loads_case(text: str, *, source: str = "<string>") -> Manipulator:
     """Parse a case from TOML text. See :func:`load_case`."""
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise CaseError(source, "", f"invalid TOML ({exc})", "a valid TOML document") from None
-    return parse_case(doc, source=source)
+    return parse_case(parse_toml(text, source=source, kind="case file"), source=source)
 
 
 def load_case(path: str | Path) -> Manipulator:
@@ -316,15 +312,4 @@ def load_case(path: str | Path) -> Manipulator:
     CaseError
         If the file cannot be read, is not valid TOML, or breaks the format.
     """
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise CaseError(
-            str(p), "", "no such file", "the path of a readable TOML case file"
-        ) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise CaseError(
-            str(p), "", f"an unreadable file ({exc})", "a readable UTF-8 TOML case file"
-        ) from None
-    return loads_case(text, source=str(p))
+    return parse_case(read_toml(path, kind="case file"), source=str(Path(path)))

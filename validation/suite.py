@@ -55,7 +55,6 @@ from __future__ import annotations
 
 import math
 import time
-import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -65,6 +64,7 @@ from flexmodes.cases import load_case
 from flexmodes.errors import CaseError
 from flexmodes.model import THEORIES, Manipulator
 from flexmodes.results import SOLVERS
+from flexmodes.tomlfile import read_toml
 from validation.runner import Failure, Runner, serial_runner
 from validation.study import (
     Candidate,
@@ -330,10 +330,7 @@ def load_suite(name_or_path: str | Path) -> Suite:
             "no such study file",
             f"a bundled suite ({', '.join(bundled)}) or the path of a study file",
         )
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise CaseError(str(path), "", f"invalid TOML ({exc})", "a TOML study file") from None
+    doc = read_toml(path, kind="study file")
     return parse_suite(doc, source=str(path), folder=path.parent)
 
 
