@@ -58,8 +58,15 @@ def _build_parser() -> argparse.ArgumentParser:
         "manipulators: exact, finite elements and exudyn, cross-validated.",
     )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for add in (_add_solve, _add_report):
+        add(sub)
+    return parser
+
+
+def _add_solve(sub: argparse._SubParsersAction) -> None:
     s = sub.add_parser("solve", help="natural frequencies (and mode shapes) of one case file")
-    s.add_argument("case", help="a TOML case file (see shared/CASE_FORMAT.md)")
+    s.set_defaults(handler=_solve)
+    s.add_argument("case", help="a TOML case file (format: docs/CASE_FORMAT.md)")
     s.add_argument("--solver", choices=SOLVERS, default="analytic")
     s.add_argument("--theory", choices=THEORIES, default="timoshenko")
     s.add_argument(
@@ -91,10 +98,14 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--json", action="store_true", help="print one JSON document")
     s.add_argument("--shapes", action="store_true", help="include mode shapes in the JSON")
+
+
+def _add_report(sub: argparse._SubParsersAction) -> None:
     r = sub.add_parser(
         "report",
         help="run a suite of validation studies and write its report (HTML, Markdown, data)",
     )
+    r.set_defaults(handler=_report)
     r.add_argument(
         "--suite",
         default="default",
@@ -115,7 +126,6 @@ def _build_parser() -> argparse.ArgumentParser:
         help="worker processes (default: every available core)",
     )
     r.add_argument("--no-progress", action="store_true", help="no progress bar on standard error")
-    return parser
 
 
 def _table(result: ModalResult) -> str:
@@ -226,18 +236,20 @@ def _solve(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _report(args: argparse.Namespace) -> int:
+    # the harness is imported only here: the command line is the one layer above it
+    from validation.command import report_command
+
+    return report_command(
+        suite=args.suite, out=args.out, jobs=args.jobs, progress=not args.no_progress
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     args = _build_parser().parse_args(argv)
     try:
-        if args.command == "solve":
-            return _solve(args)
-        if args.command == "report":
-            from validation.command import report_command
-
-            return report_command(
-                suite=args.suite, out=args.out, jobs=args.jobs, progress=not args.no_progress
-            )
+        return args.handler(args)
     except CaseError as exc:
         print(f"flexmodes: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
@@ -248,7 +260,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         # the reader went away (`flexmodes solve ... | head`): not an error of ours
         sys.stderr.close()
         return EXIT_OK
-    raise AssertionError(f"unhandled command {args.command!r}")  # pragma: no cover
 
 
 if __name__ == "__main__":  # pragma: no cover
