@@ -2,9 +2,12 @@
 
 Public entry points:
 
-- :func:`solve` (manipulator, theory, modes, elements) -> :class:`~flexmodes.results.ModalResult`
-- :func:`assemble` -> :class:`FemModel` (sparse K and M, DOF maps)
-- :func:`eigen` (model, modes) -> :class:`EigenSolution`
+- :func:`solve` (manipulator, theory, modes, elements) -> :class:`~flexmodes.results.ModalResult`,
+  with its accuracy statement (:mod:`fem.modal`)
+- :func:`assemble` -> :class:`FemModel` (sparse K and M, DOF maps; :mod:`fem.assembly`)
+- :func:`eigen` (model, modes) -> :class:`EigenSolution` (:mod:`fem.spectrum`)
+- :func:`default_mesh` and the elements' error law (:mod:`fem.mesh`)
+- :func:`memory_estimate` (manipulator, theory, modes, elements) -> estimated peak bytes
 
 This package never imports ``analytic`` (the exact solver it is checked against), and imports
 exudyn only in :mod:`fem.exudyn_model`.
@@ -12,17 +15,20 @@ exudyn only in :mod:`fem.exudyn_model`.
 
 from fem.assembly import FemModel, LinkMesh, assemble
 from fem.elements import ElementMatrices, element_matrices
-from fem.modal import DEFAULT_ELEMENTS, axial_energy_fraction, local_displacements, solve
+from fem.mesh import ERROR_CONSTANT, default_mesh
+from fem.modal import PROMISED_RTOL, axial_energy_fraction, local_displacements, solve
 from fem.spectrum import EigenSolution, eigen
 
 __all__ = [
-    "DEFAULT_ELEMENTS",
+    "ERROR_CONSTANT",
+    "PROMISED_RTOL",
     "EigenSolution",
     "ElementMatrices",
     "FemModel",
     "LinkMesh",
     "assemble",
     "axial_energy_fraction",
+    "default_mesh",
     "eigen",
     "element_matrices",
     "local_displacements",

@@ -1,47 +1,60 @@
-"""Assembly of the sparse stiffness and mass matrices of a manipulator.
+"""Assembly of the sparse stiffness and mass matrices of a manipulator, in coordinates relative
+to each link's rigid motion.
 
-Every element's ten local DOFs (see :mod:`fem.elements`) are a linear map of a few global
-DOFs: ``local = transform @ q[dofs]``. For the theories with axial dynamics the global DOFs of a
-node are (u, v, psi) in the global frame and ``transform`` is the rotation of the link; for the
-inextensible theory they are the local transverse displacement and the rotation of each node,
-and ``transform`` also carries the exact constraint that makes the axial displacement of a link
-one rigid translation. The element matrices in global DOFs are ``transform^T k transform``, all
-elements of a link at once; their COO triplets are summed into CSR matrices.
+Coordinates. Every link i carries a frame that moves rigidly with its proximal end O_i: its
+motion rho_i = (a_i, b_i, beta_i) is the axial and transverse translation of O_i in the link's
+own axes and the rotation of its first cross-section. The global DOFs of link i are the
+displacements of its nodes *relative to that frame* (the link is a cantilever clamped to its
+frame: the first node has no DOFs of its own) and the bubbles of its elements, plus, at a joint
+spring or a pin, the joint's twist delta_i. The local DOFs of an element (see
+:mod:`fem.elements`) are its relative DOFs plus the rigid field of the frame,
+``u = a, v = b + beta x, psi = beta``. The frames follow one another along the chain::
 
-Global DOFs are numbered node by node along the chain (the bubbles of an element between its
-nodes), so that K and M stay banded.
+    rho_1 = (0, 0, delta_1)                          (delta_1 = 0 at a clamped shoulder)
+    rho_{i+1} = Q(theta_{i+1}) (a_i + u_i(L), b_i + beta_i L_i + v_i(L), beta_i + psi_i(L))
+                + (0, 0, delta_{i+1})                (delta = 0 at a rigid joint)
 
-Joints: a rigid joint is one node shared by the two links. An elastic joint is one point with
-shared translations and two rotations, psi_before on the side of link i-1 and psi_after on the
-side of link i, joined by the spring k_T. The shoulder is clamped (u = v = psi = 0) or a spring
-k_T to the ground (u = v = 0). The body M_i, J_i sits on the last node of link i, on the rotation
-of link i's side.
+with Q(theta) the change from link i's axes to link i+1's and u_i(L), v_i(L), psi_i(L) the
+relative DOFs of link i's last node: each rho_i is a fixed combination (:attr:`LinkMesh.frame`)
+of the twists and last-node DOFs of the links before it.
 
-A joint spring of nonzero stiffness acts on one DOF alone: the shoulder's on psi itself, an
-elastic joint's on the relative rotation delta = psi_after - psi_before, which is the joint's
-second rotational DOF (master-slave: the first element of link i reads psi_after = psi_before +
-delta). Its energy is k_T delta^2 / 2, a diagonal entry. With the two absolute rotations as DOFs
-instead, K would carry the block k_T [[1, -1], [-1, 1]], with k_T h / (E I) up to ~1e10 in the
-joint sweeps, and every product, factorisation and energy that forms psi_after - psi_before
-would lose about log10(k_T h / (E I)) digits (a stiff joint's twist is ~1e-10 of its
-rotations). A pin (k_T = 0) keeps the absolute psi_after as its DOF: it has no spring to isolate.
+Why. An element's strain energy vanishes on rigid motions, so a link's stiffness acts on its
+relative DOFs only: K is block diagonal, one cantilever block per link and one 1 x 1 block
+k_T per joint spring, and no entry ever sums the stiffness of two links. In absolute nodal
+coordinates a stiff link's element matrices (E I / h^3, up to 1e10 times a soft neighbour's)
+share the DOFs of its rigid motion with the soft links, and the rounding of their sums
+(~1e-16 of the stiff entries) swamps what the soft links contribute there: a tube carrying a
+mass through a stiff arm (E I ratio 1e8) came out 12 % high, a soft link carrying a thick one
+drifted with refinement, and pinned arms met rigid-body eigenvalues of 4e-4 (rad/s)^2. Here a
+pin's twist has no stiffness at all, so the rigid-body modes are exactly the pins' twists
+(:mod:`fem.spectrum` deflates them), and each block keeps the conditioning of a lone
+cantilever. The price is in M: the rigid field couples each link's DOFs with the twists and
+last-node DOFs of every link before it (a few dense columns per link).
 
-Inextensible links (master-slave elimination, no penalty): with t(O_i) the translation of the
-joint O_i, every point of link i has the axial displacement U_i = e_i . t(O_i), and the distal
-node has t(O_{i+1}) = U_i e_i + w n_i, with w its own transverse DOF. Hence U_1 = 0 (the shoulder
-does not translate) and U_i = cos(theta_i) U_{i-1} + sin(theta_i) w(O_i): each U_i is a fixed
-combination of the transverse DOFs of the joints before it, for any posture, including a straight
-one (theta_i = 0 gives U_i = U_{i-1}). The transverse displacement of link i at O_i is
--sin(theta_i) U_{i-1} + cos(theta_i) w(O_i). The axial strain energy is identically zero on this
-subspace and is left out; the consistent axial mass summed over the link gives rho S L_i U_i^2 / 2,
-the rigid axial translation's kinetic energy.
+The change of coordinates from the absolute nodal DOFs is linear and invertible within the same
+finite-element space, so eigenvalues and modes are those of the usual assembly (conforming,
+upper bounds, h^4).
+
+Inextensible links: the relative axial displacement is zero at every node (the link does not
+stretch), so a link moves axially only with its frame, U_i = a_i for every point, and the
+nodes carry (v, psi) only. The axial strain energy is identically zero there; the consistent
+axial mass summed over the link gives rho S L_i a_i^2 / 2, the rigid axial translation's
+kinetic energy.
+
+Joint springs: a spring acts on the twist delta_i alone, k_T delta_i^2 / 2, a diagonal entry
+(never k_T [[1, -1], [-1, 1]] on two absolute rotations, whose difference would lose
+log10(k_T h / (E I)) digits). The body M_i, J_i sits on the last node of link i.
+
+Global DOFs are numbered link by link (a twist, then the nodes, each element's bubbles before
+its second node), so that K is banded.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import functools
+import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,7 +70,11 @@ from fem.elements import (
     shear_parameter,
     used_dofs,
 )
-from flexmodes.model import Joint, Manipulator, check_theory
+from flexmodes.model import Manipulator, check_theory
+
+#: Local slots of an element's nodal DOFs (u, v, psi at its first, then its second node).
+_NODE_A = (0, 1, 2)
+_NODE_B = (3, 4, 5)
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,10 +91,17 @@ class LinkMesh:
         Element length L_i / E, m.
     phi : float
         Shear parameter of its elements (0 unless Timoshenko).
-    dofs : ndarray of int, shape (E, g)
-        Global DOFs each element depends on; -1 marks a slot that is not a DOF (fixed or unused).
-    transform : ndarray, shape (E, 10, g)
-        Local DOFs of element e (see :mod:`fem.elements`) = ``transform[e] @ q[dofs[e]]``.
+    dofs : ndarray of int, shape (E, 10)
+        The global DOF of each local slot's displacement relative to the link's frame
+        (:mod:`fem.elements` order); -1 where there is none (the first node, unused bubbles,
+        the axial slots of an inextensible link).
+    frame_dofs : ndarray of int, shape (z,)
+        The global DOFs the frame motion rho_i depends on (twists and last-node DOFs of the
+        links before, and this link's own twist).
+    frame : ndarray, shape (3, z)
+        rho_i = (a_i, b_i, beta_i) = ``frame @ q[frame_dofs]`` (m, m, rad).
+    tip_dofs : ndarray of int, shape (3,)
+        Global DOFs of the relative (u, v, psi) of the last node; -1 where there is none.
     k_def : ndarray, shape (7, 7)
         Element stiffness in deformation coordinates (:func:`fem.elements.deformation`); the
         same for every element of the link.
@@ -90,22 +114,40 @@ class LinkMesh:
     h: float
     phi: float
     dofs: np.ndarray
-    transform: np.ndarray
-    k_def: np.ndarray | None = None
-    k_def_axial: np.ndarray | None = None
+    frame_dofs: np.ndarray
+    frame: np.ndarray
+    tip_dofs: np.ndarray
+    k_def: np.ndarray
+    k_def_axial: np.ndarray
 
     @functools.cached_property
-    def runs(self) -> np.ndarray:
-        """First element of each run of consecutive elements with the same ``transform``.
+    def starts(self) -> np.ndarray:
+        """Abscissa of each element's first node, m, shape (E,)."""
+        return self.h * np.arange(self.n_elements)
 
-        A link's elements share one transform but for the first (a joint spring's extra
-        rotation, or the inextensible link's joint motion), so there are one to three runs;
-        products with the transform are then a few dense products instead of E small ones.
+    def relative_dofs(self, vectors: np.ndarray, elements: np.ndarray | None = None) -> np.ndarray:
+        """Local element DOFs relative to the link's frame (zero in the slots without a DOF).
+
+        Parameters
+        ----------
+        vectors : ndarray, shape (N, m)
+        elements : ndarray of int, shape (P,), optional
+            Only these elements (default: all, in order).
+
+        Returns
+        -------
+        ndarray, shape (E, 10, m), or (P, 10, m) with ``elements``
         """
-        return transform_runs(self.transform)
+        dofs = self.dofs if elements is None else self.dofs[elements]
+        return _gather(np.asarray(vectors, float), dofs)
+
+    def frame_motion(self, vectors: np.ndarray) -> np.ndarray:
+        """rho_i = (a_i, b_i, beta_i) of each vector, shape (3, m)."""
+        vectors = np.asarray(vectors, float)
+        return self.frame @ vectors[self.frame_dofs]
 
     def local_dofs(self, vectors: np.ndarray, elements: np.ndarray | None = None) -> np.ndarray:
-        """Local element DOFs of global DOF vectors.
+        """Local element DOFs (in the link's axes, absolute) of global DOF vectors.
 
         Parameters
         ----------
@@ -118,31 +160,13 @@ class LinkMesh:
         -------
         ndarray, shape (E, 10, m), or (P, 10, m) with ``elements``
         """
-        vectors = np.asarray(vectors, float)
-        if elements is not None:
-            dofs = self.dofs[elements]
-            gathered = _gather(vectors, dofs)
-            return np.einsum("pag,pgm->pam", self.transform[elements], gathered)
-        gathered = _gather(vectors, self.dofs)
-        out = np.empty((self.n_elements, self.transform.shape[1], vectors.shape[1]))
-        for start, stop in _run_bounds(self.runs, self.n_elements):
-            out[start:stop] = self.transform[start] @ gathered[start:stop]
-        return out
-
-    def transpose_action(self, forces: np.ndarray) -> np.ndarray:
-        """``transform[e]^T @ forces[e]`` of every element: local forces to its global DOFs.
-
-        Parameters
-        ----------
-        forces : ndarray, shape (E, 10, m)
-
-        Returns
-        -------
-        ndarray, shape (E, g, m)
-        """
-        out = np.empty((self.n_elements, self.transform.shape[2], forces.shape[2]))
-        for start, stop in _run_bounds(self.runs, self.n_elements):
-            out[start:stop] = self.transform[start].T @ forces[start:stop]
+        out = self.relative_dofs(vectors, elements)
+        a, b, beta = self.frame_motion(vectors)
+        x_a = self.starts if elements is None else self.starts[np.asarray(elements)]
+        for slots, x in ((_NODE_A, x_a), (_NODE_B, x_a + self.h)):
+            out[:, slots[0]] += a
+            out[:, slots[1]] += b + x[:, None] * beta
+            out[:, slots[2]] += beta
         return out
 
 
@@ -154,17 +178,28 @@ def _gather(vectors: np.ndarray, dofs: np.ndarray) -> np.ndarray:
     return out
 
 
-def transform_runs(transform: np.ndarray) -> np.ndarray:
-    """Indices where a run of equal consecutive matrices of ``transform`` (E, d, g) starts."""
-    if len(transform) <= 1:
-        return np.zeros(1, dtype=int)
-    change = np.any(transform[1:] != transform[:-1], axis=(1, 2))
-    return np.concatenate([[0], np.flatnonzero(change) + 1])
+def rigid_field(x_a: np.ndarray, h: float) -> np.ndarray:
+    """The local DOFs of the rigid motion rho = (a, b, beta) on elements starting at ``x_a``.
 
+    Parameters
+    ----------
+    x_a : ndarray, shape (E,)
+        Abscissa of each element's first node, m.
+    h : float
+        Element length, m.
 
-def _run_bounds(runs: np.ndarray, n: int) -> list[tuple[int, int]]:
-    stops = [*runs[1:].tolist(), n]
-    return list(zip(runs.tolist(), stops, strict=True))
+    Returns
+    -------
+    ndarray, shape (E, 10, 3)
+        ``local = G[e] @ rho``: u = a and v = b + beta x at both nodes, psi = beta; no bubbles.
+    """
+    g = np.zeros((len(x_a), N_LOCAL, 3))
+    for slots, x in ((_NODE_A, x_a), (_NODE_B, x_a + h)):
+        g[:, slots[0], 0] = 1.0
+        g[:, slots[1], 1] = 1.0
+        g[:, slots[1], 2] = x
+        g[:, slots[2], 2] = 1.0
+    return g
 
 
 @dataclass(frozen=True, eq=False)
@@ -175,43 +210,47 @@ class FemModel:
     ----------
     manipulator : Manipulator
     theory : str
-    elements : int
-        Elements per link.
+    elements : tuple of int
+        Elements on each link.
     axial : str
         Axial field of the elements, ``"quadratic"`` or ``"linear"``.
     stiffness : scipy.sparse.csr_matrix, shape (N, N)
-        K (N/m, N, N m entries), symmetric positive semi-definite.
+        K (N/m, N, N m entries), symmetric positive semi-definite, block diagonal (one block
+        a link, one 1 x 1 block a joint spring); the rows of a pin's twist are empty.
     mass : scipy.sparse.csr_matrix, shape (N, N)
         M (kg, kg m, kg m^2 entries), symmetric positive definite.
     axial_stiffness : scipy.sparse.csr_matrix, shape (N, N)
         The axial part of K (zero for the inextensible theory).
     links : tuple of LinkMesh
-    n_rigid : int
-        Rigid-body modes of the model: one per joint of stiffness 0.
     spring_dofs : ndarray of int, shape (s,)
-        The global DOF that is the twist of each joint spring of nonzero stiffness, in joint
-        order: psi of the first node for the shoulder, delta = psi_after - psi_before for a
-        joint between links (see the module docstring).
+        The twist delta of each joint spring of nonzero stiffness, in joint order.
     spring_stiffness : ndarray, shape (s,)
         Their k_T, N m/rad.
+    pin_dofs : ndarray of int, shape (r,)
+        The twist of each pin (k_T = 0), in joint order: each spans one rigid-body mode.
     """
 
     manipulator: Manipulator
     theory: str
-    elements: int
+    elements: tuple[int, ...]
     axial: str
     stiffness: sp.csr_matrix
     mass: sp.csr_matrix
     axial_stiffness: sp.csr_matrix
     links: tuple[LinkMesh, ...]
-    n_rigid: int
     spring_dofs: np.ndarray
     spring_stiffness: np.ndarray
+    pin_dofs: np.ndarray
 
     @property
     def n_dof(self) -> int:
         """Number of global degrees of freedom N."""
         return self.stiffness.shape[0]
+
+    @property
+    def n_rigid(self) -> int:
+        """Rigid-body modes of the model: one per pin (the mobility of the open chain)."""
+        return len(self.pin_dofs)
 
     def energy_matrix(self, vectors: np.ndarray, *, part: str = "total") -> np.ndarray:
         """``vectors^T K vectors``, evaluated element by element in deformation coordinates.
@@ -251,7 +290,7 @@ class FemModel:
         vectors = np.asarray(vectors, float)
         out = [np.zeros((vectors.shape[1], vectors.shape[1])) for _ in parts]
         for mesh in self.links:
-            d = deformation(mesh.local_dofs(vectors), mesh.h)
+            d = deformation(mesh.relative_dofs(vectors), mesh.h)
             for acc, part in zip(out, parts, strict=True):
                 k = mesh.k_def if part == "total" else mesh.k_def_axial
                 # sum_e d_e^T k d_e as one product of (m, 7E) and (7E, m) matrices
@@ -262,6 +301,28 @@ class FemModel:
             if part == "total":
                 acc += springs
         return tuple(0.5 * (acc + acc.T) for acc in out)
+
+    def link_energies(self, vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Twice the strain energy of each link in each vector, total and axial, N m.
+
+        Joint springs are left out.
+
+        Parameters
+        ----------
+        vectors : ndarray, shape (N, m)
+
+        Returns
+        -------
+        total, axial : ndarray, shape (n, m)
+        """
+        vectors = np.asarray(vectors, float)
+        total = np.empty((len(self.links), vectors.shape[1]))
+        axial = np.empty_like(total)
+        for i, mesh in enumerate(self.links):
+            d = deformation(mesh.relative_dofs(vectors), mesh.h)
+            total[i] = np.einsum("eam,ab,ebm->m", d, mesh.k_def, d)
+            axial[i] = np.einsum("eam,ab,ebm->m", d, mesh.k_def_axial, d)
+        return total, axial
 
     def stiffness_action(self, vectors: np.ndarray) -> np.ndarray:
         """``K @ vectors`` from element forces in deformation coordinates.
@@ -279,10 +340,10 @@ class FemModel:
         flat_index: list[np.ndarray] = []
         flat_value: list[np.ndarray] = []
         for mesh in self.links:
-            s = mesh.k_def @ deformation(mesh.local_dofs(vectors), mesh.h)
+            s = mesh.k_def @ deformation(mesh.relative_dofs(vectors), mesh.h)
             f = deformation_transpose(s, mesh.h)  # local nodal forces, (E, 10, m)
             flat_index.append(mesh.dofs.ravel())
-            flat_value.append(mesh.transpose_action(f).reshape(-1, m))
+            flat_value.append(f.reshape(-1, m))
         flat_index.append(self.spring_dofs)
         flat_value.append(self.spring_stiffness[:, None] * vectors[self.spring_dofs])
         index = np.concatenate(flat_index)
@@ -304,11 +365,11 @@ _INDEX = np.int32
 
 
 class _Triplets:
-    """COO triplets collected from blocks of element matrices.
+    """COO triplets collected from element matrices and dense coupling blocks.
 
-    Blocks shared by a run of elements are kept as (element DOFs, entry positions, values)
-    and written once into preallocated triplet arrays by :meth:`matrix`, so no intermediate
-    copy of the (millions of) triplets is made.
+    Element matrices shared by a run of elements are kept as (element DOFs, entry positions,
+    values) and written once into preallocated triplet arrays by :meth:`matrix`, so no
+    intermediate copy of the (millions of) triplets is made.
     """
 
     def __init__(self) -> None:
@@ -316,35 +377,24 @@ class _Triplets:
         # dofs[:, a], cols dofs[:, b]; or ("explicit", rows, cols, values)
         self.pieces: list[tuple] = []
 
-    def add(self, dofs: np.ndarray, transform: np.ndarray, local: np.ndarray) -> None:
-        """Add ``transform^T local transform`` of every element at its ``dofs``.
-
-        dofs (E, g), transform (E, d, g), local (E, d, d) or (1, d, d) for a matrix shared by
-        all E elements. A shared matrix is transformed once per run of equal transforms
-        (:func:`transform_runs`) instead of once per element.
-        """
+    def add_shared(self, dofs: np.ndarray, local: np.ndarray) -> None:
+        """Add the matrix ``local`` (g, g) of every element at its ``dofs`` (E, g)."""
         dofs = dofs.astype(_INDEX, copy=False)
-        if local.shape[0] != 1 or len(dofs) == 1:
-            self._add_blocks(dofs, np.swapaxes(transform, 1, 2) @ local @ transform)
-            return
         valid = dofs >= 0
-        # Runs of equal transforms that also agree on which slots are DOFs: within one, the
-        # block and the entries to keep are the same for every element.
-        runs = np.union1d(
-            transform_runs(transform),
-            np.flatnonzero(np.any(valid[1:] != valid[:-1], axis=1)) + 1,
-        )
-        for start, stop in _run_bounds(runs, len(dofs)):
-            t = transform[start : start + 1]
-            block = (np.swapaxes(t, 1, 2) @ local @ t)[0]
-            a, b = np.nonzero(block * np.outer(valid[start], valid[start]))
-            self.pieces.append(("shared", dofs[start:stop], a, b, block[a, b]))
+        # Runs of elements that agree on which slots are DOFs: within one, the entries to keep
+        # are the same for every element.
+        change = np.flatnonzero(np.any(valid[1:] != valid[:-1], axis=1)) + 1
+        bounds = [0, *change.tolist(), len(dofs)]
+        for start, stop in itertools.pairwise(bounds):
+            a, b = np.nonzero(local * np.outer(valid[start], valid[start]))
+            self.pieces.append(("shared", dofs[start:stop], a, b, local[a, b]))
 
-    def _add_blocks(self, dofs: np.ndarray, block: np.ndarray) -> None:
-        rows = np.broadcast_to(dofs[:, :, None], block.shape)
-        cols = np.broadcast_to(dofs[:, None, :], block.shape)
-        keep = (rows >= 0) & (cols >= 0) & (block != 0.0)
-        self.pieces.append(("explicit", rows[keep], cols[keep], block[keep]))
+    def add_block(self, rows: np.ndarray, cols: np.ndarray, block: np.ndarray) -> None:
+        """Add the dense ``block`` (len(rows), len(cols)) at ``rows`` x ``cols`` (-1 dropped)."""
+        r = np.broadcast_to(np.asarray(rows, _INDEX)[:, None], block.shape)
+        c = np.broadcast_to(np.asarray(cols, _INDEX)[None, :], block.shape)
+        keep = (r >= 0) & (c >= 0) & (block != 0.0)
+        self.pieces.append(("explicit", r[keep], c[keep], block[keep]))
 
     @staticmethod
     def _count(piece: tuple) -> int:
@@ -360,8 +410,6 @@ class _Triplets:
         cols = np.empty(total, dtype=_INDEX)
         vals = np.empty(total)
         pos = 0
-        # Triplets in the order added, element by element, entries row-major: the order of
-        # the duplicates' sums does not depend on how a block was stored.
         for piece in self.pieces:
             stop = pos + self._count(piece)
             if piece[0] == "shared":
@@ -374,34 +422,54 @@ class _Triplets:
                 _, rows[pos:stop], cols[pos:stop], vals[pos:stop] = piece
             pos = stop
         a = sp.coo_matrix((vals, (rows, cols)), shape=(n, n)).tocsr()
-        # transform^T k transform is symmetric up to the order of the sums: make it exact.
+        # The blocks are symmetric up to the order of the sums: make it exact.
         sym = (a + a.T).tocsr()
         sym.data *= 0.5
         return sym
 
 
-def check_elements(elements: int) -> int:
-    """Return ``elements`` if it is an integer >= 1, else raise ``ValueError``."""
-    if isinstance(elements, bool) or not isinstance(elements, int | np.integer) or elements < 1:
+def check_elements(elements: int | Sequence[int], n_links: int | None = None) -> tuple[int, ...]:
+    """Elements per link as a tuple, from one integer >= 1 or one per link; else ``ValueError``.
+
+    Parameters
+    ----------
+    elements : int or sequence of int
+    n_links : int, optional
+        Number of links; an integer is repeated that many times (default: one).
+    """
+
+    def bad(value: object) -> bool:
+        return isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1
+
+    n = 1 if n_links is None else n_links
+    if isinstance(elements, Sequence) and not isinstance(elements, str):
+        if len(elements) != n or any(bad(e) for e in elements):
+            raise ValueError(
+                f"elements must be an integer >= 1 or one such integer per link ({n}); "
+                f"got {elements!r}"
+            )
+        return tuple(int(e) for e in elements)
+    if bad(elements):
         raise ValueError(f"elements must be an integer >= 1 (elements per link); got {elements!r}")
-    return int(elements)
+    return (int(elements),) * n
 
 
 def assemble(
     manipulator: Manipulator,
     *,
     theory: str = "timoshenko",
-    elements: int,
+    elements: int | Sequence[int],
     axial: str = "quadratic",
 ) -> FemModel:
-    """Assemble the sparse K and M of ``manipulator`` with ``elements`` elements a link.
+    """Assemble the sparse K and M of ``manipulator``.
 
     Parameters
     ----------
     manipulator : Manipulator
     theory : {"timoshenko", "euler-bernoulli", "inextensible"}
-    elements : int
-        Elements per link, >= 1 (equal lengths on each link).
+    elements : int or sequence of int
+        Elements per link, >= 1 (equal lengths on each link): one number for every link, or
+        one a link.
     axial : {"quadratic", "linear"}
         Axial field of the elements; ``"linear"`` (the plain bar, O(h^2) in frequency) exists to
         show what the quadratic field buys. Ignored by the inextensible theory.
@@ -411,201 +479,130 @@ def assemble(
     FemModel
     """
     check_theory(theory)
-    ne = check_elements(elements)
+    counts = check_elements(elements, manipulator.n_links)
     if axial not in AXIAL_FIELDS:
         raise ValueError(f"axial must be one of {', '.join(AXIAL_FIELDS)}; got {axial!r}")
-    if theory == "inextensible":
-        meshes, n_dof = _inextensible_meshes(manipulator, ne)
-    else:
-        meshes, n_dof = _extensible_meshes(manipulator, ne, theory=theory, axial=axial)
+    used = used_dofs(theory, axial)
+    extensible = theory != "inextensible"
+    node_slots = np.array([0, 1, 2] if extensible else [1, 2])
+    bubbles = np.flatnonzero(used[6:]) + 6
 
     k_trip, m_trip, kax_trip = _Triplets(), _Triplets(), _Triplets()
-    with_kdef = []
-    for link, mesh in zip(manipulator.links, meshes, strict=True):
-        # The elements of a link are equal: one set of element matrices serves them all.
-        em = element_matrices(link, np.array([mesh.h]), theory=theory, axial=axial)
-        transform = mesh.transform
-        if theory == "inextensible":
-            # Zero on the constrained subspace (every node of the link has the same U).
-            k_link = em.bending_stiffness
-            k_axial = np.zeros_like(em.axial_stiffness)
-        else:
-            k_link = em.stiffness
-            k_axial = em.axial_stiffness
-            kax_trip.add(mesh.dofs, transform, k_axial)
-        k_trip.add(mesh.dofs, transform, k_link)
-        m_trip.add(mesh.dofs, transform, em.mass)
-        k_def = k_link[0][np.ix_(DEFORMATION_DOFS, DEFORMATION_DOFS)].copy()
-        k_def_axial = k_axial[0][np.ix_(DEFORMATION_DOFS, DEFORMATION_DOFS)].copy()
-        with_kdef.append(dataclasses.replace(mesh, k_def=k_def, k_def_axial=k_def_axial))
-        # The body at the distal end: translation and rotation of the last node of the link.
-        body = np.zeros((1, N_LOCAL, N_LOCAL))
-        body[0, [3, 4, 5], [3, 4, 5]] = (link.tip_mass, link.tip_mass, link.tip_inertia)
-        m_trip.add(mesh.dofs[-1:], transform[-1:], body)
+    meshes: list[LinkMesh] = []
+    spring_dofs: list[int] = []
+    spring_k: list[float] = []
+    pin_dofs: list[int] = []
+    counter = 0
+    # rho of the next link's frame before its own twist: (3, z) over the DOFs in `chain`
+    carried = np.zeros((3, 0))
+    chain: list[int] = []
+    for i, (link, joint) in enumerate(zip(manipulator.links, manipulator.joints, strict=True)):
+        ne = counts[i]
+        if not joint.is_rigid:
+            if joint.stiffness > 0.0:
+                spring_dofs.append(counter)
+                spring_k.append(float(joint.stiffness))
+            else:
+                pin_dofs.append(counter)
+            carried = np.hstack([carried, [[0.0], [0.0], [1.0]]])
+            chain.append(counter)
+            counter += 1
+        frame = carried
+        frame_dofs = np.array(chain, dtype=int)
 
-    meshes = with_kdef
-    # Joint springs, each on the one DOF that is its twist (psi at the shoulder, else delta).
-    sprung = [i for i, joint in enumerate(manipulator.joints) if _is_spring(joint)]
-    slot = _first_rotation_slot(theory)
-    spring_dofs = np.array([meshes[i].dofs[0, slot] for i in sprung], dtype=int)
-    spring_k = np.array([float(manipulator.joints[i].stiffness) for i in sprung])
-    k_trip.add(spring_dofs[:, None], np.ones((len(spring_dofs), 1, 1)), spring_k[:, None, None])
+        # Relative DOFs, element by element: its bubbles, then its second node.
+        per_element = len(bubbles) + len(node_slots)
+        base = counter + per_element * np.arange(ne)
+        counter += per_element * ne
+        nodes = np.full((ne + 1, 3), -1, dtype=int)  # relative (u, v, psi) of each node
+        nodes[1:, node_slots] = (base + len(bubbles))[:, None] + np.arange(len(node_slots))
+        dofs = np.full((ne, N_LOCAL), -1, dtype=int)
+        dofs[:, list(_NODE_A)] = nodes[:-1]
+        dofs[:, list(_NODE_B)] = nodes[1:]
+        dofs[:, bubbles] = base[:, None] + np.arange(len(bubbles))
 
+        h = link.length / ne
+        em = element_matrices(link, np.array([h]), theory=theory, axial=axial)
+        # Zero on the inextensible link's subspace anyway (no relative axial motion).
+        k_link = em.stiffness if extensible else em.bending_stiffness
+        k_axial = em.axial_stiffness if extensible else np.zeros_like(em.axial_stiffness)
+        k_trip.add_shared(dofs, k_link[0])
+        if extensible:
+            kax_trip.add_shared(dofs, k_axial[0])
+        mesh = LinkMesh(
+            length=link.length,
+            n_elements=ne,
+            h=h,
+            phi=float(shear_parameter(link, np.array(h), theory)),
+            dofs=dofs,
+            frame_dofs=frame_dofs,
+            frame=frame,
+            tip_dofs=nodes[-1],
+            k_def=k_link[0][np.ix_(DEFORMATION_DOFS, DEFORMATION_DOFS)].copy(),
+            k_def_axial=k_axial[0][np.ix_(DEFORMATION_DOFS, DEFORMATION_DOFS)].copy(),
+        )
+        meshes.append(mesh)
+        _add_link_mass(m_trip, mesh, em.mass[0], link.tip_mass, link.tip_inertia)
+
+        # The next frame: Q(theta) (a + u(L), b + beta L + v(L), beta + psi(L)).
+        c, s = math.cos(_next_angle(manipulator, i)), math.sin(_next_angle(manipulator, i))
+        q = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+        transport = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, link.length], [0.0, 0.0, 1.0]])
+        tip = nodes[-1][node_slots]
+        carried = np.hstack([q @ transport @ frame, q[:, node_slots]])
+        chain = [*chain, *tip.tolist()]
+
+    for dof, k in zip(spring_dofs, spring_k, strict=True):
+        k_trip.add_block(np.array([dof]), np.array([dof]), np.array([[k]]))
     return FemModel(
         manipulator=manipulator,
         theory=theory,
-        elements=ne,
+        elements=counts,
         axial=axial,
-        stiffness=k_trip.matrix(n_dof),
-        mass=m_trip.matrix(n_dof),
-        axial_stiffness=kax_trip.matrix(n_dof),
+        stiffness=k_trip.matrix(counter),
+        mass=m_trip.matrix(counter),
+        axial_stiffness=kax_trip.matrix(counter),
         links=tuple(meshes),
-        n_rigid=manipulator.n_pins,
-        spring_dofs=spring_dofs,
-        spring_stiffness=spring_k.astype(float),
+        spring_dofs=np.array(spring_dofs, dtype=int),
+        spring_stiffness=np.array(spring_k, dtype=float),
+        pin_dofs=np.array(pin_dofs, dtype=int),
     )
 
 
-def _first_rotation_slot(theory: str) -> int:
-    """Position of psi_a (the first node's rotation) among an element's global DOFs."""
-    return 1 if theory == "inextensible" else 2
+def _next_angle(manipulator: Manipulator, i: int) -> float:
+    """theta_{i+2}, the angle from link i+1's axis to the next link's (0 after the last), rad."""
+    joints = manipulator.joints
+    return joints[i + 1].angle if i + 1 < len(joints) else 0.0
 
 
-def _is_spring(joint: Joint) -> bool:
-    """True for an elastic joint of nonzero stiffness (a pin has no spring)."""
-    return not joint.is_rigid and joint.stiffness > 0.0
+def _add_link_mass(
+    trip: _Triplets, mesh: LinkMesh, m_e: np.ndarray, tip_mass: float, tip_inertia: float
+) -> None:
+    """Add the kinetic energy of one link and its body to ``trip``.
 
-
-def _rotation(angle: float) -> np.ndarray:
-    """Local (u, v) = R (global u, v) for a link at absolute angle ``angle`` (rad)."""
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, s], [-s, c]])
-
-
-def _extensible_meshes(
-    manipulator: Manipulator, ne: int, *, theory: str, axial: str
-) -> tuple[list, int]:
-    """Meshes with global (u, v, psi) at every node and the used bubbles inside each element.
-
-    Element global DOFs: (u_a, v_a, psi_a, u_b, v_b, psi_b, a, c1, c2, c3, psi_before), -1 where
-    unused. psi_before is used by the first element of a link that starts at a joint spring
-    only: there psi_a is delta and the element's rotation at its first node is psi_a +
-    psi_before (see the module docstring). Numbering along each link: the element's bubbles,
-    then its second node.
+    With ``local = r + G rho`` (relative DOFs r, rigid field G of :func:`rigid_field`), the
+    link's ``local^T m local`` is ``r^T m r`` (banded, element by element), the coupling
+    ``r^T (m G) rho`` and the rigid part ``rho^T (G^T m G) rho``, and rho is
+    ``frame @ q[frame_dofs]``.
     """
-    used = used_dofs(theory, axial)
-    bubbles = np.flatnonzero(used[6:]) + 6
-    nb = len(bubbles)
-    per_element = nb + 3
-    meshes: list[LinkMesh] = []
-    counter = 0
-    last_node = None  # global (u, v, psi) of the distal node of the previous link
-    e = np.arange(ne)
-    for i, (link, joint) in enumerate(zip(manipulator.links, manipulator.joints, strict=True)):
-        first = np.full(3, -1)
-        if i > 0:
-            first[:2] = last_node[:2]
-        if i > 0 and joint.is_rigid:
-            first[2] = last_node[2]
-        elif joint.stiffness is not None:
-            first[2] = counter  # a rotation of its own: psi (shoulder), delta or psi after (pin)
-            counter += 1
-        base = counter + per_element * e
-        counter += per_element * ne
-        nodes = np.empty((ne + 1, 3), dtype=int)
-        nodes[0] = first
-        nodes[1:] = (base + nb)[:, None] + np.arange(3)[None, :]
-        dofs = np.full((ne, N_LOCAL + 1), -1, dtype=int)
-        dofs[:, 0:3] = nodes[:-1]
-        dofs[:, 3:6] = nodes[1:]
-        dofs[:, bubbles] = base[:, None] + np.arange(nb)[None, :]
-        r = _rotation(float(manipulator.absolute_angles[i]))
-        transform = np.zeros((ne, N_LOCAL, N_LOCAL + 1))
-        transform[:, :, :N_LOCAL] = np.eye(N_LOCAL)
-        transform[:, 0:2, 0:2] = r
-        transform[:, 3:5, 3:5] = r
-        if i > 0 and _is_spring(joint):
-            dofs[0, N_LOCAL] = last_node[2]
-            transform[0, 2, N_LOCAL] = 1.0
-        h = link.length / ne
-        meshes.append(
-            LinkMesh(
-                length=link.length,
-                n_elements=ne,
-                h=h,
-                phi=float(shear_parameter(link, np.array(h), theory)),
-                dofs=dofs,
-                transform=transform,
-            )
-        )
-        last_node = nodes[-1]
-    return meshes, counter
-
-
-def _inextensible_meshes(manipulator: Manipulator, ne: int) -> tuple[list, int]:
-    """Meshes of axially rigid links (see the module docstring).
-
-    Element global DOFs of link i: (v_a, psi_a, v_b, psi_b, w(O_2), ..., w(O_i), psi_before),
-    where v is the transverse displacement in the link's frame, w(O_j) that of the distal node
-    of link j-1, and psi_before, as in :func:`_extensible_meshes`, the rotation of link i-1's end
-    that the first element adds to its psi_a = delta when link i starts at a joint spring.
-    """
-    meshes: list[LinkMesh] = []
-    counter = 0
-    joint_w: list[int] = []  # global DOF of w(O_2), w(O_3), ...
-    a_prev = np.zeros(0)  # U_{i-1} as a combination of joint_w
-    last_psi = -1
-    e = np.arange(ne)
-    for i, (link, joint) in enumerate(zip(manipulator.links, manipulator.joints, strict=True)):
-        theta = joint.angle
-        if i == 0:
-            a = np.zeros(0)
-            v_first = np.zeros(0)
-        else:
-            jw = np.zeros(i)
-            jw[-1] = 1.0
-            padded = np.append(a_prev, 0.0)
-            a = math.cos(theta) * padded + math.sin(theta) * jw
-            v_first = -math.sin(theta) * padded + math.cos(theta) * jw
-        if i > 0 and joint.is_rigid:
-            psi_first = last_psi
-        elif joint.stiffness is not None:
-            psi_first = counter
-            counter += 1
-        else:
-            psi_first = -1
-        base = counter + 2 * e  # node e+1: (v, psi)
-        counter += 2 * ne
-        g = 5 + len(joint_w)
-        dofs = np.full((ne, g), -1, dtype=int)
-        dofs[1:, 0] = base[:-1]
-        dofs[0, 1] = psi_first
-        dofs[1:, 1] = base[:-1] + 1
-        dofs[:, 2] = base
-        dofs[:, 3] = base + 1
-        dofs[:, 4 : g - 1] = joint_w
-        transform = np.zeros((ne, N_LOCAL, g))
-        transform[:, 0, 4 : g - 1] = a  # u_a = U_i
-        transform[:, 3, 4 : g - 1] = a  # u_b = U_i
-        transform[1:, 1, 0] = 1.0  # v_a of elements after the first: the node's own DOF
-        transform[0, 1, 4 : g - 1] = v_first  # v_a of the first element: from the joint's motion
-        transform[:, 2, 1] = 1.0
-        transform[:, 4, 2] = 1.0
-        transform[:, 5, 3] = 1.0
-        if i > 0 and _is_spring(joint):
-            dofs[0, g - 1] = last_psi
-            transform[0, 2, g - 1] = 1.0  # psi_a = delta + psi_before
-        meshes.append(
-            LinkMesh(
-                length=link.length,
-                n_elements=ne,
-                h=link.length / ne,
-                phi=0.0,
-                dofs=dofs,
-                transform=transform,
-            )
-        )
-        joint_w.append(int(base[-1]))
-        last_psi = int(base[-1] + 1)
-        a_prev = a
-    return meshes, counter
+    trip.add_shared(mesh.dofs, m_e)
+    body = np.zeros((N_LOCAL, N_LOCAL))
+    body[[3, 4, 5], [3, 4, 5]] = (tip_mass, tip_mass, tip_inertia)
+    trip.add_shared(mesh.dofs[-1:], body)
+    if mesh.frame.shape[1] == 0:
+        return
+    g = rigid_field(mesh.starts, mesh.h)  # (E, 10, 3)
+    mg = m_e @ g  # (E, 10, 3)
+    mg[-1] += body @ g[-1]
+    first = int(mesh.dofs[mesh.dofs >= 0].min())
+    local = np.where(mesh.dofs >= 0, mesh.dofs - first, -1)
+    coupling = np.zeros((int(local.max()) + 2, 3))
+    # scatter-add of the element rows to their relative DOFs (slot -1 into the spare last row)
+    np.add.at(coupling, local.ravel(), mg.reshape(-1, 3))
+    rows = np.flatnonzero(np.any(coupling[:-1] != 0.0, axis=1))
+    block = coupling[rows] @ mesh.frame  # (rows, z)
+    rows = rows + first
+    trip.add_block(rows, mesh.frame_dofs, block)
+    trip.add_block(mesh.frame_dofs, rows, block.T)
+    rigid = np.einsum("eai,eaj->ij", g, mg)  # G^T m G summed, body included
+    trip.add_block(mesh.frame_dofs, mesh.frame_dofs, mesh.frame.T @ rigid @ mesh.frame)

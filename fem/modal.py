@@ -1,22 +1,78 @@
-"""From a manipulator to a :class:`~flexmodes.results.ModalResult` with the beam elements."""
+"""From a manipulator to a :class:`~flexmodes.results.ModalResult` with the beam elements, and
+fem's statement of its accuracy.
+
+What fem promises. Every frequency within :data:`PROMISED_RTOL` (1e-6) relative of the exact
+solution of the same model, on the default mesh (chosen for the request, :mod:`fem.mesh`) and on
+an explicit one alike; where its own estimate of a mode's error exceeds that, it says so with an
+:class:`~flexmodes.errors.AccuracyWarning` and in ``Accuracy.warnings``, and above the hard
+limits it refuses (:class:`~flexmodes.errors.SolverError`). Each mode carries two indicators:
+
+- ``frequency_error``: the discretisation error from the elements' error law, the larger of
+  C (k h)^4 weighted by each link's share of the mode's strain energy (an estimate of the
+  mode's own error, :func:`fem.mesh.link_error_terms`) and its largest value over the links
+  (which bounds the error of every exact mode up to that frequency, so that none is missed or
+  out of order, :func:`fem.mesh.resolution`), plus the rounding floor of the energies
+  (:data:`ROUNDING_FLOOR` times machine precision times the largest (L/h)^2); where the
+  stiffness is so ill conditioned that rounding may dominate
+  (:data:`ROUNDING_CHECK`), at least the change of the frequency from the same model on half
+  the elements, which then is mostly the fine mesh's own rounding error.
+- ``backward_error``: ||K phi - lambda M phi||_1 / ((||K||_1 + |lambda| ||M||_1) ||phi||_1)
+  of the eigenpair (:class:`fem.spectrum.EigenSolution`); a backward stable solve gives ~1e-16.
+
+Hard limits: an estimated frequency error of 1 or more (the error law reaches 1 at k h ~ 6.2,
+about one element per wavelength: the mesh cannot represent the mode at all, and the number
+is not an approximation of it), or a backward error above :data:`BACKWARD_LIMIT`.
+"""
 
 from __future__ import annotations
 
+import math
 import time
+import warnings
+from collections.abc import Sequence
 
 import numpy as np
 
 from fem.assembly import FemModel, assemble, check_elements
-from fem.elements import AXIAL_DOFS, BENDING_DOFS, axial_shapes, bending_shapes
-from fem.spectrum import eigen
+from fem.elements import AXIAL_DOFS, BENDING_DOFS, axial_shapes, bending_shapes, used_dofs
+from fem.mesh import MESH_MARGIN, default_mesh, link_error_terms, resolution
+from fem.spectrum import EigenSolution, eigen
+from flexmodes.errors import AccuracyWarning, SolverError
 from flexmodes.model import Manipulator, check_theory, stations
-from flexmodes.results import ModalResult, make_result
+from flexmodes.results import Accuracy, ModalResult, make_result
 
-#: Elements per link of :func:`solve`. The first 10 frequencies of every bundled case
-#: (cases/*.toml; all three theories; the file's posture and theta_2..theta_n = 0, 45, 90 deg
-#: for the multi-link cases) are then within 1e-6 relative of the value Richardson-extrapolated
-#: from 2x and 4x this mesh; see tests/fem/test_default_mesh.py.
-DEFAULT_ELEMENTS = 192
+#: The relative frequency accuracy fem promises (see the module docstring).
+PROMISED_RTOL = 1e-6
+
+#: Backward error fem promises per eigenpair: the solve is backward stable (measured
+#: <= 1e-15 on the bundled cases and the random arms of tests/fem/test_fuzz_fem.py); more
+#: means an eigen solve that did not converge.
+BACKWARD_RTOL = 1e-10
+
+#: Backward error beyond which a pair is refused: no model within 1e-6 of this one (relative
+#: to the norms of K and M) has it as an eigenpair.
+BACKWARD_LIMIT = 1e-6
+
+#: Estimated frequency error at and beyond which fem refuses (see the module docstring).
+ERROR_LIMIT = 1.0
+
+#: Machine precision times the stiffness' condition number (of the diagonally scaled K, which
+#: governs Cholesky's rounding) above which the rounding of the solve may matter, so that the
+#: same model on half the elements is solved too. Measured on the two-link arm: at 0.17
+#: (3000 Euler-Bernoulli elements a link) the first modes still keep 5e-11, at 15 (10000) they
+#: lose 2e-4; with the Timoshenko element (better conditioned) 0.36 at 30000 elements a link,
+#: 1.4e-6 lost.
+ROUNDING_CHECK = 0.1
+
+#: The energies of the Rayleigh-Ritz step carry machine precision times (L/h)^2 (see
+#: fem.assembly.FemModel.energy_matrix); the frequencies were measured within this many times
+#: that on the two-link arm from 1000 to 100000 elements a link (Timoshenko: 2e-5 at 100000).
+ROUNDING_FLOOR = 10.0
+
+#: Largest model fem assembles: scipy.sparse's 32-bit indices.
+MAX_DOF = 2**31 - 1
+
+_EPS = float(np.finfo(float).eps)
 
 
 def local_displacements(
@@ -73,12 +129,20 @@ def axial_energy_fraction(model: FemModel, vectors: np.ndarray) -> np.ndarray:
     return np.clip(share, 0.0, 1.0)
 
 
+def n_dof(manipulator: Manipulator, *, theory: str, elements: Sequence[int]) -> int:
+    """Number of DOFs :func:`fem.assemble` gives ``manipulator`` with ``elements`` a link."""
+    used = used_dofs(theory)
+    per_element = int(used[6:].sum()) + (3 if theory != "inextensible" else 2)
+    twists = sum(1 for j in manipulator.joints if not j.is_rigid)
+    return per_element * int(sum(elements)) + twists
+
+
 def solve(
     manipulator: Manipulator,
     *,
     theory: str = "timoshenko",
     modes: int = 10,
-    elements: int = DEFAULT_ELEMENTS,
+    elements: int | Sequence[int] | None = None,
 ) -> ModalResult:
     """Natural frequencies and mode shapes of ``manipulator`` with the project's beam elements.
 
@@ -87,40 +151,75 @@ def solve(
     manipulator : Manipulator
     theory : {"timoshenko", "euler-bernoulli", "inextensible"}
     modes : int
-        Number of lowest modes, 1 <= modes <= number of DOFs.
-    elements : int
-        Elements per link, >= 1.
+        Number of lowest modes, 1 <= modes <= number of DOFs (rigid-body modes included).
+    elements : int or sequence of int, optional
+        Elements per link (one number, or one a link), >= 1. None (default): the mesh is
+        chosen for the request (:func:`fem.mesh.default_mesh`), finer for higher modes.
 
     Returns
     -------
     ModalResult
         ``solver="fem"``; frequencies in Hz, ascending, rigid-body modes (one per pin) exactly
-        0.0; shapes at the common stations; ``axial_energy_fraction``; ``details`` with
-        ``elements_per_link``, ``n_dof``, ``eigen_path``, ``shift`` (sigma, rad^2/s^2),
-        ``residuals`` (||K phi - omega^2 M phi|| / ||K phi|| per mode), ``element``.
+        0.0; shapes at the common stations; ``axial_energy_fraction``; ``accuracy`` (see the
+        module docstring); ``details`` with ``elements_per_link`` (list), ``mesh``
+        (``"default"`` or ``"explicit"``), ``n_dof``, ``eigen_path``, ``shift``, ``residuals``
+        (||K phi - omega^2 M phi|| / ||K phi|| per mode), ``condition`` (of the scaled
+        stiffness), ``element``.
 
     Raises
     ------
     ValueError
-        For an unknown theory, ``elements`` < 1 or ``modes`` outside 1..N.
+        For an unknown theory, a bad ``elements`` or ``modes``, more modes than the model has
+        DOFs, or a model beyond :data:`MAX_DOF` DOFs.
     SolverError
-        When the eigen solve fails.
+        When the eigen solve fails or a mode is beyond the hard limits (see the module
+        docstring).
+
+    Warns
+    -----
+    AccuracyWarning
+        When a mode's estimated frequency error exceeds :data:`PROMISED_RTOL` or its backward
+        error :data:`BACKWARD_RTOL`.
     """
     check_theory(theory)
-    check_elements(elements)
+    if isinstance(modes, bool) or not isinstance(modes, int | np.integer) or modes < 1:
+        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
+    explicit = elements is not None
+    if explicit:
+        counts = check_elements(elements, manipulator.n_links)
+    else:
+        counts = default_mesh(manipulator, theory=theory, modes=modes, rtol=PROMISED_RTOL)
+    _check_size(manipulator, theory, counts, explicit)
     start = time.perf_counter()
-    model = assemble(manipulator, theory=theory, elements=elements)
-    sol = eigen(model, modes=modes)
-    u, v = local_displacements(model, sol.vectors, stations(manipulator).x)
-    fraction = axial_energy_fraction(model, sol.vectors)
+    try:
+        model, sol, errors = _solve_and_estimate(manipulator, theory, int(modes), counts)
+        refined = False
+        if not explicit and np.nanmax(errors.frequency, initial=0.0) > PROMISED_RTOL:
+            # The a-priori mesh rule fell short (a mode's energy where the rule could not know
+            # it): once more, each link refined by what its own error terms ask.
+            finer = _refined(manipulator, theory, counts, sol)
+            _check_size(manipulator, theory, finer, explicit)
+            model, sol, errors = _solve_and_estimate(manipulator, theory, int(modes), finer)
+            refined = True
+        u, v = local_displacements(model, sol.vectors, stations(manipulator).x)
+        fraction = axial_energy_fraction(model, sol.vectors)
+    except np.linalg.LinAlgError as exc:
+        raise SolverError("fem", f"a factorisation failed ({exc}); try another mesh") from None
+    except MemoryError:
+        size = n_dof(manipulator, theory=theory, elements=counts)
+        raise SolverError("fem", f"out of memory for a model of {size} DOFs") from None
     fraction[sol.eigenvalues == 0.0] = np.nan
+    accuracy, issued = _accuracy_statement(sol, errors, explicit=explicit)
     elapsed = time.perf_counter() - start
     details = {
-        "elements_per_link": model.elements,
+        "elements_per_link": list(model.elements),
+        "mesh": "explicit" if explicit else "default",
+        "refined": refined,
         "n_dof": model.n_dof,
         "eigen_path": sol.path,
         "shift": sol.shift,
         "residuals": sol.residuals.tolist(),
+        "condition": sol.condition,
         "element": (
             "interdependent-interpolation Timoshenko"
             if theory == "timoshenko"
@@ -128,6 +227,8 @@ def solve(
         )
         + (", axially rigid links" if theory == "inextensible" else ", quadratic axial field"),
     }
+    for warning in issued:
+        warnings.warn(warning, stacklevel=2)
     return make_result(
         manipulator,
         solver="fem",
@@ -138,4 +239,162 @@ def solve(
         elapsed_s=elapsed,
         axial_energy_fraction=fraction,
         details=details,
+        accuracy=accuracy,
     )
+
+
+def _check_size(
+    manipulator: Manipulator, theory: str, counts: tuple[int, ...], explicit: bool
+) -> None:
+    n = n_dof(manipulator, theory=theory, elements=counts)
+    if n > MAX_DOF:
+        what = "elements" if explicit else "modes (the mesh they need)"
+        raise ValueError(
+            f"{what}: the model would have {n} DOFs; fem assembles at most {MAX_DOF} "
+            "(32-bit sparse indices)"
+        )
+
+
+class _Errors:
+    """The per-mode error indicators of one solve."""
+
+    def __init__(self, frequency: np.ndarray, rounding: np.ndarray, coarse: bool) -> None:
+        self.frequency = frequency  # (m,) the estimate reported
+        self.rounding = rounding  # (m,) the part attributed to rounding
+        self.coarse = coarse  # whether the coarse mesh was solved (rounding regime)
+
+
+def _solve_and_estimate(
+    manipulator: Manipulator, theory: str, modes: int, counts: tuple[int, ...]
+) -> tuple[FemModel, EigenSolution, _Errors]:
+    model = assemble(manipulator, theory=theory, elements=counts)
+    sol = eigen(model, modes=modes)
+    return model, sol, _estimate(model, sol)
+
+
+def _estimate(model: FemModel, sol: EigenSolution) -> _Errors:
+    """The error law's estimate of each mode, its rounding floor, and where rounding may
+    dominate, the check against the same model on half the elements (see the module
+    docstring)."""
+    m, r = len(sol.eigenvalues), sol.n_rigid
+    lam = sol.eigenvalues
+    terms = np.zeros((len(model.links), m))
+    floor = ROUNDING_FLOOR * _EPS * max(e * e for e in model.elements)
+    frequency = np.zeros(m)
+    rounding = np.zeros(m)
+    if m > r:
+        total, axial = model.link_energies(sol.vectors[:, r:])
+        terms[:, r:] = link_error_terms(
+            model.manipulator,
+            theory=model.theory,
+            elements=model.elements,
+            omega=np.sqrt(lam[r:]),
+            bending_energy=(total - axial) / lam[None, r:],
+            axial_energy=axial / lam[None, r:],
+        )
+        bound = resolution(
+            model.manipulator, theory=model.theory, elements=model.elements, omega=np.sqrt(lam[r:])
+        )
+        frequency[r:] = np.maximum(terms[:, r:].sum(axis=0), bound.max(axis=0)) + floor
+        rounding[r:] = floor
+    coarse = False
+    if m > r and _EPS * sol.condition > ROUNDING_CHECK and max(model.elements) > 1:
+        # The frequency's change from half the elements, less the change the error law
+        # predicts (its terms grow as (E / E_half)^4): what remains is rounding (mostly the
+        # fine mesh's, which grows with the mesh) or a failure of the law.
+        coarse = True
+        half = tuple(max(1, e // 2) for e in model.elements)
+        small = assemble(model.manipulator, theory=model.theory, elements=half, axial=model.axial)
+        have = min(m, small.n_dof)
+        unexplained = np.full(m, np.nan)
+        if have > r:
+            lam_small = eigen(small, modes=have).eigenvalues
+            growth = (np.array(model.elements) / np.array(half)) ** 4 - 1.0
+            predicted = growth @ terms[:, r:have]
+            change = np.sqrt(lam_small[r:have] / lam[r:have]) - 1.0
+            unexplained[r:have] = np.abs(change - predicted)
+        rounding[r:] = np.fmax(rounding[r:], unexplained[r:])
+        frequency[r:] = np.where(np.isnan(unexplained[r:]), np.nan, frequency[r:] + unexplained[r:])
+    return _Errors(frequency=frequency, rounding=rounding, coarse=coarse)
+
+
+def _refined(
+    manipulator: Manipulator, theory: str, counts: tuple[int, ...], sol: EigenSolution
+) -> tuple[int, ...]:
+    """Each link's elements grown so that the error law's bound at the highest mode falls to
+    PROMISED_RTOL / MESH_MARGIN on it (the bound scales as h^4)."""
+    omega = np.sqrt(sol.eigenvalues[-1:])
+    bound = resolution(manipulator, theory=theory, elements=counts, omega=omega)[:, 0]
+    factor = np.maximum(1.0, (bound * MESH_MARGIN / PROMISED_RTOL) ** 0.25)
+    return tuple(max(c, math.ceil(c * f)) for c, f in zip(counts, factor, strict=True))
+
+
+def _accuracy_statement(
+    sol: EigenSolution, errors: _Errors, *, explicit: bool
+) -> tuple[Accuracy, list[AccuracyWarning]]:
+    """fem's Accuracy for one solve and the warnings it issues; SolverError beyond the hard
+    limits."""
+    fe, be = errors.frequency, sol.backward_errors
+    numbers = np.arange(1, len(fe) + 1)
+    beyond = (fe >= ERROR_LIMIT) | (be > BACKWARD_LIMIT)
+    if np.any(beyond):
+        first = int(np.argmax(beyond))
+        if be[first] > BACKWARD_LIMIT:
+            why = f"its backward error {be[first]:.1e} exceeds {BACKWARD_LIMIT:g}"
+        else:
+            why = (
+                f"its estimated frequency error {fe[first]:.1e} reaches {ERROR_LIMIT:g}: the "
+                "mesh cannot represent it"
+            )
+        raise SolverError(
+            "fem",
+            f"{why}; use more elements, fewer modes, or the exact solver (--solver analytic)",
+            mode=first + 1,
+        )
+    issued: list[AccuracyWarning] = []
+
+    def warn(where: np.ndarray, reason: str) -> None:
+        issued.append(AccuracyWarning("fem", reason, tuple(numbers[where].tolist())))
+
+    unknown = np.isnan(fe)
+    if np.any(unknown):
+        warn(
+            unknown,
+            "no error estimate (the coarser comparison mesh has too few DOFs); use more "
+            "elements or the exact solver (--solver analytic)",
+        )
+    over = ~unknown & (fe > PROMISED_RTOL)
+    if np.any(over):
+        worst = float(np.nanmax(fe[over]))
+        by_rounding = errors.coarse and np.all(errors.rounding[over] >= 0.5 * fe[over])
+        if by_rounding:
+            advice = (
+                "finer meshes lose accuracy to rounding here; use fewer elements (the default "
+                "mesh) or the exact solver (--solver analytic)"
+            )
+        elif explicit:
+            advice = (
+                "the mesh is too coarse for these modes; use more elements (or the default "
+                "mesh) or the exact solver (--solver analytic)"
+            )
+        else:
+            advice = "use more elements or the exact solver (--solver analytic)"
+        warn(
+            over,
+            f"estimated frequency error up to {worst:.1e} exceeds the promised "
+            f"{PROMISED_RTOL:g}; {advice}",
+        )
+    loose = be > BACKWARD_RTOL
+    if np.any(loose):
+        warn(
+            loose,
+            f"backward error up to {float(be[loose].max()):.1e} exceeds {BACKWARD_RTOL:g} (the "
+            "eigen solve did not converge well); use the exact solver (--solver analytic)",
+        )
+    accuracy = Accuracy(
+        promised=PROMISED_RTOL,
+        frequency_error=fe,
+        backward_error=be,
+        warnings=tuple(str(w) for w in issued),
+    )
+    return accuracy, issued

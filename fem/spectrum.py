@@ -1,43 +1,38 @@
 """The generalised eigenproblem K phi = omega^2 M phi of an assembled model.
 
-Small models go to the dense ``scipy.linalg.eigh`` (on the shifted and inverted pencil), larger
-ones to ``scipy.sparse.linalg.eigsh`` in shift-invert mode.
+Rigid-body modes, deflated exactly. In the coordinates of :mod:`fem.assembly` a pin's twist
+has no stiffness and every other DOF has some: the null space of K is spanned exactly by the
+pins' twists, one rigid-body mode per pin (the mobility of the open chain), at exactly 0 Hz.
+The elastic modes are M-orthogonal to them, so they have ``x_p = -M_pp^-1 M_pe x_e`` on the
+pins' twists p and solve ``K_ee x_e = lambda S x_e`` on the other DOFs e, with
+``S = M_ee - M_ep M_pp^-1 M_pe`` (the mass felt with the pins free) and K_ee positive definite
+(one cantilever block per link, one k_T per joint spring).
 
-The shift. K is only semi-definite when a joint is a pin (k_T = 0), so the shift must not be 0.
-It is sigma = -lambda_ref, where lambda_ref is the lowest elastic eigenvalue of the same
-manipulator meshed with :data:`COARSE_ELEMENTS` elements a link (a dense solve of a few dozen
-DOFs, on the inverted pencil: see :func:`reference_eigenvalue` for why not on (K, M)).
-Negative, it keeps K - sigma M positive definite whatever the pins, so the factorisation never
-meets a singular matrix; of the order of the wanted eigenvalues (the coarse mesh gives an upper
-estimate of the fine one's), it keeps the transformed eigenvalues 1 / (lambda - sigma) of
-the wanted modes well apart from the rest, so the Lanczos iteration converges in few steps.
+The elastic problem is solved on the inverted pencil ``S x = mu K_ee x``, mu = 1 / lambda, whose
+largest mu are the wanted modes: densely (``scipy.linalg.eigh``) for small models, else with
+ARPACK in shift-invert mode at 0 (``scipy.sparse.linalg.eigsh`` with K_ee^-1 from a banded
+Cholesky factorisation, ``scipy.linalg.cholesky_banded``). K_ee being block diagonal, the
+factorisation treats each link as a lone cantilever: no link's stiffness is added to
+another's, so none is lost to rounding, however different their E I. The computed subspace is
+then refined by Rayleigh-Ritz with the strain energy evaluated in deformation coordinates
+(:meth:`FemModel.energy_matrix`), which removes the (L/h)^4 round-off that the assembled K
+would put into the eigenvalues.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from fem.assembly import FemModel, assemble
+from fem.assembly import FemModel
 from flexmodes.errors import SolverError
-from flexmodes.model import Manipulator
 
-#: Models of at most this many DOFs are solved densely (faster than ARPACK at that size). For
-#: 10 modes of the three-link arm the dense solve costs more than the sparse one from about
-#: 200 DOFs on (benchmarks/: 252 DOFs 14 ms dense, 12 ms sparse; 336 DOFs 21 ms and 8 ms; one
-#: or two BLAS threads alike); 256 keeps the two-link arm at 16 elements a link dense.
+#: Models of at most this many DOFs are solved densely (faster than ARPACK at that size).
 DENSE_MAX_DOF = 256
-
-#: Elements a link of the coarse model that sets the shift.
-COARSE_ELEMENTS = 2
-
-#: A rigid-body eigenvalue must be below this fraction of lambda_ref to be taken as 0: after the
-#: shift and inversion the computed zero eigenvalues are round-off (~1e-12 lambda_ref or less),
-#: while an elastic one is of the order of lambda_ref or larger.
-RIGID_TOL = 1e-6
 
 EIGEN_PATHS: tuple[str, ...] = ("auto", "dense", "sparse")
 
@@ -49,27 +44,36 @@ class EigenSolution:
     Attributes
     ----------
     eigenvalues : ndarray, shape (m,)
-        omega^2, rad^2/s^2, ascending; rigid-body modes exactly 0.0.
+        omega^2, rad^2/s^2, ascending; the rigid-body modes (one per pin) first, exactly 0.0.
     vectors : ndarray, shape (N, m)
         Mass-normalised modes (phi^T M phi = 1).
     residuals : ndarray, shape (m,)
-        ||K phi - omega^2 M phi|| / ||K phi||, with K phi from element forces
-        (:meth:`FemModel.stiffness_action`); for a rigid-body mode ||K phi|| /
-        (lambda_ref ||M phi||).
+        ||K phi - omega^2 M phi|| / ||K phi|| (2-norms), with K phi from element forces
+        (:meth:`FemModel.stiffness_action`); 0 for a rigid-body mode (K phi = 0 exactly).
+    backward_errors : ndarray, shape (m,)
+        Normwise backward error of each pair, ||K phi - lambda M phi||_1 /
+        ((||K||_1 + |lambda| ||M||_1) ||phi||_1): the pair is exact for a model whose K and M
+        are perturbed by that much relative to their norms.
     path : str
         ``"dense"`` or ``"sparse"``.
     shift : float
-        sigma of the shift-invert solve, rad^2/s^2 (both paths shift and invert).
-    reference : float
-        lambda_ref, rad^2/s^2 (see the module docstring).
+        0.0: the elastic problem is inverted about 0 (its stiffness is positive definite).
+    n_rigid : int
+        Rigid-body modes among the ``m``.
+    condition : float
+        Estimated 1-norm condition number of the diagonally scaled stiffness K_ee (NaN when
+        no elastic mode was asked for); machine precision times it is the relative accuracy
+        to which a solve with it is known.
     """
 
     eigenvalues: np.ndarray
     vectors: np.ndarray
     residuals: np.ndarray
+    backward_errors: np.ndarray
     path: str
     shift: float
-    reference: float
+    n_rigid: int
+    condition: float = float("nan")
 
     @property
     def frequencies_hz(self) -> np.ndarray:
@@ -84,50 +88,110 @@ def check_modes(model: FemModel, modes: int) -> int:
     if modes > model.n_dof:
         raise ValueError(
             f"modes must be at most {model.n_dof}, the number of DOFs of the model at "
-            f"elements={model.elements}; got {modes} (use more elements)"
+            f"elements={_mesh_text(model.elements)}; got {modes} (use more elements)"
         )
     return int(modes)
 
 
-def reference_eigenvalue(model: FemModel) -> float:
-    """lambda_ref: the lowest elastic eigenvalue of the coarse model, rad^2/s^2.
-
-    Computed on the inverted pencil M x = mu (K + s M) x, mu = 1 / (lambda + s), as the dense
-    path of :func:`eigen` is: the direct pencil (K, M) has absolute eigenvalue errors of machine
-    precision times its largest eigenvalue, and a stiff joint spring on a rotation carrying
-    only the tiny rotary inertia of an element end (k_T / (rho I h) ~ 1e20 (rad/s)^2 for
-    k_T = 1e11 N m/rad) buries the wanted ones, ~1 (rad/s)^2, in that noise (it gave a
-    negative lambda_ref, hence a shift above the lowest modes). s = 0 without pins (K is then
-    positive definite); with pins, s is the lowest eigenvalue of the coarse model with its
-    pins made rigid, which is positive, and by interlacing (r pins are r constraints less)
-    at most the pinned model's lowest elastic one, so K + s M is well conditioned on the
-    rigid-body modes and the wanted eigenvalue keeps its digits.
-    """
-    manipulator = model.manipulator
-    s = 0.0
-    if model.n_rigid:
-        joints = tuple(replace(j, stiffness=None) if j.is_pin else j for j in manipulator.joints)
-        rigid = replace(manipulator, joints=joints)
-        s = _coarse_eigenvalue(rigid, model, shift=0.0, index=0)
-    return _coarse_eigenvalue(manipulator, model, shift=s, index=model.n_rigid)
+def _mesh_text(elements: tuple[int, ...]) -> str:
+    return str(elements[0]) if len(set(elements)) == 1 else str(list(elements))
 
 
-def _coarse_eigenvalue(
-    manipulator: Manipulator, model: FemModel, *, shift: float, index: int
-) -> float:
-    """Eigenvalue ``index`` (0-based, ascending) of ``manipulator`` at COARSE_ELEMENTS a link,
-    from the inverted pencil M x = mu (K + shift M) x (rad^2/s^2)."""
-    coarse = assemble(manipulator, theory=model.theory, elements=COARSE_ELEMENTS, axial=model.axial)
-    n = coarse.n_dof
-    index = min(index, n - 1)
-    md = coarse.mass.toarray()
-    mu = scipy.linalg.eigh(
-        md,
-        coarse.stiffness.toarray() + shift * md,
-        eigvals_only=True,
-        subset_by_index=[n - 1 - index, n - 1],
+@dataclass(frozen=True, eq=False)
+class _Partition:
+    """The pins' twists p and the other DOFs e, with the blocks of K and M the solve needs."""
+
+    free: np.ndarray
+    pins: np.ndarray
+    k_ee: sp.csr_matrix
+    m_ee: sp.csr_matrix
+    m_pe: sp.csr_matrix
+    m_pp: np.ndarray
+
+    def pin_part(self, x_e: np.ndarray) -> np.ndarray:
+        """x_p = -M_pp^-1 M_pe x_e: the pins' share of an elastic mode, shape (r, m)."""
+        if len(self.pins) == 0:
+            return np.zeros((0, x_e.shape[1]))
+        return -np.linalg.solve(self.m_pp, np.asarray(self.m_pe @ x_e))
+
+    def schur_mass(self, x_e: np.ndarray) -> np.ndarray:
+        """S x_e = M_ee x_e - M_ep M_pp^-1 M_pe x_e, shape like ``x_e``."""
+        x2 = np.asarray(x_e, float).reshape(len(self.free), -1)
+        out = np.asarray(self.m_ee @ x2)
+        if len(self.pins):
+            out = out + np.asarray(self.m_pe.T @ self.pin_part(x2))
+        return out.reshape(np.shape(x_e))
+
+
+def _partition(model: FemModel) -> _Partition:
+    n = model.n_dof
+    pins = np.asarray(model.pin_dofs, dtype=int)
+    free = np.setdiff1d(np.arange(n), pins)
+    k, mm = model.stiffness, model.mass
+    return _Partition(
+        free=free,
+        pins=pins,
+        k_ee=k[free][:, free].tocsr(),
+        m_ee=mm[free][:, free].tocsr(),
+        m_pe=mm[pins][:, free].tocsr(),
+        m_pp=mm[pins][:, pins].toarray(),
     )
-    return float(1.0 / mu[0] - shift)
+
+
+@dataclass(frozen=True, eq=False)
+class ScaledCholesky:
+    """Banded Cholesky factorisation of D A D, D = diag(A)^(-1/2), for a sparse symmetric
+    positive definite A (``scipy.linalg.cholesky_banded``, LAPACK's dpbtrf).
+
+    Cholesky's rounding does not depend on the scaling, but the condition number that governs
+    it is that of the scaled matrix (van der Sluis), which :meth:`condition` estimates.
+
+    Attributes
+    ----------
+    scale : ndarray, shape (n,)
+        The diagonal of D.
+    factor : ndarray, shape (u + 1, n)
+        Upper banded Cholesky factor of D A D in LAPACK's storage.
+    norm : float
+        ||D A D||_1.
+    """
+
+    scale: np.ndarray
+    factor: np.ndarray
+    norm: float
+
+    @classmethod
+    def of(cls, matrix: sp.spmatrix) -> ScaledCholesky:
+        """Factorise ``matrix``; ``numpy.linalg.LinAlgError`` when it is not positive definite."""
+        diagonal = matrix.diagonal()
+        if not np.all(diagonal > 0.0):
+            raise np.linalg.LinAlgError("the stiffness has a diagonal entry <= 0")
+        scale = 1.0 / np.sqrt(diagonal)
+        scaled = (sp.diags(scale) @ matrix @ sp.diags(scale)).tocsr()
+        upper = sp.triu(scaled).tocoo()
+        u = int(np.max(upper.col - upper.row, initial=0))
+        ab = np.zeros((u + 1, matrix.shape[0]))
+        ab[u + upper.row - upper.col, upper.col] = upper.data
+        factor = scipy.linalg.cholesky_banded(ab, lower=False, check_finite=False)
+        norm = float(abs(scaled).sum(axis=0).max())
+        return cls(scale=scale, factor=factor, norm=norm)
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """A^-1 b = D (D A D)^-1 D b, for b of shape (n,) or (n, m)."""
+        d = self.scale if np.ndim(b) == 1 else self.scale[:, None]
+        return d * scipy.linalg.cho_solve_banded((self.factor, False), d * b, check_finite=False)
+
+    def condition(self) -> float:
+        """Estimate of the 1-norm condition number of D A D (``onenormest`` of its inverse)."""
+        n = len(self.scale)
+
+        def inverse(b: np.ndarray) -> np.ndarray:
+            return scipy.linalg.cho_solve_banded((self.factor, False), b, check_finite=False)
+
+        if n <= 4:
+            return float(np.linalg.cond(inverse(np.eye(n)), 1))
+        op = spla.LinearOperator((n, n), matvec=inverse, rmatvec=inverse, dtype=float)
+        return float(self.norm * spla.onenormest(op))
 
 
 def eigen(
@@ -139,7 +203,7 @@ def eigen(
     ----------
     model : FemModel
     modes : int
-        How many, 1 <= modes <= N.
+        How many, 1 <= modes <= N (the rigid-body modes count).
     path : {"auto", "dense", "sparse"}
         ``"auto"`` is dense for at most :data:`DENSE_MAX_DOF` DOFs or when more than half of
         the spectrum is asked for, else sparse.
@@ -155,82 +219,128 @@ def eigen(
     ValueError
         For a bad ``modes`` or ``path``.
     SolverError
-        When ARPACK does not converge, the factorisation fails, or the rigid-body modes are not
-        the ones expected (one per pin).
+        When ARPACK does not converge or a factorisation fails.
     """
     m = check_modes(model, modes)
     if path not in EIGEN_PATHS:
         raise ValueError(f"path must be one of {', '.join(EIGEN_PATHS)}; got {path!r}")
-    n = model.n_dof
+    part = _partition(model)
+    n, n_e = model.n_dof, len(part.free)
+    r = min(model.n_rigid, m)
+    m_e = m - r
     if path == "auto":
-        path = "dense" if (n <= DENSE_MAX_DOF or m > n // 2) else "sparse"
-    if path == "sparse" and m >= n - 1:
-        raise ValueError(f"the sparse path needs modes < N - 1 = {n - 1}; got {m}")
-    lam_ref = reference_eigenvalue(model)
-    k, mm = model.stiffness, model.mass
-    shift = -lam_ref
-    if path == "dense":
-        # The inverted pencil M x = mu (K - sigma M) x, mu = 1 / (lambda - sigma): its largest mu
-        # are the wanted modes, computed to a relative accuracy that the direct pencil (K, M)
-        # loses when the axial stiffness dwarfs the bending one.
-        md = mm.toarray()
-        mu, vec = scipy.linalg.eigh(md, k.toarray() - shift * md, subset_by_index=[n - m, n - 1])
-        lam, vec = shift + 1.0 / mu[::-1], vec[:, ::-1]
-    else:
-        try:
-            # A seeded start vector makes the solve reproducible run to run.
-            v0 = np.random.default_rng(0).standard_normal(n)
-            lam, vec = spla.eigsh(
-                k, k=m, M=mm, sigma=shift, which="LM", mode="normal", maxiter=maxiter, v0=v0
-            )
-        except spla.ArpackNoConvergence as exc:
-            done = len(exc.eigenvalues)
-            raise SolverError(
-                "fem",
-                f"eigsh (shift-invert, sigma = {shift:.6g}) converged for only {done} of {m} "
-                f"modes; try fewer modes or another mesh",
-                mode=done + 1,
-            ) from None
-        except (RuntimeError, ValueError) as exc:
-            raise SolverError("fem", f"eigsh (shift-invert) failed: {exc}") from None
-        order = np.argsort(lam)
-        lam, vec = lam[order], vec[:, order]
+        path = "dense" if (n_e <= DENSE_MAX_DOF or m_e > n_e // 2) else "sparse"
+    if path == "sparse" and m_e >= n_e - 1:
+        raise ValueError(f"the sparse path needs modes < {n_e - 1 + r}; got {m}")
 
-    # Rayleigh-Ritz on the computed subspace with the energy evaluated in deformation
-    # coordinates: it removes the (L/h)^4 round-off that the assembled K and its factorisation
-    # put into the eigenvalues (see FemModel.energy_matrix), and mass-normalises the modes.
-    kr = model.energy_matrix(vec)
-    mr = vec.T @ (mm @ vec)
-    lam, q = scipy.linalg.eigh(kr, 0.5 * (mr + mr.T))
-    vec = vec @ q
-    vec = vec / np.sqrt(np.einsum("im,im->m", vec, mm @ vec))[None, :]
-    n_rigid = min(model.n_rigid, m)
-    if n_rigid and np.any(np.abs(lam[:n_rigid]) > RIGID_TOL * lam_ref):
-        bad = int(np.argmax(np.abs(lam[:n_rigid]) > RIGID_TOL * lam_ref))
-        raise SolverError(
-            "fem",
-            f"expected {model.n_rigid} rigid-body modes (one per pin) but mode {bad + 1} has "
-            f"omega^2 = {lam[bad]:.6g} (rad/s)^2",
-            mode=bad + 1,
-        )
-    if m > n_rigid and lam[n_rigid] <= RIGID_TOL * lam_ref:
-        raise SolverError(
-            "fem",
-            f"found more rigid-body modes than the {model.n_rigid} pins give: a mechanism",
-            mode=n_rigid + 1,
-        )
-    lam[:n_rigid] = 0.0
-    kv = model.stiffness_action(vec)
-    mv = mm @ vec
-    res_norm = np.linalg.norm(kv - lam[None, :] * mv, axis=0)
-    denom = np.linalg.norm(kv, axis=0)
-    denom[:n_rigid] = lam_ref * np.linalg.norm(mv[:, :n_rigid], axis=0)
-    residuals = res_norm / denom
+    vectors = np.zeros((n, m))
+    lam = np.zeros(m)
+    if r:
+        # The rigid-body modes: the pins' twists, M-orthonormalised (M_pp = C C^T).
+        try:
+            c = np.linalg.cholesky(part.m_pp)
+        except np.linalg.LinAlgError:
+            raise SolverError("fem", "the mass of the pinned joints is singular") from None
+        basis = scipy.linalg.solve_triangular(c, np.eye(len(part.pins)), lower=True).T
+        vectors[np.ix_(part.pins, np.arange(r))] = basis[:, :r]
+    condition = float("nan")
+    if m_e:
+        try:
+            factor = ScaledCholesky.of(part.k_ee)
+            condition = factor.condition()
+            if path == "dense":
+                x_e = _dense(part, m_e)
+            else:
+                x_e = _sparse(part, factor, m_e, r, maxiter)
+        except np.linalg.LinAlgError as exc:
+            raise SolverError(
+                "fem", f"the factorisation of the model failed ({exc}); try another mesh"
+            ) from None
+        x = np.zeros((n, m_e))
+        x[part.free] = x_e
+        x[part.pins] = part.pin_part(x_e)
+        lam[r:], vectors[:, r:] = _ritz(model, x, r)
+
+    kv = model.stiffness_action(vectors)
+    mv = model.mass @ vectors
+    res = kv - lam[None, :] * mv
+    k_norm = float(abs(model.stiffness).sum(axis=0).max())
+    m_norm = float(abs(model.mass).sum(axis=0).max())
+    backward = np.abs(res).sum(axis=0) / (
+        (k_norm + np.abs(lam) * m_norm) * np.abs(vectors).sum(axis=0)
+    )
+    k_phi = np.linalg.norm(kv, axis=0)
+    residuals = np.where(k_phi > 0, np.linalg.norm(res, axis=0) / np.where(k_phi > 0, k_phi, 1), 0)
     return EigenSolution(
         eigenvalues=lam,
-        vectors=vec,
+        vectors=vectors,
         residuals=residuals,
+        backward_errors=backward,
         path=path,
-        shift=shift,
-        reference=lam_ref,
+        shift=0.0,
+        n_rigid=r,
+        condition=condition,
     )
+
+
+def _dense(part: _Partition, m_e: int) -> np.ndarray:
+    """The ``m_e`` lowest elastic modes on the other DOFs, dense inverted pencil (n_e, m_e)."""
+    n_e = len(part.free)
+    s = part.m_ee.toarray()
+    if len(part.pins):
+        s = s - part.m_pe.T.toarray() @ np.linalg.solve(part.m_pp, part.m_pe.toarray())
+    s = 0.5 * (s + s.T)
+    _, vec = scipy.linalg.eigh(
+        s, part.k_ee.toarray(), subset_by_index=[n_e - m_e, n_e - 1], check_finite=False
+    )
+    return vec[:, ::-1]
+
+
+def _sparse(
+    part: _Partition, factor: ScaledCholesky, m_e: int, r: int, maxiter: int | None
+) -> np.ndarray:
+    """The ``m_e`` lowest elastic modes with ARPACK, shift-invert at 0 (n_e, m_e)."""
+    n_e = len(part.free)
+    op = spla.LinearOperator((n_e, n_e), matvec=factor.solve, dtype=float)
+    mass = spla.LinearOperator((n_e, n_e), matvec=part.schur_mass, dtype=float)
+    a = spla.LinearOperator((n_e, n_e), matvec=lambda x: part.k_ee @ x, dtype=float)
+    # A seeded start vector makes the solve reproducible run to run.
+    v0 = np.random.default_rng(0).standard_normal(n_e)
+    try:
+        lam, vec = spla.eigsh(
+            a, k=m_e, M=mass, sigma=0.0, OPinv=op, which="LM", maxiter=maxiter, v0=v0
+        )
+    except spla.ArpackNoConvergence as exc:
+        done = len(exc.eigenvalues)
+        raise SolverError(
+            "fem",
+            f"eigsh (shift-invert at 0) converged for only {done} of {m_e} elastic modes; "
+            "try fewer modes or another mesh",
+            mode=r + done + 1,
+        ) from None
+    except (RuntimeError, ValueError) as exc:
+        raise SolverError("fem", f"eigsh (shift-invert) failed: {exc}") from None
+    return vec[:, np.argsort(lam)]
+
+
+def _ritz(model: FemModel, x: np.ndarray, r: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rayleigh-Ritz on the span of the elastic vectors ``x`` (N, m_e): eigenvalues ascending
+    and mass-normalised vectors, with the strain energy in deformation coordinates."""
+    kr = model.energy_matrix(x)
+    mr = x.T @ (model.mass @ x)
+    try:
+        lam, q = scipy.linalg.eigh(kr, 0.5 * (mr + mr.T), check_finite=False)
+    except np.linalg.LinAlgError as exc:
+        raise SolverError(
+            "fem", f"the computed modes are not independent ({exc}); try another mesh"
+        ) from None
+    if not lam[0] > 0.0:
+        raise SolverError(
+            "fem",
+            f"an elastic mode came out with omega^2 = {lam[0]:.3g} (rad/s)^2 <= 0; "
+            "try another mesh or the exact solver",
+            mode=r + 1,
+        )
+    vec = x @ q
+    vec = vec / np.sqrt(np.einsum("im,im->m", vec, model.mass @ vec))[None, :]
+    return lam, vec

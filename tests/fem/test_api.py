@@ -32,10 +32,10 @@ def test_solve_returns_the_common_result(arm):
     assert res.axial_energy_fraction.shape == (7,)
     assert np.all((res.axial_energy_fraction >= 0) & (res.axial_energy_fraction <= 1))
     d = res.details
-    assert d["elements_per_link"] == 16
+    assert d["elements_per_link"] == [16, 16, 16] and d["mesh"] == "explicit"
     assert d["n_dof"] == fem.assemble(arm, theory="timoshenko", elements=16).n_dof
     assert d["eigen_path"] in ("dense", "sparse")
-    assert d["shift"] < 0
+    assert d["shift"] == 0.0
     assert len(d["residuals"]) == 7 and max(d["residuals"]) < 1e-6
     json.dumps(res.to_dict(include_shapes=True))  # JSON-able throughout
     assert res.elapsed_s > 0
@@ -43,7 +43,9 @@ def test_solve_returns_the_common_result(arm):
 
 def test_default_mesh_is_used(arm):
     res = fem.solve(arm, modes=2)
-    assert res.details["elements_per_link"] == fem.DEFAULT_ELEMENTS
+    expected = fem.default_mesh(arm, theory="timoshenko", modes=2, rtol=fem.PROMISED_RTOL)
+    assert res.details["mesh"] == "default"
+    assert res.details["elements_per_link"] == list(expected)
 
 
 @pytest.mark.parametrize("theory", ["timoshenko", "euler-bernoulli", "inextensible"])
@@ -67,10 +69,16 @@ def test_bad_modes_are_refused(arm, modes):
 
 
 def test_more_modes_than_the_model_has_are_refused(arm):
-    n = fem.assemble(arm, theory="euler-bernoulli", elements=1).n_dof
-    assert fem.solve(arm, theory="euler-bernoulli", modes=n, elements=1).n_modes == n
+    """All N modes of the model are computed (fem.eigen); fem.solve refuses N + 1 as an
+    impossible request, and N itself as inaccurate: the top of the spectrum of one element a
+    link is 159 % off (mode 10 here), beyond fem's hard limit."""
+    model = fem.assemble(arm, theory="euler-bernoulli", elements=1)
+    n = model.n_dof
+    assert len(fem.eigen(model, modes=n).eigenvalues) == n
     with pytest.raises(ValueError, match=f"modes must be at most {n}"):
         fem.solve(arm, theory="euler-bernoulli", modes=n + 1, elements=1)
+    with pytest.raises(SolverError, match="cannot represent"):
+        fem.solve(arm, theory="euler-bernoulli", modes=n, elements=1)
 
 
 def test_unknown_theory_and_axial_field_are_refused(arm):

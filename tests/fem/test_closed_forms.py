@@ -22,8 +22,8 @@ from flexmodes.model import Link, Manipulator
 
 CASES = Path(__file__).resolve().parents[2] / "cases"
 
-#: fem.DEFAULT_ELEMENTS is chosen to give the first 10 frequencies of the bundled cases to 1e-6
-#: of converged (tests/fem/test_default_mesh.py); closed forms are checked to that accuracy.
+#: fem's default mesh is chosen for each request to give its frequencies to 1e-6 (fem.modal,
+#: tests/fem/test_default_mesh.py); closed forms are checked to that accuracy.
 DEFAULT_MESH_TOL = 1e-6
 
 #: Roots printed to 11 significant digits in shared/FORMULATION.md: b^2 carries ~1e-10.

@@ -1,19 +1,18 @@
-"""The default mesh gives the first ten frequencies of every bundled case to 1e-6 of converged.
+"""The default mesh gives every requested frequency of every bundled case to 1e-6 of exact.
 
-Converged: Richardson-extrapolated from 2x and 4x the default mesh, f* = (16 f_4N - f_2N) / 15
-(h^4 convergence is asserted in test_convergence.py). Every case file, all three theories; the
-multi-link arms also at theta_2..theta_n = 0, 45 and 90 deg and, for the three-link arm, at the
-paper's postures (45, 90) and (90, -90).
-
-How DEFAULT_ELEMENTS was chosen: the same comparison at 64, 96, 128, 160 and 192 elements a link
-(references from 512 and 1024) gave worst errors 3.3e-5, 6.5e-6, 2.0e-6, 8.4e-7 and 4.1e-7, all
-from the 10th mode of the single slender cantilevers (the 10th bending mode, b ~ 30, on the
-inextensible theory); the multi-link arms were below 2e-7 at 64 elements. 192 keeps a factor 2.5
-of margin.
+The mesh is chosen for each request (fem.mesh.default_mesh: enough elements on each link for
+the wavenumber of a frequency no lower than the highest requested mode's). Reference: the exact
+solver (dynamic stiffness, ~1e-12), reached through the solver registry as an outside reference
+(fem itself never imports analytic). Every case file, all three theories; the multi-link arms
+also at theta_2..theta_n = 0, 45 and 90 deg and, for the three-link arm, at the paper's postures
+(45, 90) and (90, -90). Beyond the frequencies: no warning, and the error estimate fem states
+for each mode is never far below the actual error (UNDERESTIMATE, where the error is above the
+reference's own noise).
 """
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -21,11 +20,21 @@ import pytest
 
 import fem
 from flexmodes.cases import load_case
+from flexmodes.errors import AccuracyWarning
+from flexmodes.solvers import solve as dispatch
 
 CASES = Path(__file__).resolve().parents[2] / "cases"
 
-#: The accuracy the issue asks of the default mesh.
-TARGET = 1e-6
+#: The accuracy fem promises.
+TARGET = fem.PROMISED_RTOL
+
+#: The stated estimate against the actual error: the error law is the leading term of the
+#: elements' asymptotic error (tests/fem/test_error_law.py), and fem states the larger of its
+#: energy-weighted value and its bound over the links, so it may exceed the actual error
+#: (by up to ~30 here, for modes living in one link) but is never far below it; below NOISE
+#: the exact solver's own error (~1e-12) and fem's round-off blur the comparison.
+UNDERESTIMATE = 3.0
+NOISE = 1e-10
 
 
 def _configurations():
@@ -40,32 +49,35 @@ def _configurations():
                 yield pytest.param(man.with_angles(list(posture)), id=f"{path.stem}@{posture}")
 
 
-def _frequencies(man, theory: str, elements: int) -> np.ndarray:
-    return fem.eigen(fem.assemble(man, theory=theory, elements=elements), modes=10).frequencies_hz
-
-
 @pytest.mark.parametrize("theory", ["timoshenko", "euler-bernoulli", "inextensible"])
 @pytest.mark.parametrize("man", list(_configurations()))
-def test_default_mesh_is_within_1e6_of_converged(man, theory):
-    n = fem.DEFAULT_ELEMENTS
-    f = _frequencies(man, theory, n)
-    reference = (16.0 * _frequencies(man, theory, 4 * n) - _frequencies(man, theory, 2 * n)) / 15
-    error = np.abs(f / reference - 1.0)
+def test_default_mesh_is_within_1e6_of_exact(man, theory):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", AccuracyWarning)
+        res = fem.solve(man, theory=theory, modes=10)
+    exact = dispatch(man, solver="analytic", theory=theory, modes=10).frequencies_hz
+    error = np.abs(res.frequencies_hz / exact - 1.0)
+    assert np.all(error < TARGET), f"worst {error.max():.2e} at mode {error.argmax() + 1}"
+    assert res.accuracy.met
+    stated = res.accuracy.frequency_error
+    seen = error > NOISE
+    assert np.all(stated[seen] > error[seen] / UNDERESTIMATE), (stated, error)
+
+
+@pytest.mark.parametrize("modes", [50, 200])
+def test_many_modes_still_meet_1e6(modes):
+    """The mesh grows with the request: 50 and 200 modes of the two-link arm (the fixed 192
+    elements a link of earlier releases gave 1.5e-5 at 50 modes)."""
+    man = load_case(CASES / "two_link_paper.toml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", AccuracyWarning)
+        res = fem.solve(man, theory="euler-bernoulli", modes=modes)
+    exact = dispatch(man, solver="analytic", theory="euler-bernoulli", modes=modes).frequencies_hz
+    error = np.abs(res.frequencies_hz / exact - 1.0)
     assert np.all(error < TARGET), f"worst {error.max():.2e} at mode {error.argmax() + 1}"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known limit, not fixed: two thin links (L/h ~ 500) carrying a thick one (L/h = 5.7, "
-    "E I 1e6 times theirs); the eigenvectors carry rounding whose strain energy in the thick "
-    "link grows with the mesh, so the soft modes (0.06 Hz) drift: 2e-7 at 32 el/link, 5e-4 "
-    "at 192, 10 % at 512. Seen in 4 of 300 random arms. The stiffness ratio alone does not "
-    "predict it (a three-link arm on 1e2 N m/rad springs, as contrasted, is accurate to 3e-10 "
-    "at 512 el/link), so no warning is raised either",
-)
-def test_default_mesh_on_thin_links_carrying_a_thick_one() -> None:
-    """Reference: 32 el/link, where rounding has not set in yet: 16 and 32 differ by 3e-6 at
-    most (the 4th mode), so with h^4 convergence 32 is within 2e-7 of converged."""
+def _thin_thick_arm():
     from flexmodes import Joint, Link, Manipulator, Material, Rectangle
 
     alu = Material(youngs_modulus=70e9, density=2700.0, poisson_ratio=0.33)
@@ -74,7 +86,7 @@ def test_default_mesh_on_thin_links_carrying_a_thick_one() -> None:
         sec = Rectangle(width=0.03, thickness=h)
         return Link(length=length, material=alu, section=sec, tip_mass=m, tip_inertia=j)
 
-    arm = Manipulator(
+    return Manipulator(
         name="thin links, thick link",
         links=(
             link(1.02455, 0.00154),
@@ -87,8 +99,22 @@ def test_default_mesh_on_thin_links_carrying_a_thick_one() -> None:
             Joint(angle_deg=119.259),
         ),
     )
+
+
+def test_default_mesh_on_thin_links_carrying_a_thick_one() -> None:
+    """Two thin links (L/h ~ 500) carrying a thick one (L/h = 5.7, E I 1e6 times theirs), found
+    in 4 of 300 random arms: it drifted by 5e-4 at 192 elements a link and 10 % at 512, as
+    rounding in the assembled stiffness grew with the mesh. Reference: 32 elements a link,
+    where rounding had not set in yet (16 and 32 differ by 3e-6 at most, so with h^4
+    convergence 32 is within 2e-7 of converged), and the exact solver."""
+    arm = _thin_thick_arm()
     coarse = fem.solve(arm, theory="euler-bernoulli", modes=4, elements=16).frequencies_hz
     ref = fem.solve(arm, theory="euler-bernoulli", modes=4, elements=32).frequencies_hz
     np.testing.assert_allclose(coarse, ref, rtol=5e-6)
     default = fem.solve(arm, theory="euler-bernoulli", modes=4).frequencies_hz
     np.testing.assert_allclose(default, ref, rtol=TARGET)
+    exact = dispatch(arm, solver="analytic", theory="euler-bernoulli", modes=4).frequencies_hz
+    np.testing.assert_allclose(default, exact, rtol=TARGET)
+    for elements in (192, 512):
+        fine = fem.solve(arm, theory="euler-bernoulli", modes=4, elements=elements)
+        np.testing.assert_allclose(fine.frequencies_hz, exact, rtol=TARGET)

@@ -5,7 +5,8 @@ reference is the exact solver's paper method, reached as an outside reference th
 harness dispatch (``flexmodes.solvers.solve(..., solver="analytic", method="paper")``; fem
 itself never imports analytic). The stiff end is also checked against the rigid joint, which it
 must approach as 1 / k_T, and the small meshes of the dense eigen path are checked on their own
-(residuals, dense against sparse, the shift), since the exact solver cannot judge a coarse mesh.
+(residuals, dense against sparse, positive eigenvalues), since the exact solver cannot judge a
+coarse mesh.
 """
 
 from __future__ import annotations
@@ -90,8 +91,8 @@ def test_default_mesh_matches_the_exact_solver_over_the_sweep(two_link, theory, 
         for k in STIFFNESSES:
             man = _sprung(base, joints, k)
             res = fem.solve(man, theory=theory, modes=10)
-            if not res.details["shift"] < 0.0:
-                failures.append(f"{name} k_T={k:.0e}: shift {res.details['shift']:.3g} >= 0")
+            if not res.frequencies_hz[0] > 0.0:
+                failures.append(f"{name} k_T={k:.0e}: f1 = {res.frequencies_hz[0]:.3g} Hz")
             f = res.frequencies_hz
             error = _rel(f, _exact_hz(man, theory)).max()
             if not error < DEFAULT_MESH_TOL:
@@ -104,10 +105,11 @@ def test_default_mesh_matches_the_exact_solver_over_the_sweep(two_link, theory, 
 
 
 @pytest.mark.parametrize("joints", [(2,), (1, 2)], ids=["elbow", "both"])
-@pytest.mark.parametrize("elements", [16, fem.DEFAULT_ELEMENTS])
+@pytest.mark.parametrize("elements", [16, 192])
 def test_the_reported_failure(two_link, joints, elements):
     """Issue: theta_2 = 0, Timoshenko, k_T = 1e11, five modes raised LinAlgError on the dense
-    path (16 elements) and came out 1.5 to 44 times too high on the sparse one (192)."""
+    path (16 elements) and came out 1.5 to 44 times too high on the sparse one (192, the
+    default mesh then)."""
     base = two_link.with_angles([0.0])
     man = _sprung(base, joints, 1e11)
     f = fem.solve(man, theory="timoshenko", modes=5, elements=elements).frequencies_hz
@@ -119,8 +121,8 @@ def test_the_reported_failure(two_link, joints, elements):
 @pytest.mark.parametrize("elements", [4, 16])
 def test_dense_path_at_small_meshes_with_stiff_joints(two_link, theory, elements):
     """The dense inverted pencil at small meshes (it raised LinAlgError from k_T ~ 1e9 up):
-    mass-normalised modes, small residuals, the sparse path's eigenvalues, a negative shift
-    that the coarse Rayleigh-Ritz estimate puts above the lowest eigenvalue, and the rigid
+    mass-normalised modes, small residuals, the sparse path's eigenvalues, positive
+    eigenvalues from the inversion about 0 of a positive definite stiffness, and the rigid
     joint at 1e11."""
     base = two_link.with_angles([0.0])
     rigid = fem.eigen(fem.assemble(base, theory=theory, elements=elements), modes=10)
@@ -136,8 +138,7 @@ def test_dense_path_at_small_meshes_with_stiff_joints(two_link, theory, elements
             sparse = fem.eigen(model, modes=10, path="sparse")
             assert _rel(sparse.eigenvalues, dense.eigenvalues).max() < ROUND_OFF
             # Nested conforming meshes: the coarse model's eigenvalue bounds the fine one's.
-            assert dense.shift == -dense.reference < 0.0
-            assert dense.reference >= dense.eigenvalues[0] * (1.0 - ROUND_OFF)
+            assert dense.shift == 0.0 and dense.eigenvalues[0] > 0.0
             limit = _rel(dense.frequencies_hz, rigid.frequencies_hz).max()
             assert limit < _rigid_limit_tol(base, k), (joints, k, limit)
 
@@ -151,7 +152,7 @@ def test_a_pin_beside_a_stiff_spring(two_link, theory, pinned, stiff):
     against the exact solver (default mesh) and against the pin beside a rigid joint."""
     base = two_link.with_angles([45.0]).with_joint_stiffness(pinned, 0.0)
     man = base.with_joint_stiffness(stiff, 1e11)
-    for elements in (4, fem.DEFAULT_ELEMENTS):
+    for elements in (4, 192):  # dense, then sparse
         sol = fem.eigen(fem.assemble(man, theory=theory, elements=elements), modes=8)
         assert sol.path == ("dense" if elements == 4 else "sparse")
         assert sol.eigenvalues[0] == 0.0 and sol.eigenvalues[1] > 0.0
