@@ -178,30 +178,6 @@ def _gather(vectors: np.ndarray, dofs: np.ndarray) -> np.ndarray:
     return out
 
 
-def rigid_field(x_a: np.ndarray, h: float) -> np.ndarray:
-    """The local DOFs of the rigid motion rho = (a, b, beta) on elements starting at ``x_a``.
-
-    Parameters
-    ----------
-    x_a : ndarray, shape (E,)
-        Abscissa of each element's first node, m.
-    h : float
-        Element length, m.
-
-    Returns
-    -------
-    ndarray, shape (E, 10, 3)
-        ``local = G[e] @ rho``: u = a and v = b + beta x at both nodes, psi = beta; no bubbles.
-    """
-    g = np.zeros((len(x_a), N_LOCAL, 3))
-    for slots, x in ((_NODE_A, x_a), (_NODE_B, x_a + h)):
-        g[:, slots[0], 0] = 1.0
-        g[:, slots[1], 1] = 1.0
-        g[:, slots[1], 2] = x
-        g[:, slots[2], 2] = 1.0
-    return g
-
-
 @dataclass(frozen=True, eq=False)
 class FemModel:
     """The assembled finite-element model of a manipulator.
@@ -217,8 +193,6 @@ class FemModel:
     stiffness : scipy.sparse.csr_matrix, shape (N, N)
         K (N/m, N, N m entries), symmetric positive semi-definite, block diagonal (one block
         a link, one 1 x 1 block a joint spring); the rows of a pin's twist are empty.
-    mass : scipy.sparse.csr_matrix, shape (N, N)
-        M (kg, kg m, kg m^2 entries), symmetric positive definite.
     axial_stiffness : scipy.sparse.csr_matrix, shape (N, N)
         The axial part of K (zero for the inextensible theory).
     links : tuple of LinkMesh
@@ -228,6 +202,24 @@ class FemModel:
         Their k_T, N m/rad.
     pin_dofs : ndarray of int, shape (r,)
         The twist of each pin (k_T = 0), in joint order: each spans one rigid-body mode.
+    local_mass : scipy.sparse.csr_matrix, shape (A, A)
+        The mass in absolute local DOFs: (u, v, psi) of every node in its link's axes (the
+        first node of each link included) and the bubbles; block diagonal, banded, positive
+        definite (kg, kg m, kg m^2 entries).
+    selection, rigid_fields, frames : scipy.sparse.csr_matrix
+        The map W from global to absolute local DOFs, ``W = selection + rigid_fields @
+        frames``: ``frames`` (3n, N) gives every link's frame motion rho_i, ``rigid_fields``
+        (A, 3n) its rigid field at the nodes (u = a, v = b + beta x, psi = beta), and
+        ``selection`` (A, N) adds the relative DOFs.
+
+    Notes
+    -----
+    M = W^T M_local W. The solver applies it in that factored form (:meth:`mass_action`): a
+    heavy body that stays nearly at rest in a mode while the links carrying it move has a
+    small absolute motion W q that is a difference of large frame motions, and only the
+    factored form forms that difference before multiplying by the body's mass. The assembled
+    :attr:`mass` sums such large products entry by entry and loses the difference to rounding
+    (5e-4 of a light link's mode below a 2.5e4 kg body was seen).
     """
 
     manipulator: Manipulator
@@ -235,12 +227,15 @@ class FemModel:
     elements: tuple[int, ...]
     axial: str
     stiffness: sp.csr_matrix
-    mass: sp.csr_matrix
     axial_stiffness: sp.csr_matrix
     links: tuple[LinkMesh, ...]
     spring_dofs: np.ndarray
     spring_stiffness: np.ndarray
     pin_dofs: np.ndarray
+    local_mass: sp.csr_matrix
+    selection: sp.csr_matrix
+    rigid_fields: sp.csr_matrix
+    frames: sp.csr_matrix
 
     @property
     def n_dof(self) -> int:
@@ -251,6 +246,40 @@ class FemModel:
     def n_rigid(self) -> int:
         """Rigid-body modes of the model: one per pin (the mobility of the open chain)."""
         return len(self.pin_dofs)
+
+    def absolute(self, vectors: np.ndarray) -> np.ndarray:
+        """W q: the absolute local DOFs of global DOF vectors, shape (A, m) or (A,)."""
+        return self.selection @ vectors + self.rigid_fields @ (self.frames @ vectors)
+
+    def absolute_transpose(self, forces: np.ndarray) -> np.ndarray:
+        """W^T f: generalised forces on the global DOFs, shape (N, m) or (N,)."""
+        return self.selection.T @ forces + self.frames.T @ (self.rigid_fields.T @ forces)
+
+    def mass_action(self, vectors: np.ndarray) -> np.ndarray:
+        """``M @ vectors`` as W^T (M_local (W vectors)) (see the class notes).
+
+        Parameters
+        ----------
+        vectors : ndarray, shape (N, m) or (N,)
+
+        Returns
+        -------
+        ndarray, same shape
+        """
+        return self.absolute_transpose(self.local_mass @ self.absolute(vectors))
+
+    @functools.cached_property
+    def motion(self) -> sp.csr_matrix:
+        """W, shape (A, N), assembled."""
+        return (self.selection + self.rigid_fields @ self.frames).tocsr()
+
+    @functools.cached_property
+    def mass(self) -> sp.csr_matrix:
+        """M = W^T M_local W, shape (N, N), assembled (see the class notes for its rounding),
+        symmetric positive definite (kg, kg m, kg m^2 entries)."""
+        w = self.motion
+        m = (w.T @ self.local_mass @ w).tocsr()
+        return ((m + m.T) * 0.5).tocsr()
 
     def energy_matrix(self, vectors: np.ndarray, *, part: str = "total") -> np.ndarray:
         """``vectors^T K vectors``, evaluated element by element in deformation coordinates.
@@ -487,12 +516,16 @@ def assemble(
     node_slots = np.array([0, 1, 2] if extensible else [1, 2])
     bubbles = np.flatnonzero(used[6:]) + 6
 
-    k_trip, m_trip, kax_trip = _Triplets(), _Triplets(), _Triplets()
+    k_trip, kax_trip, m_trip = _Triplets(), _Triplets(), _Triplets()
+    select: list[np.ndarray] = []  # (absolute, relative) DOF pairs
+    field_rows: list[np.ndarray] = []  # (absolute DOF, frame column, value) of G
+    frame_rows: list[np.ndarray] = []  # (frame row, DOF, value) of F
     meshes: list[LinkMesh] = []
     spring_dofs: list[int] = []
     spring_k: list[float] = []
     pin_dofs: list[int] = []
-    counter = 0
+    counter = 0  # relative DOFs so far
+    absolute = 0  # absolute local DOFs so far
     # rho of the next link's frame before its own twist: (3, z) over the DOFs in `chain`
     carried = np.zeros((3, 0))
     chain: list[int] = []
@@ -520,6 +553,14 @@ def assemble(
         dofs[:, list(_NODE_A)] = nodes[:-1]
         dofs[:, list(_NODE_B)] = nodes[1:]
         dofs[:, bubbles] = base[:, None] + np.arange(len(bubbles))
+        # Absolute local DOFs (u, v, psi at every node, the first included; the bubbles).
+        stride = 3 + len(bubbles)
+        abs_nodes = absolute + stride * np.arange(ne + 1)[:, None] + np.arange(3)[None, :]
+        abs_dofs = np.full((ne, N_LOCAL), -1, dtype=int)
+        abs_dofs[:, list(_NODE_A)] = abs_nodes[:-1]
+        abs_dofs[:, list(_NODE_B)] = abs_nodes[1:]
+        abs_dofs[:, bubbles] = abs_nodes[:-1, :1] + 3 + np.arange(len(bubbles))[None, :]
+        absolute += stride * ne + 3
 
         h = link.length / ne
         em = element_matrices(link, np.array([h]), theory=theory, axial=axial)
@@ -529,6 +570,9 @@ def assemble(
         k_trip.add_shared(dofs, k_link[0])
         if extensible:
             kax_trip.add_shared(dofs, k_axial[0])
+        m_trip.add_shared(abs_dofs, em.mass[0])
+        body = np.diag([link.tip_mass, link.tip_mass, link.tip_inertia])
+        m_trip.add_block(abs_nodes[-1], abs_nodes[-1], body)
         mesh = LinkMesh(
             length=link.length,
             n_elements=ne,
@@ -542,7 +586,19 @@ def assemble(
             k_def_axial=k_axial[0][np.ix_(DEFORMATION_DOFS, DEFORMATION_DOFS)].copy(),
         )
         meshes.append(mesh)
-        _add_link_mass(m_trip, mesh, em.mass[0], link.tip_mass, link.tip_inertia)
+        pairs = np.stack([abs_dofs.ravel(), dofs.ravel()], axis=1)
+        select.append(pairs[pairs[:, 1] >= 0])
+        x = h * np.arange(ne + 1)
+        ones = np.ones(ne + 1)
+        col = 3 * i + np.arange(3)
+        field_rows += [
+            np.stack([abs_nodes[:, 0], np.full(ne + 1, col[0]), ones], axis=1),
+            np.stack([abs_nodes[:, 1], np.full(ne + 1, col[1]), ones], axis=1),
+            np.stack([abs_nodes[:, 1], np.full(ne + 1, col[2]), x], axis=1),
+            np.stack([abs_nodes[:, 2], np.full(ne + 1, col[2]), ones], axis=1),
+        ]
+        r, c = np.nonzero(frame)
+        frame_rows.append(np.stack([col[r], frame_dofs[c], frame[r, c]], axis=1))
 
         # The next frame: Q(theta) (a + u(L), b + beta L + v(L), beta + psi(L)).
         c, s = math.cos(_next_angle(manipulator, i)), math.sin(_next_angle(manipulator, i))
@@ -554,18 +610,27 @@ def assemble(
 
     for dof, k in zip(spring_dofs, spring_k, strict=True):
         k_trip.add_block(np.array([dof]), np.array([dof]), np.array([[k]]))
+    pairs = np.unique(np.concatenate(select), axis=0)
+    n_frames = 3 * manipulator.n_links
+    g = np.concatenate(field_rows)
+    f = np.concatenate(frame_rows) if frame_rows else np.zeros((0, 3))
     return FemModel(
         manipulator=manipulator,
         theory=theory,
         elements=counts,
         axial=axial,
         stiffness=k_trip.matrix(counter),
-        mass=m_trip.matrix(counter),
         axial_stiffness=kax_trip.matrix(counter),
         links=tuple(meshes),
         spring_dofs=np.array(spring_dofs, dtype=int),
         spring_stiffness=np.array(spring_k, dtype=float),
         pin_dofs=np.array(pin_dofs, dtype=int),
+        local_mass=m_trip.matrix(absolute),
+        selection=sp.csr_matrix(
+            (np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(absolute, counter)
+        ),
+        rigid_fields=sp.csr_matrix((g[:, 2], (g[:, 0], g[:, 1])), shape=(absolute, n_frames)),
+        frames=sp.csr_matrix((f[:, 2], (f[:, 0], f[:, 1])), shape=(n_frames, counter)),
     )
 
 
@@ -573,36 +638,3 @@ def _next_angle(manipulator: Manipulator, i: int) -> float:
     """theta_{i+2}, the angle from link i+1's axis to the next link's (0 after the last), rad."""
     joints = manipulator.joints
     return joints[i + 1].angle if i + 1 < len(joints) else 0.0
-
-
-def _add_link_mass(
-    trip: _Triplets, mesh: LinkMesh, m_e: np.ndarray, tip_mass: float, tip_inertia: float
-) -> None:
-    """Add the kinetic energy of one link and its body to ``trip``.
-
-    With ``local = r + G rho`` (relative DOFs r, rigid field G of :func:`rigid_field`), the
-    link's ``local^T m local`` is ``r^T m r`` (banded, element by element), the coupling
-    ``r^T (m G) rho`` and the rigid part ``rho^T (G^T m G) rho``, and rho is
-    ``frame @ q[frame_dofs]``.
-    """
-    trip.add_shared(mesh.dofs, m_e)
-    body = np.zeros((N_LOCAL, N_LOCAL))
-    body[[3, 4, 5], [3, 4, 5]] = (tip_mass, tip_mass, tip_inertia)
-    trip.add_shared(mesh.dofs[-1:], body)
-    if mesh.frame.shape[1] == 0:
-        return
-    g = rigid_field(mesh.starts, mesh.h)  # (E, 10, 3)
-    mg = m_e @ g  # (E, 10, 3)
-    mg[-1] += body @ g[-1]
-    first = int(mesh.dofs[mesh.dofs >= 0].min())
-    local = np.where(mesh.dofs >= 0, mesh.dofs - first, -1)
-    coupling = np.zeros((int(local.max()) + 2, 3))
-    # scatter-add of the element rows to their relative DOFs (slot -1 into the spare last row)
-    np.add.at(coupling, local.ravel(), mg.reshape(-1, 3))
-    rows = np.flatnonzero(np.any(coupling[:-1] != 0.0, axis=1))
-    block = coupling[rows] @ mesh.frame  # (rows, z)
-    rows = rows + first
-    trip.add_block(rows, mesh.frame_dofs, block)
-    trip.add_block(mesh.frame_dofs, rows, block.T)
-    rigid = np.einsum("eai,eaj->ij", g, mg)  # G^T m G summed, body included
-    trip.add_block(mesh.frame_dofs, mesh.frame_dofs, mesh.frame.T @ rigid @ mesh.frame)

@@ -99,42 +99,52 @@ def _mesh_text(elements: tuple[int, ...]) -> str:
 
 @dataclass(frozen=True, eq=False)
 class _Partition:
-    """The pins' twists p and the other DOFs e, with the blocks of K and M the solve needs."""
+    """The pins' twists p and the other DOFs e, and the operators the solve needs.
 
+    Every product with M goes through the factored form of :meth:`FemModel.mass_action`;
+    the pins' part of an elastic mode is ``x_p = -M_pp^-1 M_pe x_e`` with M_pe x_e formed as
+    (W e_p)^T M_local (W x), the rigid field of each pin against the inertia forces.
+    """
+
+    model: FemModel
     free: np.ndarray
     pins: np.ndarray
     k_ee: sp.csr_matrix
-    m_ee: sp.csr_matrix
-    m_pe: sp.csr_matrix
-    m_pp: np.ndarray
+    pin_forces: np.ndarray  # (A, r): M_local W e_p
+    m_pp: np.ndarray  # (r, r)
 
-    def pin_part(self, x_e: np.ndarray) -> np.ndarray:
-        """x_p = -M_pp^-1 M_pe x_e: the pins' share of an elastic mode, shape (r, m)."""
-        if len(self.pins) == 0:
-            return np.zeros((0, x_e.shape[1]))
-        return -np.linalg.solve(self.m_pp, np.asarray(self.m_pe @ x_e))
+    def lift(self, x_e: np.ndarray) -> np.ndarray:
+        """The full vectors [x_e; x_p] with x_p = -M_pp^-1 M_pe x_e, shape (N, m)."""
+        x_e = np.asarray(x_e, float).reshape(len(self.free), -1)
+        x = np.zeros((self.model.n_dof, x_e.shape[1]))
+        x[self.free] = x_e
+        if len(self.pins):
+            coupling = self.pin_forces.T @ self.model.absolute(x)
+            x[self.pins] = -np.linalg.solve(self.m_pp, coupling)
+        return x
 
     def schur_mass(self, x_e: np.ndarray) -> np.ndarray:
-        """S x_e = M_ee x_e - M_ep M_pp^-1 M_pe x_e, shape like ``x_e``."""
-        x2 = np.asarray(x_e, float).reshape(len(self.free), -1)
-        out = np.asarray(self.m_ee @ x2)
-        if len(self.pins):
-            out = out + np.asarray(self.m_pe.T @ self.pin_part(x2))
-        return out.reshape(np.shape(x_e))
+        """S x_e, S = M_ee - M_ep M_pp^-1 M_pe (the rows e of M [x_e; x_p]), shape of x_e."""
+        y = self.model.mass_action(self.lift(x_e))[self.free]
+        return y.reshape(np.shape(x_e))
 
 
 def _partition(model: FemModel) -> _Partition:
     n = model.n_dof
     pins = np.asarray(model.pin_dofs, dtype=int)
     free = np.setdiff1d(np.arange(n), pins)
-    k, mm = model.stiffness, model.mass
+    unit = np.zeros((n, len(pins)))
+    unit[pins, np.arange(len(pins))] = 1.0
+    fields = model.absolute(unit)
+    forces = np.asarray(model.local_mass @ fields)
+    m_pp = fields.T @ forces
     return _Partition(
+        model=model,
         free=free,
         pins=pins,
-        k_ee=k[free][:, free].tocsr(),
-        m_ee=mm[free][:, free].tocsr(),
-        m_pe=mm[pins][:, free].tocsr(),
-        m_pp=mm[pins][:, pins].toarray(),
+        k_ee=model.stiffness[free][:, free].tocsr(),
+        pin_forces=forces,
+        m_pp=0.5 * (m_pp + m_pp.T),
     )
 
 
@@ -180,6 +190,17 @@ class ScaledCholesky:
         """A^-1 b = D (D A D)^-1 D b, for b of shape (n,) or (n, m)."""
         d = self.scale if np.ndim(b) == 1 else self.scale[:, None]
         return d * scipy.linalg.cho_solve_banded((self.factor, False), d * b, check_finite=False)
+
+    def whitening(self) -> np.ndarray:
+        """Z = D U^-1 (D A D = U^T U), so that Z^T A Z = I; dense, shape (n, n)."""
+        n = len(self.scale)
+        u = self.factor.shape[0] - 1
+        upper = np.zeros((n, n))
+        for k in range(u + 1):  # the k-th superdiagonal from row k of the banded storage
+            idx = np.arange(n - (u - k))
+            upper[idx, idx + (u - k)] = self.factor[k, u - k :]
+        inverse = scipy.linalg.solve_triangular(upper, np.eye(n), lower=False)
+        return self.scale[:, None] * inverse
 
     def condition(self) -> float:
         """Estimate of the 1-norm condition number of D A D (``onenormest`` of its inverse)."""
@@ -249,23 +270,20 @@ def eigen(
             factor = ScaledCholesky.of(part.k_ee)
             condition = factor.condition()
             if path == "dense":
-                x_e = _dense(part, m_e)
+                x_e = _dense(part, factor, m_e)
             else:
                 x_e = _sparse(part, factor, m_e, r, maxiter)
         except np.linalg.LinAlgError as exc:
             raise SolverError(
                 "fem", f"the factorisation of the model failed ({exc}); try another mesh"
             ) from None
-        x = np.zeros((n, m_e))
-        x[part.free] = x_e
-        x[part.pins] = part.pin_part(x_e)
-        lam[r:], vectors[:, r:] = _ritz(model, x, r)
+        lam[r:], vectors[:, r:] = _ritz(model, part.lift(x_e), r)
 
     kv = model.stiffness_action(vectors)
-    mv = model.mass @ vectors
+    mv = model.mass_action(vectors)
     res = kv - lam[None, :] * mv
     k_norm = float(abs(model.stiffness).sum(axis=0).max())
-    m_norm = float(abs(model.mass).sum(axis=0).max())
+    m_norm = _mass_norm(model)
     backward = np.abs(res).sum(axis=0) / (
         (k_norm + np.abs(lam) * m_norm) * np.abs(vectors).sum(axis=0)
     )
@@ -283,17 +301,38 @@ def eigen(
     )
 
 
-def _dense(part: _Partition, m_e: int) -> np.ndarray:
-    """The ``m_e`` lowest elastic modes on the other DOFs, dense inverted pencil (n_e, m_e)."""
-    n_e = len(part.free)
-    s = part.m_ee.toarray()
-    if len(part.pins):
-        s = s - part.m_pe.T.toarray() @ np.linalg.solve(part.m_pp, part.m_pe.toarray())
-    s = 0.5 * (s + s.T)
-    _, vec = scipy.linalg.eigh(
-        s, part.k_ee.toarray(), subset_by_index=[n_e - m_e, n_e - 1], check_finite=False
+def _mass_norm(model: FemModel) -> float:
+    """||M||_1, estimated from products with M (``onenormest``; M is symmetric)."""
+    n = model.n_dof
+    if n <= 4:
+        return float(np.abs(model.mass_action(np.eye(n))).sum(axis=0).max())
+    op = spla.LinearOperator(
+        (n, n), matvec=model.mass_action, rmatvec=model.mass_action, dtype=float
     )
-    return vec[:, ::-1]
+    return float(spla.onenormest(op))
+
+
+def _dense(part: _Partition, factor: ScaledCholesky, m_e: int) -> np.ndarray:
+    """The ``m_e`` lowest elastic modes on the other DOFs, densely (n_e, m_e).
+
+    With Z^T K_ee Z = I (:meth:`ScaledCholesky.whitening`) the inverted pencil is
+    Z^T S Z y = mu y = B^T B y, B = R W [Z; -M_pp^-1 M_pe Z] and M_local = R^T R: the
+    singular values of B are sqrt(mu). Working with B rather than Z^T S Z keeps the factored
+    form of M (see :class:`FemModel`) and halves the exponent of the spread of the spectrum in
+    the rounding of the small mu.
+    """
+    z = factor.whitening()
+    local = part.model.local_mass
+    r_factor = ScaledCholesky.of(local)
+    # M_local = D^-1 U^T U D^-1, so R = U D^-1
+    w = part.model.absolute(part.lift(z)) / r_factor.scale[:, None]
+    u = r_factor.factor.shape[0] - 1
+    b = np.zeros_like(w)
+    for k in range(u + 1):  # banded upper-triangular product, superdiagonal by superdiagonal
+        off = u - k
+        b[: len(w) - off] += r_factor.factor[k, off:, None] * w[off:]
+    vt = scipy.linalg.svd(b, full_matrices=False, check_finite=False)[2]
+    return z @ vt[:m_e].T
 
 
 def _sparse(
@@ -327,7 +366,7 @@ def _ritz(model: FemModel, x: np.ndarray, r: int) -> tuple[np.ndarray, np.ndarra
     """Rayleigh-Ritz on the span of the elastic vectors ``x`` (N, m_e): eigenvalues ascending
     and mass-normalised vectors, with the strain energy in deformation coordinates."""
     kr = model.energy_matrix(x)
-    mr = x.T @ (model.mass @ x)
+    mr = x.T @ model.mass_action(x)
     try:
         lam, q = scipy.linalg.eigh(kr, 0.5 * (mr + mr.T), check_finite=False)
     except np.linalg.LinAlgError as exc:
@@ -342,5 +381,5 @@ def _ritz(model: FemModel, x: np.ndarray, r: int) -> tuple[np.ndarray, np.ndarra
             mode=r + 1,
         )
     vec = x @ q
-    vec = vec / np.sqrt(np.einsum("im,im->m", vec, model.mass @ vec))[None, :]
+    vec = vec / np.sqrt(np.einsum("im,im->m", vec, model.mass_action(vec)))[None, :]
     return lam, vec
