@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
+import scipy.sparse.csgraph
 import scipy.sparse.linalg as spla
 
 from fem.assembly import FemModel
@@ -362,17 +363,49 @@ def _sparse(
     return vec[:, np.argsort(lam)]
 
 
+#: Vectors whose normalised coupling |k_ij| / sqrt(k_ii k_jj) or |m_ij| / sqrt(m_ii m_jj) is
+#: below this are not mixed by the Rayleigh-Ritz step: leaving such a coupling out moves the
+#: eigenvalues by its square, 1e-12 relative at most.
+COUPLING = 1e-6
+
+
 def _ritz(model: FemModel, x: np.ndarray, r: int) -> tuple[np.ndarray, np.ndarray]:
     """Rayleigh-Ritz on the span of the elastic vectors ``x`` (N, m_e): eigenvalues ascending
-    and mass-normalised vectors, with the strain energy in deformation coordinates."""
+    and mass-normalised vectors, with the strain energy in deformation coordinates.
+
+    The projected pencil is solved cluster by cluster: the vectors coupled above
+    :data:`COUPLING` (nearly equal eigenvalues, or modes the eigen solve left mixed) go
+    through one small ``eigh`` together, every other vector keeps its own Rayleigh quotient.
+    One ``eigh`` of all of them would put errors of machine precision times the largest
+    eigenvalue into every one, and the requested modes can span 1e14 and more (a soft spring's
+    or a slender link's 1e-6 Hz beside a stiff link's kHz): a lowest mode lost 3 % that way.
+    """
     kr = model.energy_matrix(x)
     mr = x.T @ model.mass_action(x)
-    try:
-        lam, q = scipy.linalg.eigh(kr, 0.5 * (mr + mr.T), check_finite=False)
-    except np.linalg.LinAlgError as exc:
-        raise SolverError(
-            "fem", f"the computed modes are not independent ({exc}); try another mesh"
-        ) from None
+    mr = 0.5 * (mr + mr.T)
+    m_e = x.shape[1]
+    kd, md = np.diag(kr), np.diag(mr)
+    if not (np.all(md > 0.0) and np.all(kd >= 0.0)):
+        raise SolverError("fem", "the computed modes are not independent; try another mesh")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        coupled = (np.abs(kr) > COUPLING * np.sqrt(np.outer(kd, kd))) | (
+            np.abs(mr) > COUPLING * np.sqrt(np.outer(md, md))
+        )
+    n_groups, group = scipy.sparse.csgraph.connected_components(sp.csr_matrix(coupled))
+    lam = np.empty(m_e)
+    q = np.zeros((m_e, m_e))
+    for g in range(n_groups):
+        members = np.flatnonzero(group == g)
+        try:
+            lam[members], q[np.ix_(members, members)] = scipy.linalg.eigh(
+                kr[np.ix_(members, members)], mr[np.ix_(members, members)], check_finite=False
+            )
+        except np.linalg.LinAlgError as exc:
+            raise SolverError(
+                "fem", f"the computed modes are not independent ({exc}); try another mesh"
+            ) from None
+    order = np.argsort(lam, kind="stable")
+    lam, q = lam[order], q[:, order]
     if not lam[0] > 0.0:
         raise SolverError(
             "fem",
