@@ -151,8 +151,8 @@ def _partition(model: FemModel) -> _Partition:
 
 @dataclass(frozen=True, eq=False)
 class ScaledCholesky:
-    """Banded Cholesky factorisation of D A D, D = diag(A)^(-1/2), for a sparse symmetric
-    positive definite A (``scipy.linalg.cholesky_banded``, LAPACK's dpbtrf).
+    """Banded Cholesky factorisation of D A D, D ~ diag(A)^(-1/2) in powers of two, for a
+    sparse symmetric positive definite A (``scipy.linalg.cholesky_banded``, LAPACK's dpbtrf).
 
     Cholesky's rounding does not depend on the scaling, but the condition number that governs
     it is that of the scaled matrix (van der Sluis), which :meth:`condition` estimates.
@@ -177,7 +177,12 @@ class ScaledCholesky:
         diagonal = matrix.diagonal()
         if not np.all(diagonal > 0.0):
             raise np.linalg.LinAlgError("the stiffness has a diagonal entry <= 0")
-        scale = 1.0 / np.sqrt(diagonal)
+        # Powers of two nearest diag^(-1/2): scaling by them is exact, so the factor is the
+        # unscaled matrix's, bit for bit, up to exponents. Any other scaling rounds every
+        # entry and breaks the exact cancellations of the element matrices (their rows sum
+        # to zero on rigid motions): the two-link arm at 3000 elements a link lost 3.4e-6
+        # with diag^(-1/2) itself, 1e-8 without scaling.
+        scale = np.exp2(np.round(-0.5 * np.log2(diagonal)))
         scaled = (sp.diags(scale) @ matrix @ sp.diags(scale)).tocsr()
         upper = sp.triu(scaled).tocoo()
         u = int(np.max(upper.col - upper.row, initial=0))
