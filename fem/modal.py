@@ -12,10 +12,10 @@ limits it refuses (:class:`~flexmodes.errors.SolverError`). Each mode carries tw
   mode's own error, :func:`fem.mesh.link_error_terms`) and its largest value over the links
   (which bounds the error of every exact mode up to that frequency, so that none is missed or
   out of order, :func:`fem.mesh.resolution`), plus the rounding floor of the energies
-  (:data:`ROUNDING_FLOOR` times machine precision times the largest (L/h)^2); where the
-  stiffness is so ill conditioned that rounding may dominate
-  (:data:`ROUNDING_CHECK`), at least the change of the frequency from the same model on half
-  the elements, which then is mostly the fine mesh's own rounding error.
+  (:data:`ROUNDING_FLOOR` times machine precision times the largest (L/h)^2), plus the part
+  of the frequency's change from the same model on half the elements that the error law
+  does not predict (rounding, which grows with the mesh, or a failure of the law). The half
+  mesh costs about half a solve more.
 - ``backward_error``: ||K phi - lambda M phi||_1 / ((||K||_1 + |lambda| ||M||_1) ||phi||_1)
   of the eigenpair (:class:`fem.spectrum.EigenSolution`); a backward stable solve gives ~1e-16.
 
@@ -55,14 +55,6 @@ BACKWARD_LIMIT = 1e-6
 
 #: Estimated frequency error at and beyond which fem refuses (see the module docstring).
 ERROR_LIMIT = 1.0
-
-#: Machine precision times the stiffness' condition number (of the diagonally scaled K, which
-#: governs Cholesky's rounding) above which the rounding of the solve may matter, so that the
-#: same model on half the elements is solved too. Measured on the two-link arm: at 0.17
-#: (3000 Euler-Bernoulli elements a link) the first modes still keep 5e-11, at 15 (10000) they
-#: lose 2e-4; with the Timoshenko element (better conditioned) 0.36 at 30000 elements a link,
-#: 1.4e-6 lost.
-ROUNDING_CHECK = 0.1
 
 #: The energies of the Rayleigh-Ritz step carry machine precision times (L/h)^2 (see
 #: fem.assembly.FemModel.energy_matrix); the frequencies were measured within this many times
@@ -298,7 +290,7 @@ def _estimate(model: FemModel, sol: EigenSolution) -> _Errors:
         frequency[r:] = np.maximum(terms[:, r:].sum(axis=0), bound.max(axis=0)) + floor
         rounding[r:] = floor
     coarse = False
-    if m > r and _EPS * sol.condition > ROUNDING_CHECK and max(model.elements) > 1:
+    if m > r and max(model.elements) > 1:
         # The frequency's change from half the elements, less the change the error law
         # predicts (its terms grow as (E / E_half)^4): what remains is rounding (mostly the
         # fine mesh's, which grows with the mesh) or a failure of the law.

@@ -16,7 +16,13 @@ factorisation treats each link as a lone cantilever: no link's stiffness is adde
 another's, so none is lost to rounding, however different their E I. The computed subspace is
 then refined by Rayleigh-Ritz with the strain energy evaluated in deformation coordinates
 (:meth:`FemModel.energy_matrix`), which removes the (L/h)^4 round-off that the assembled K
-would put into the eigenvalues.
+would put into the eigenvalues. Every product with M is taken in the factored form of
+:meth:`FemModel.mass_action`.
+
+The limit of inverting about 0: 1 / omega_k^2 is resolved to machine precision times
+1 / omega_1^2 only, so a request whose modes span more than about 1e14 in omega^2 (a very soft
+spring or a very slender link under a heavy body, beside kHz modes) is refused
+(:data:`SPREAD_LIMIT`) rather than returned with modes missed.
 """
 
 from __future__ import annotations
@@ -36,6 +42,13 @@ from flexmodes.errors import SolverError
 DENSE_MAX_DOF = 256
 
 EIGEN_PATHS: tuple[str, ...] = ("auto", "dense", "sparse")
+
+#: Largest machine precision times omega_k^2 / omega_1^2 (omega_1 the lowest elastic mode)
+#: for which mode k is returned. Inverting about 0 resolves 1 / omega_k^2 only to machine
+#: precision times 1 / omega_1^2: on a random arm with a 1e5 kg body on a 0.01 N m/rad spring
+#: (omega_1 = 7e-5 Hz) the modes were exact up to 0.19, off by 7e-6 at 0.22, and from 0.5 on
+#: modes were missed altogether. 0.01 leaves a factor 20.
+SPREAD_LIMIT = 0.01
 
 
 @dataclass(frozen=True, eq=False)
@@ -246,7 +259,8 @@ def eigen(
     ValueError
         For a bad ``modes`` or ``path``.
     SolverError
-        When ARPACK does not converge or a factorisation fails.
+        When ARPACK does not converge, a factorisation fails, or the requested modes span
+        more than inverting about 0 resolves (:data:`SPREAD_LIMIT`).
     """
     m = check_modes(model, modes)
     if path not in EIGEN_PATHS:
@@ -284,6 +298,18 @@ def eigen(
                 "fem", f"the factorisation of the model failed ({exc}); try another mesh"
             ) from None
         lam[r:], vectors[:, r:] = _ritz(model, part.lift(x_e), r)
+        spread = lam[r:] / lam[r]
+        beyond = np.flatnonzero(np.finfo(float).eps * spread > SPREAD_LIMIT)
+        if len(beyond):
+            k = r + int(beyond[0])
+            raise SolverError(
+                "fem",
+                f"the requested modes span {spread[-1]:.1e} in omega^2 (the lowest elastic "
+                f"one at {np.sqrt(lam[r]) / (2 * np.pi):.3g} Hz): beyond what the inverse "
+                f"iteration resolves in double precision from mode {k + 1} on; ask for at "
+                f"most {k} modes or use the exact solver (--solver analytic)",
+                mode=k + 1,
+            )
 
     kv = model.stiffness_action(vectors)
     mv = model.mass_action(vectors)
