@@ -16,7 +16,13 @@ exudyn only in :mod:`fem.exudyn_model`.
 from fem.assembly import FemModel, LinkMesh, assemble
 from fem.elements import ElementMatrices, element_matrices
 from fem.mesh import ERROR_CONSTANT, default_mesh
-from fem.modal import PROMISED_RTOL, axial_energy_fraction, local_displacements, solve
+from fem.modal import (
+    PROMISED_RTOL,
+    axial_energy_fraction,
+    local_displacements,
+    memory_estimate,
+    solve,
+)
 from fem.spectrum import EigenSolution, eigen
 
 __all__ = [
@@ -32,5 +38,6 @@ __all__ = [
     "eigen",
     "element_matrices",
     "local_displacements",
+    "memory_estimate",
     "solve",
 ]

@@ -129,6 +129,95 @@ def n_dof(manipulator: Manipulator, *, theory: str, elements: Sequence[int]) -> 
     return per_element * int(sum(elements)) + twists
 
 
+def memory_estimate(
+    manipulator: Manipulator,
+    *,
+    theory: str,
+    modes: int,
+    elements: int | Sequence[int] | None = None,
+) -> int:
+    """Estimated peak memory of :func:`solve` with these arguments, bytes.
+
+    Computed from the mesh (:func:`fem.mesh.default_mesh` when ``elements`` is None) without
+    assembling anything: the sparse matrices and their triplets, the banded factor, ARPACK's
+    Lanczos and Ritz vectors (2 ncv + m vectors of N, ncv = max(2 m + 1, 20)) or the dense
+    path's N x N arrays, the modes and their products with K and M, and the half mesh's solve
+    (see the module docstring) beside the fine mesh's modes. Checked against the peak that
+    tracemalloc measures (tests/fem/test_memory.py): within :data:`MEMORY_FACTOR` of it.
+
+    Parameters
+    ----------
+    manipulator : Manipulator
+    theory : {"timoshenko", "euler-bernoulli", "inextensible"}
+    modes : int
+    elements : int or sequence of int, optional
+        As for :func:`solve`.
+
+    Returns
+    -------
+    int
+        Bytes.
+
+    Raises
+    ------
+    ValueError
+        For an unknown theory or a bad ``modes`` or ``elements``.
+    """
+    check_theory(theory)
+    if isinstance(modes, bool) or not isinstance(modes, int | np.integer) or modes < 1:
+        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
+    if elements is None:
+        counts = default_mesh(manipulator, theory=theory, modes=int(modes), rtol=PROMISED_RTOL)
+    else:
+        counts = check_elements(elements, manipulator.n_links)
+    fine = _solve_bytes(manipulator, theory, int(modes), counts)
+    half = tuple(max(1, e // 2) for e in counts)
+    coarse = _solve_bytes(manipulator, theory, int(modes), half)
+    n = n_dof(manipulator, theory=theory, elements=counts)
+    # while the half mesh is solved, the fine model and its modes are alive
+    kept = _model_bytes(manipulator, theory, counts) + 8 * 4 * n * min(int(modes), n)
+    return int(max(fine, kept + coarse))
+
+
+#: :func:`memory_estimate` against tracemalloc's peak: measured/estimated within
+#: [1 / MEMORY_FACTOR, MEMORY_FACTOR] on the requests of tests/fem/test_memory.py (it errs
+#: on the high side: 0.5 to 1.1 measured).
+MEMORY_FACTOR = 2.5
+
+
+def _model_bytes(manipulator: Manipulator, theory: str, counts: tuple[int, ...]) -> int:
+    """The assembled model: K, K_axial, M_local and the maps, kept as CSR (12 bytes a
+    nonzero)."""
+    used = int(used_dofs(theory).sum()) - (1 if theory == "inextensible" else 0)
+    entries = used * used * int(sum(counts))
+    frames = 3 * manipulator.n_links * 4 * manipulator.n_links
+    absolute = (used + 1) * int(sum(counts))
+    return 12 * (3 * entries + 4 * absolute + frames)
+
+
+def _solve_bytes(manipulator: Manipulator, theory: str, modes: int, counts: tuple[int, ...]) -> int:
+    """Peak bytes of one :func:`_solve_and_estimate` on ``counts``."""
+    n = n_dof(manipulator, theory=theory, elements=counts)
+    m = min(modes, n)
+    used = int(used_dofs(theory).sum()) - (1 if theory == "inextensible" else 0)
+    total_elements = int(sum(counts))
+    absolute = (used + 1) * total_elements
+    model = _model_bytes(manipulator, theory, counts)
+    # assembly: the triplets of K, K_axial and M_local (row, col, value) and the summed copies
+    assembly = 16 * 3 * used * used * total_elements * 2
+    factor = 8 * 2 * 12 * n
+    free = n - manipulator.n_pins
+    if free <= 256 or m > free // 2:
+        eigen_work = 8 * (3 * free * free + 3 * absolute * free)
+    else:
+        ncv = min(free, max(2 * m + 1, 20))
+        eigen_work = 8 * free * (2 * ncv + m)
+    # modes and their products: x, W x, M x, K x, residuals, element deformations (7 a slot)
+    vectors = 8 * m * (3 * n + 2 * absolute + 7 * total_elements)
+    shapes = 8 * m * 21 * manipulator.n_links * 2 * 4
+    return model + max(assembly, factor + eigen_work + vectors) + shapes
+
+
 def solve(
     manipulator: Manipulator,
     *,

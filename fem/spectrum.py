@@ -9,9 +9,9 @@ pins' twists p and solve ``K_ee x_e = lambda S x_e`` on the other DOFs e, with
 (one cantilever block per link, one k_T per joint spring).
 
 The elastic problem is solved on the inverted pencil ``S x = mu K_ee x``, mu = 1 / lambda, whose
-largest mu are the wanted modes: densely (``scipy.linalg.eigh``) for small models, else with
-ARPACK in shift-invert mode at 0 (``scipy.sparse.linalg.eigsh`` with K_ee^-1 from a banded
-Cholesky factorisation, ``scipy.linalg.cholesky_banded``). K_ee being block diagonal, the
+largest mu are the wanted modes, in the standard form Z^T S Z y = mu y with Z^T K_ee Z = I from
+a banded Cholesky factorisation (``scipy.linalg.cholesky_banded``): densely (an SVD) for small
+models, else with ARPACK (``scipy.sparse.linalg.eigsh``). K_ee being block diagonal, the
 factorisation treats each link as a lone cantilever: no link's stiffness is added to
 another's, so none is lost to rounding, however different their E I. The computed subspace is
 then refined by Rayleigh-Ritz with the strain energy evaluated in deformation coordinates
@@ -19,10 +19,11 @@ then refined by Rayleigh-Ritz with the strain energy evaluated in deformation co
 would put into the eigenvalues. Every product with M is taken in the factored form of
 :meth:`FemModel.mass_action`.
 
-The limit of inverting about 0: 1 / omega_k^2 is resolved to machine precision times
-1 / omega_1^2 only, so a request whose modes span more than about 1e14 in omega^2 (a very soft
-spring or a very slender link under a heavy body, beside kHz modes) is refused
-(:data:`SPREAD_LIMIT`) rather than returned with modes missed.
+The limit of inverting about 0: Lanczos resolves 1 / omega_k^2 to machine precision times
+1 / omega_1^2 only; its vectors, refined by Rayleigh-Ritz, still give the modes to the mesh's
+accuracy over spans of 1e17 in omega^2 (a very soft spring or a very slender link under a
+heavy body, beside kHz modes). A request spanning more than :data:`SPREAD_LIMIT` / eps is
+refused.
 """
 
 from __future__ import annotations
@@ -44,11 +45,11 @@ DENSE_MAX_DOF = 256
 EIGEN_PATHS: tuple[str, ...] = ("auto", "dense", "sparse")
 
 #: Largest machine precision times omega_k^2 / omega_1^2 (omega_1 the lowest elastic mode)
-#: for which mode k is returned. Inverting about 0 resolves 1 / omega_k^2 only to machine
-#: precision times 1 / omega_1^2: on a random arm with a 1e5 kg body on a 0.01 N m/rad spring
-#: (omega_1 = 7e-5 Hz) the modes were exact up to 0.19, off by 7e-6 at 0.22, and from 0.5 on
-#: modes were missed altogether. 0.01 leaves a factor 20.
-SPREAD_LIMIT = 0.01
+#: for which mode k is returned. Inverting about 0 resolves 1 / omega_k^2 in Lanczos' own
+#: eigenvalues only to machine precision times 1 / omega_1^2; the Rayleigh-Ritz step on its
+#: vectors recovers them (measured on random arms up to 180, i.e. modes spanning 8e17 in
+#: omega^2: 1e-7, the mesh's own error). Beyond 1000 nothing was measured, and fem refuses.
+SPREAD_LIMIT = 1e3
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,14 +134,26 @@ class _Partition:
         x = np.zeros((self.model.n_dof, x_e.shape[1]))
         x[self.free] = x_e
         if len(self.pins):
-            coupling = self.pin_forces.T @ self.model.absolute(x)
-            x[self.pins] = -np.linalg.solve(self.m_pp, coupling)
+            # x_p from the rigid fields' inner products with the inertia forces, refined
+            # twice with the whole vector: for a mode of a light link beside a heavy one the
+            # first products are large terms that cancel (the heavy link's motion through the
+            # light link's tip), those of [x_e; x_p] are not (x_p has stilled the heavy link).
+            # One solve left the modes' momentum 1.5e-4 off zero on such an arm.
+            for _ in range(3):
+                residual = self.pin_forces.T @ self.model.absolute(x)
+                x[self.pins] -= np.linalg.solve(self.m_pp, residual)
         return x
 
     def schur_mass(self, x_e: np.ndarray) -> np.ndarray:
-        """S x_e, S = M_ee - M_ep M_pp^-1 M_pe (the rows e of M [x_e; x_p]), shape of x_e."""
-        y = self.model.mass_action(self.lift(x_e))[self.free]
-        return y.reshape(np.shape(x_e))
+        """S x_e, S = M_ee - M_ep M_pp^-1 M_pe, as P^T M P x_e with P x_e = [x_e; x_p]
+        (:meth:`lift`), shape of x_e. P^T y = y_e - M_ep M_pp^-1 y_p: y_p = (M P x_e)_p
+        vanishes but for rounding, and keeping its term keeps S symmetric to rounding."""
+        y = self.model.mass_action(self.lift(x_e))
+        out = y[self.free]
+        if len(self.pins):
+            z = np.linalg.solve(self.m_pp, y[self.pins])
+            out = out - self.model.absolute_transpose(self.pin_forces @ z)[self.free]
+        return out.reshape(np.shape(x_e))
 
 
 def _partition(model: FemModel) -> _Partition:
@@ -209,6 +222,22 @@ class ScaledCholesky:
         """A^-1 b = D (D A D)^-1 D b, for b of shape (n,) or (n, m)."""
         d = self.scale if np.ndim(b) == 1 else self.scale[:, None]
         return d * scipy.linalg.cho_solve_banded((self.factor, False), d * b, check_finite=False)
+
+    def whiten(self, y: np.ndarray, *, transpose: bool = False) -> np.ndarray:
+        """Z y (or Z^T y with ``transpose``), Z = D U^-1: a banded triangular solve (LAPACK
+        dtbtrs), for y of shape (n,) or (n, m)."""
+        y = np.asarray(y, float)
+        b = y.reshape(len(self.scale), -1)
+        if transpose:
+            b = self.scale[:, None] * b
+        out, info = scipy.linalg.lapack.dtbtrs(
+            self.factor, b, uplo="U", trans="T" if transpose else "N"
+        )
+        if info != 0:
+            raise np.linalg.LinAlgError(f"dtbtrs failed (info {info})")
+        if not transpose:
+            out = self.scale[:, None] * out
+        return out.reshape(y.shape)
 
     def whitening(self) -> np.ndarray:
         """Z = D U^-1 (D A D = U^T U), so that Z^T A Z = I; dense, shape (n, n)."""
@@ -370,28 +399,44 @@ def _dense(part: _Partition, factor: ScaledCholesky, m_e: int) -> np.ndarray:
 def _sparse(
     part: _Partition, factor: ScaledCholesky, m_e: int, r: int, maxiter: int | None
 ) -> np.ndarray:
-    """The ``m_e`` lowest elastic modes with ARPACK, shift-invert at 0 (n_e, m_e)."""
+    """The ``m_e`` lowest elastic modes with ARPACK (n_e, m_e).
+
+    On the standard symmetric form Z^T S Z y = mu y, Z^T K_ee Z = I (:meth:`ScaledCholesky.
+    whiten`), x = Z y: the inversion about 0 as in shift-invert mode, but with Lanczos in the
+    Euclidean inner product. ARPACK's generalised mode orthogonalises in the S inner product,
+    which loses orthogonality when S is ill conditioned (a light link between pins beside a
+    heavy one: S-Gram matrices 4 % off the identity, modes missed).
+    """
     n_e = len(part.free)
-    op = spla.LinearOperator((n_e, n_e), matvec=factor.solve, dtype=float)
-    mass = spla.LinearOperator((n_e, n_e), matvec=part.schur_mass, dtype=float)
-    a = spla.LinearOperator((n_e, n_e), matvec=lambda x: part.k_ee @ x, dtype=float)
+
+    def apply(y: np.ndarray) -> np.ndarray:
+        return factor.whiten(part.schur_mass(factor.whiten(y)), transpose=True)
+
+    op = spla.LinearOperator((n_e, n_e), matvec=apply, dtype=float)
     # A seeded start vector makes the solve reproducible run to run.
     v0 = np.random.default_rng(0).standard_normal(n_e)
-    try:
-        lam, vec = spla.eigsh(
-            a, k=m_e, M=mass, sigma=0.0, OPinv=op, which="LM", maxiter=maxiter, v0=v0
-        )
-    except spla.ArpackNoConvergence as exc:
-        done = len(exc.eigenvalues)
-        raise SolverError(
-            "fem",
-            f"eigsh (shift-invert at 0) converged for only {done} of {m_e} elastic modes; "
-            "try fewer modes or another mesh",
-            mode=r + done + 1,
-        ) from None
-    except (RuntimeError, ValueError) as exc:
-        raise SolverError("fem", f"eigsh (shift-invert) failed: {exc}") from None
-    return vec[:, np.argsort(lam)]
+    ncv = None  # ARPACK's default, max(2 m + 1, 20)
+    for attempt in range(2):
+        try:
+            mu, vec = spla.eigsh(op, k=m_e, which="LA", maxiter=maxiter, v0=v0, ncv=ncv)
+            break
+        except spla.ArpackNoConvergence as exc:
+            done = len(exc.eigenvalues)
+            raise SolverError(
+                "fem",
+                f"eigsh (inverse iteration about 0) converged for only {done} of {m_e} "
+                "elastic modes; try fewer modes or another mesh",
+                mode=r + done + 1,
+            ) from None
+        except (RuntimeError, ValueError) as exc:
+            # ARPACK's "no shifts could be applied" (close or repeated eigenvalues, more of
+            # them than the restart can hold): once more with twice the Lanczos vectors.
+            if attempt == 0 and "No shifts could be applied" in str(exc):
+                ncv = min(n_e, 4 * m_e + 1)
+                if ncv > m_e + 1:
+                    continue
+            raise SolverError("fem", f"eigsh failed: {exc}") from None
+    return factor.whiten(vec[:, np.argsort(-mu)])
 
 
 #: Vectors whose normalised coupling |k_ij| / sqrt(k_ii k_jj) or |m_ij| / sqrt(m_ii m_jj) is

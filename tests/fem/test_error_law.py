@@ -34,7 +34,9 @@ def _cantilever(slenderness: float) -> Manipulator:
 
 def _measured_constants(arm: Manipulator, theory: str, elements: int) -> np.ndarray:
     link = arm.links[0]
-    res = fem.solve(arm, theory=theory, modes=20, elements=elements)
+    # No more modes than elements: above that the highest ones have k h > 3, where fem
+    # warns or refuses (one element per wavelength); C is measured at k h < 1 only.
+    res = fem.solve(arm, theory=theory, modes=min(20, elements), elements=elements)
     exact = dispatch(arm, solver="analytic", theory=theory, modes=40).frequencies_hz
     f = res.frequencies_hz
     nearest = exact[np.abs(exact[None, :] - f[:, None]).argmin(axis=1)]
