@@ -157,7 +157,8 @@ def test_shapes_are_continuous_at_the_joints(three_link, theory):
 def test_frequencies_fall_monotonically_under_refinement(three_link):
     """Nested conforming meshes: Rayleigh-Ritz upper bounds that decrease."""
     previous = None
-    for elements in (2, 4, 8, 16):
+    # from 4: at 2 elements a link mode 10 is beyond the mesh (estimated error > 1), refused
+    for elements in (4, 8, 16, 32):
         f = _f(three_link, "euler-bernoulli", elements=elements)
         if previous is not None:
             assert np.all(f <= previous * (1 + ROUND_OFF))
