@@ -102,7 +102,8 @@ def end_matrices(states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _axial_stiffness(table: MemberTable, omega: np.ndarray) -> np.ndarray:
     w = omega[:, None]
-    out = np.empty((omega.size, table.n, 2, 2))
+    # complex for a complex modulus (a structural loss factor)
+    out = np.empty((omega.size, table.n, 2, 2), dtype=np.result_type(table.ES, float))
     if table.axially_rigid:
         half = -0.5 * w**2 * table.rhoS * table.L
         out[..., 0, 0] = half
@@ -246,7 +247,7 @@ def bending_stiffness_from_states(states: np.ndarray, table: MemberTable) -> np.
 
 
 def _local_stiffness(table: MemberTable, omega: np.ndarray, states: np.ndarray) -> np.ndarray:
-    out = np.zeros((omega.size, table.n, 6, 6))
+    out = np.zeros((omega.size, table.n, 6, 6), dtype=states.dtype)
     out[..., AXIAL[:, None], AXIAL[None, :]] = _axial_stiffness(table, omega)
     out[..., BENDING[:, None], BENDING[None, :]] = bending_stiffness_from_states(states, table)
     return out

@@ -340,7 +340,7 @@ def _wavenumbers(w2, EI, rhoS, rhoI, kGS, timoshenko: bool):
     # c / EI with c = omega^2 rho S (omega^2 / omega_c^2 - 1), factored to keep its sign exact
     w_over = np.sqrt(w2 * rhoI / kGS)
     c = w2 * rhoS * (w_over - 1.0) * (w_over + 1.0)
-    pos = bd > 0
+    pos = np.real(bd) > 0  # real part: complex moduli (a loss factor) pass through
     mu_plus = np.where(pos, -2.0 * c / np.where(pos, bd, 1.0), 0.0)
     q = w2 * rhoS / kGS
     g_plus = mu_plus + q
@@ -451,7 +451,7 @@ def _low_transfer(w2, L, EI, rhoS, rhoI, kGS, mu_minus, xi, inertial=True):
     d = np.stack([np.ones_like(z), z, z**3, z**2], axis=1)[:, None]  # y = d w
     scale = d[..., :, None] / d[..., None, :]
     if not inertial:
-        a = np.zeros((count, 4, 4))
+        a = np.zeros((count, 4, 4), dtype=np.result_type(tv, mp, sigma))
         a[:, 0, 1] = z
         a[:, 0, 2] = sigma * z**3
         a[:, 1, 3] = z
@@ -482,8 +482,9 @@ def _pair_closed(inert, EI, L, ref, mu, g, x):
     M: e^{-s x} and e^{-s (L - x)} for mu > 0, cos(k x) and sin(k x) for mu <= 0, each column
     scaled so that its largest reference-scaled state amplitude is 1. NaN or inf where mu = 0
     (never used there)."""
-    r = np.sqrt(np.abs(mu))[:, None]
-    expo = (mu > 0)[:, None]
+    # sqrt(mu) or sqrt(-mu): sqrt(|mu|) for real mu, the decaying root for complex moduli
+    expo = (np.real(mu) > 0)[:, None]
+    r = np.sqrt(np.where(expo[:, 0], mu, -mu))[:, None]
     rx = r * x
     e_a = np.where(expo, np.exp(-rx), np.cos(rx))
     e_b = np.where(expo, np.exp(-r * (L[:, None] - x)), np.sin(rx))
@@ -506,8 +507,10 @@ def _pair_closed(inert, EI, L, ref, mu, g, x):
         ],
         axis=-2,
     )
-    amp = np.stack([np.ones_like(g), np.abs(g) / r[:, 0], inert / r[:, 0], EI * np.abs(g)], 1)
-    scale = 1.0 / (amp / ref).max(axis=1)
+    amp = np.stack(
+        [np.ones_like(np.abs(g)), np.abs(g / r[:, 0]), np.abs(inert / r[:, 0]), np.abs(EI * g)], 1
+    )
+    scale = 1.0 / (amp / np.abs(ref)).max(axis=1)
     return out * scale[:, None, None, None]
 
 
@@ -770,6 +773,11 @@ def basis_states(
         mu_p, mu_m = np.broadcast_to(mu_p, (m, n)), np.broadcast_to(mu_m, (m, n))
         g_p, g_m = np.broadcast_to(g_p, (m, n)), np.broadcast_to(g_m, (m, n))
         which = _regime_of(mu_p, mu_m, table.L) if basis is None else basis
+        # complex moduli (a structural loss factor): a complex basis; the entire pair of the
+        # hybrid regime is real-only, so those pairs take the transfer matrix instead
+        dtype = np.result_type(table.EI, table.ES, table.kGS, float)
+        if dtype.kind == "c" and basis is None:
+            which = np.where(which == 1, 0, which)
         which = np.broadcast_to(np.asarray(which, dtype=int), (m, n))
         if ends:
             xs = np.stack([np.zeros(n), table.L], axis=1)
@@ -788,7 +796,7 @@ def basis_states(
         xx = rep(xs)
         inert = w2 * rhoS
         flat = which.reshape(big)
-        out = np.zeros((big, p, 6, 6))
+        out = np.zeros((big, p, 6, 6), dtype=dtype)
         # axial
         f = EI / L**2
         if table.axially_rigid:
@@ -809,7 +817,7 @@ def basis_states(
             out[:, :, U, 1] = (f * L / es)[:, None] * xi * np.sinc(arg / math.pi)
             out[:, :, N, 1] = f[:, None] * cos
         # bending
-        bend = np.zeros((big, p, 4, 4))
+        bend = np.zeros((big, p, 4, 4), dtype=dtype)
         labels = np.unique(flat)
         mu_pf, mu_mf = mu_p.reshape(big), mu_m.reshape(big)
         g_pf, g_mf = g_p.reshape(big), g_m.reshape(big)

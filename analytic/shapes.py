@@ -106,6 +106,28 @@ def sample_modes(
     return fields[..., 0], fields[..., 1]
 
 
+def link_rule(table, omega_max: float) -> tuple[np.ndarray, np.ndarray]:
+    """One composite Gauss-Legendre rule per link that integrates products of the fields of
+    every mode up to ``omega_max`` (rad/s) to machine precision: 16 points on every segment of
+    at most half a wavelength of the fastest field (as :func:`analytic.fields.gauss_rule`),
+    the same number of segments on every link.
+
+    Returns
+    -------
+    x, w : ndarray, shape (n, q)
+        Abscissae (m) and weights (m) on each link.
+    """
+    wn = wavenumbers_of(table, omega_max)
+    segments = max(1, int(np.ceil(np.max(wn * table.L) / np.pi)))
+    h = table.L / segments
+    left = h[:, None] * np.arange(segments)[None, :]
+    x = (left[:, :, None] + 0.5 * h[:, None, None] * (_GL_T + 1.0)).reshape(table.n, -1)
+    w = (0.5 * h[:, None, None] * np.broadcast_to(_GL_W, (segments, _GL_POINTS))).reshape(
+        table.n, -1
+    )
+    return x, w
+
+
 def axial_energy_fraction(manipulator: Manipulator, theory: str, modes: ExactModes) -> np.ndarray:
     """Share of each mode's strain energy stored in axial strain, shape (m,).
 
@@ -114,17 +136,7 @@ def axial_energy_fraction(manipulator: Manipulator, theory: str, modes: ExactMod
     """
     omega = modes.omega
     table = member_table(manipulator.links, theory)
-    # one composite Gauss rule per link, fine enough for the fastest mode and for every link
-    # (the same number of segments on each), serves every mode: 16 points on every segment of
-    # at most half a wavelength of the fastest field (as analytic.fields.gauss_rule)
-    top = float(omega.max(initial=0.0))
-    wn = wavenumbers_of(table, top)
-    segments = max(1, int(np.ceil(np.max(wn * table.L) / np.pi)))
-    h = table.L / segments
-    left = h[:, None] * np.arange(segments)[None, :]
-    t, w0 = _GL_T, _GL_W
-    x = (left[:, :, None] + 0.5 * h[:, None, None] * (t + 1.0)).reshape(table.n, -1)
-    w = (0.5 * h[:, None, None] * np.broadcast_to(w0, (segments, _GL_POINTS))).reshape(table.n, -1)
+    x, w = link_rule(table, float(omega.max(initial=0.0)))
     ends = np.stack([np.zeros(table.n), table.L], axis=1)
     states = basis_states(table, omega, np.concatenate([x, ends], axis=1)).states
     fields = np.einsum("mnpsb,mnb->mnps", states, modes.coefficients)  # (m, n, p + 2, 6)

@@ -98,6 +98,31 @@ class Accuracy:
         )
 
 
+def shape_scale(shapes: np.ndarray) -> np.ndarray:
+    """The factor :func:`normalise_shapes` multiplies each mode by, shape (m,).
+
+    Its magnitude makes the largest displacement magnitude 1; its sign makes the component
+    of largest absolute value of the flattened mode positive (the sign convention of every
+    mode flexmodes reports, mass-normalised ones included).
+
+    Parameters
+    ----------
+    shapes : ndarray, shape (m, P, 2)
+    """
+    shapes = np.asarray(shapes, dtype=float)
+    if shapes.size == 0:
+        return np.ones(shapes.shape[0])
+    mag = np.linalg.norm(shapes, axis=-1).max(axis=-1)
+    flat = shapes.reshape(shapes.shape[0], -1)
+    idx = np.abs(flat).argmax(axis=1)
+    sign = np.sign(flat[np.arange(flat.shape[0]), idx])
+    sign[sign == 0] = 1.0
+    scale = np.where(mag > 0, 1.0 / np.where(mag > 0, mag, 1.0), 1.0)
+    # already normalised shapes stay bit-identical (JSON round trips, repeated normalisation)
+    scale = np.where(np.abs(scale - 1.0) <= 8 * np.finfo(float).eps, 1.0, scale)
+    return sign * scale
+
+
 def normalise_shapes(shapes: np.ndarray) -> np.ndarray:
     """Scale each mode so that its largest displacement magnitude is 1.
 
@@ -115,15 +140,7 @@ def normalise_shapes(shapes: np.ndarray) -> np.ndarray:
     shapes = np.asarray(shapes, dtype=float)
     if shapes.size == 0:
         return shapes.copy()
-    mag = np.linalg.norm(shapes, axis=-1).max(axis=-1)
-    flat = shapes.reshape(shapes.shape[0], -1)
-    idx = np.abs(flat).argmax(axis=1)
-    sign = np.sign(flat[np.arange(flat.shape[0]), idx])
-    sign[sign == 0] = 1.0
-    scale = np.where(mag > 0, 1.0 / np.where(mag > 0, mag, 1.0), 1.0)
-    # already normalised shapes stay bit-identical (JSON round trips, repeated normalisation)
-    scale = np.where(np.abs(scale - 1.0) <= 8 * np.finfo(float).eps, 1.0, scale)
-    return shapes * (sign * scale)[:, None, None]
+    return shapes * shape_scale(shapes)[:, None, None]
 
 
 @dataclass(frozen=True)
