@@ -1240,3 +1240,404 @@ def solve(
         axial_energy_fraction=fraction,
         details=details,
     )
+
+
+# --------------------------------------------------------------------------------------------
+# Modal models: complete modes, internal forces, gains, a torque pulse in the time domain
+# (docs/MODAL_MODELS.md)
+# --------------------------------------------------------------------------------------------
+
+#: Amplitude of the coordinate vectors at which exudyn's element outputs are read, as a
+#: fraction of the arm's length: the outputs (rotation, N, T, M) are those of the nonlinear
+#: elements, read at +- this amplitude and differenced centrally, which removes the quadratic
+#: term: the nonlinearity left is O(amplitude^2) = 1e-10 relative, the rounding of strains of
+#: that size (differences of positions of order 1) eps / 1e-5 = 2e-11.
+_PROBE_AMPLITUDE = 1e-5
+
+
+def _node_table(model: ExudynModel) -> list[tuple[str, np.ndarray, int]]:
+    """(node type, reference coordinates, first ODE2 index) of every node with coordinates."""
+    mbs = model.mbs
+    out = []
+    for n in range(mbs.systemData.NumberOfNodes()):
+        node = mbs.GetNode(n)
+        if node["nodeType"] == "PointGround":
+            continue
+        out.append(
+            (
+                node["nodeType"],
+                np.asarray(node["referenceCoordinates"]),
+                int(mbs.GetNodeODE2Index(n)),
+            )
+        )
+    return out
+
+
+def rigid_rotation(model: ExudynModel) -> np.ndarray:
+    """The coordinates r of a unit rigid rotation of the whole model about O_1, shape (N,):
+    (-Y, X) on every translation, 1 on every rotation coordinate, the slope vector turned by
+    90 degrees, (-s_y, s_x), on every ANCF node."""
+    r = np.zeros(model.n_coordinates)
+    for kind, ref, i in _node_table(model):
+        r[i], r[i + 1] = -ref[1], ref[0]
+        if kind == "Point2DSlope1":
+            r[i + 2], r[i + 3] = -ref[3], ref[2]
+        else:
+            r[i + 2] = 1.0
+    return r
+
+
+def _section_rotation_row(model: ExudynModel, link: int, end: int) -> np.ndarray:
+    """Row of the linearised rotation of link ``link``'s (0-based) cross-section at its first
+    (``end`` 0) or last (-1) node: the rotation coordinate (geometrically exact beam) or
+    (-s, c) . d(slope) for the unit reference slope (c, s) (ANCF cable)."""
+    row = np.zeros(model.n_coordinates)
+    i = int(model.link_nodes[link][end])
+    if model.theory == "timoshenko":
+        row[i + 2] = 1.0
+    else:
+        phi = float(model.manipulator.absolute_angles[link])
+        row[i + 2], row[i + 3] = -math.sin(phi), math.cos(phi)
+    return row
+
+
+def joint_rotation_row(model: ExudynModel, joint: int) -> np.ndarray:
+    """Row of the relative rotation of joint ``joint`` (1-based), shape (N,); zero for a
+    rigid joint."""
+    if model.manipulator.joints[joint - 1].is_rigid:
+        return np.zeros(model.n_coordinates)
+    row = _section_rotation_row(model, joint - 1, 0)
+    if joint > 1:
+        row -= _section_rotation_row(model, joint - 2, -1)
+    return row
+
+
+def translation_rows(model: ExudynModel, point: int) -> np.ndarray:
+    """Rows of the global translation of O_point (2 .. n + 1), shape (2, N)."""
+    i = int(model.link_nodes[point - 2][-1])
+    rows = np.zeros((2, model.n_coordinates))
+    rows[0, i], rows[1, i + 1] = 1.0, 1.0
+    return rows
+
+
+def element_fields(model: ExudynModel, vectors: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Section rotation, N, T, M of coordinate vectors at abscissae of the links, read from
+    exudyn's own elements (``Rotation``, ``ForceLocal``, ``TorqueLocal``), linearised by a
+    central difference at +- :data:`_PROBE_AMPLITUDE`.
+
+    Parameters
+    ----------
+    model : ExudynModel
+    vectors : ndarray, shape (N, m)
+    x : ndarray, shape (n, P)
+        Abscissae on each link, m.
+
+    Returns
+    -------
+    ndarray, shape (4, m, n, P)
+        psi (rad), N (N), T (N; NaN for the ANCF cable, which has no shear), M (N m).
+    """
+    vectors = np.asarray(vectors, float)
+    x = np.asarray(x, float)
+    mbs = model.mbs
+    out = np.full((4, vectors.shape[1], *x.shape), np.nan)
+    cfg = exu.ConfigurationType.Current
+    ovt = exu.OutputVariableType
+    trans = np.abs(vectors[model.translation_indices.ravel()]).max(axis=0)
+    amp = _PROBE_AMPLITUDE * model.manipulator.total_length / np.where(trans > 0, trans, 1.0)
+    ge = model.theory == "timoshenko"
+    for j in range(vectors.shape[1]):
+        reads = []
+        for sign in (1.0, -1.0):
+            mbs.systemData.SetODE2Coordinates(sign * amp[j] * vectors[:, j], configuration=cfg)
+            vals = np.empty((4, *x.shape))
+            for i, beams in enumerate(model.link_elements):
+                h = model.manipulator.links[i].length / len(beams)
+                e = np.minimum((x[i] / h).astype(int), len(beams) - 1)
+                local = x[i] - e * h - (0.5 * h if ge else 0.0)
+                for p, (k, xl) in enumerate(zip(e, local, strict=True)):
+                    obj, pos = int(beams[k]), [float(xl), 0.0, 0.0]
+                    rot = mbs.GetObjectOutputBody(
+                        obj, ovt.Rotation, localPosition=pos, configuration=cfg
+                    )
+                    force = mbs.GetObjectOutputBody(
+                        obj, ovt.ForceLocal, localPosition=pos, configuration=cfg
+                    )
+                    torque = mbs.GetObjectOutputBody(
+                        obj, ovt.TorqueLocal, localPosition=pos, configuration=cfg
+                    )
+                    if ge:
+                        vals[:, i, p] = (rot[2], force[0], force[1], torque[2])
+                    else:
+                        vals[:, i, p] = (float(rot), float(force), np.nan, float(torque))
+            reads.append(vals)
+        out[:, j] = (reads[0] - reads[1]) / (2.0 * amp[j])
+    mbs.systemData.SetODE2Coordinates(np.zeros(model.n_coordinates), configuration=cfg)
+    return out
+
+
+def _exudyn_modes(manipulator: Manipulator, theory: str, modes: int, elements):
+    if elements is None:
+        elements = default_mesh(manipulator, theory=theory, modes=modes).elements
+    model = build(manipulator, theory=theory, elements=elements)
+    lin = linearise(model)
+    return model, lin, eigen(model, lin, modes=modes)
+
+
+def modal_data(
+    manipulator: Manipulator,
+    *,
+    theory: str = "timoshenko",
+    modes: int = 10,
+    elements: int | Sequence[int] | None = None,
+):
+    """Complete mass-normalised modes of the exudyn model
+    (:class:`flexmodes.modal.ModalData`); psi, N, T, M from exudyn's elements
+    (:func:`element_fields`; T is NaN for the Euler-Bernoulli ANCF cable, which has no
+    shear, and on links whose elements are longer than the section is deep)."""
+    from flexmodes.modal import make_modal_data
+
+    model, lin, found = _exudyn_modes(manipulator, theory, modes, elements)
+    q = found.vectors
+    n, p = manipulator.n_links, STATIONS_PER_LINK
+    u = np.asarray(model.station_u @ q).T.reshape(modes, n, p)
+    v = np.asarray(model.station_v @ q).T.reshape(modes, n, p)
+    psi, nf, tf, mf = element_fields(model, q, stations(manipulator).x)
+    # the geometrically exact beam's shear strain is O(h^2) in error where its elements are
+    # longer than the section is deep, which swamps a slender link's small true shear strain
+    # (measured: -1.84 times the exact shear at element mid-points of the L/h = 100
+    # cantilever at 24 elements; 0.993 for L/h = 5): no shear force there
+    long = [
+        link.length / len(beams) > float(link.section.depth)
+        for link, beams in zip(manipulator.links, model.link_elements, strict=True)
+    ]
+    tf[:, long] = np.nan
+    rot = np.stack([joint_rotation_row(model, j + 1) @ q for j in range(n)], axis=1)
+    r = rigid_rotation(model)
+    mr = lin.mass @ r
+    return make_modal_data(
+        manipulator,
+        solver=SOLVER,
+        theory=theory,
+        omega=np.sqrt(found.eigenvalues),
+        u=u,
+        v=v,
+        psi=psi,
+        axial_force=nf,
+        shear_force=tf,
+        bending_moment=mf,
+        joint_rotation=rot,
+        participation=q.T @ mr,
+        rigid_inertia=float(r @ mr),
+        details={"elements": list(model.elements), "element_type": model.element_type},
+    )
+
+
+def _input_vectors(model: ExudynModel, lin: LinearisedSystem, inputs: tuple) -> np.ndarray:
+    cols = []
+    for inp in inputs:
+        name = type(inp).__name__
+        if name == "JointTorque":
+            cols.append(joint_rotation_row(model, inp.joint))
+        elif name == "PointForce":
+            cols.append(translation_rows(model, inp.point)[0 if inp.direction == "x" else 1])
+        elif name == "BaseRotation":
+            cols.append(-(lin.mass @ rigid_rotation(model)))
+        else:
+            raise ValueError(f"not an input: {inp!r}")
+    return np.stack(cols, axis=1)
+
+
+def _output_values(model: ExudynModel, vectors: np.ndarray, outputs: tuple) -> np.ndarray:
+    man = model.manipulator
+    out = np.zeros((vectors.shape[1], len(outputs)))
+    for k, o in enumerate(outputs):
+        name = type(o).__name__
+        if name == "JointAngle":
+            out[:, k] = joint_rotation_row(model, o.joint) @ vectors
+        elif name == "PointMotion":
+            out[:, k] = translation_rows(model, o.point)[0 if o.direction == "x" else 1] @ vectors
+        elif name == "Strain":
+            x = np.zeros((man.n_links, 1))
+            x[o.link - 1, 0] = o.x
+            _, nf, _, mf = element_fields(model, vectors, x)
+            link = man.links[o.link - 1]
+            out[:, k] = (
+                nf[:, o.link - 1, 0] / link.ES - o.fibre_of(man) * mf[:, o.link - 1, 0] / link.EI
+            )
+        else:
+            raise ValueError(f"not an output: {o!r}")
+    return out
+
+
+def modal_gains(
+    manipulator: Manipulator,
+    *,
+    theory: str,
+    modes: int,
+    inputs: tuple,
+    outputs: tuple,
+    elements: int | Sequence[int] | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """omega (N,), input gains (N, n_in), output gains (N, n_out) of the exudyn modes."""
+    model, lin, found = _exudyn_modes(manipulator, theory, modes, elements)
+    q = found.vectors
+    return (
+        np.sqrt(found.eigenvalues),
+        q.T @ _input_vectors(model, lin, inputs),
+        _output_values(model, q, outputs),
+    )
+
+
+def static_response(
+    manipulator: Manipulator,
+    *,
+    theory: str,
+    inputs: tuple,
+    outputs: tuple,
+    omega: float,
+    elements: int | Sequence[int] | None = None,
+) -> np.ndarray:
+    """The exudyn model's harmonic response at one frequency under its constraints,
+    T (T^T (K - omega^2 M) T)^{-1} T^T f, as outputs (n_out, n_in)."""
+    if elements is None:
+        elements = default_mesh(manipulator, theory=theory).elements
+    model = build(manipulator, theory=theory, elements=elements)
+    lin = linearise(model)
+    t = nullspace_basis(lin.constraints, model.dependent)
+    a = sp.csc_matrix(t.T @ (lin.stiffness - float(omega) ** 2 * lin.mass) @ t)
+    f = t.T @ _input_vectors(model, lin, inputs)
+    x = t @ spla.splu(a).solve(np.asarray(f))
+    return _output_values(model, np.asarray(x), outputs).T
+
+
+@dataclass(frozen=True, eq=False)
+class PulseResponse:
+    """A simulated torque pulse and its spectrum.
+
+    Attributes
+    ----------
+    time : ndarray, shape (s,)
+        s.
+    torque : ndarray, shape (s,)
+        The applied torque, N m.
+    output : ndarray, shape (s,)
+        The output (joint angle, rad, or point displacement, m).
+    frequency_hz : ndarray, shape (k,)
+        The spectrum's frequencies, Hz (resolution 1 / duration).
+    H : ndarray of complex, shape (k,)
+        FRF estimate P_xy / P_xx (scipy.signal.csd and welch, one boxcar segment: the ratio of
+        the spectra of output and input).
+    psd : ndarray, shape (k,)
+        Periodogram of the output (Hann window), whose peaks are the natural frequencies.
+    peaks_hz : ndarray
+        Frequencies of the periodogram's local maxima above 1e-6 of its largest, ascending.
+    resolution_hz : float
+        1 / duration.
+    """
+
+    time: np.ndarray
+    torque: np.ndarray
+    output: np.ndarray
+    frequency_hz: np.ndarray
+    H: np.ndarray
+    psd: np.ndarray
+    peaks_hz: np.ndarray
+    resolution_hz: float
+
+
+def torque_pulse_response(
+    manipulator: Manipulator,
+    *,
+    joint: int,
+    output,
+    elements: int | Sequence[int],
+    duration: float,
+    step: float,
+    pulse_width: float,
+    amplitude: float,
+) -> PulseResponse:
+    """Simulate a half-sine torque pulse across elastic ``joint`` on the Timoshenko exudyn
+    model (geometrically exact beams, trapezoidal rule: no numerical damping, energy kept)
+    and estimate the frequency response from it with scipy.signal.
+
+    Parameters
+    ----------
+    manipulator : Manipulator
+    joint : int
+        1-based, elastic (its two rotation coordinates take +- the torque).
+    output : JointAngle or PointMotion (displacement)
+    elements : int or sequence of int
+    duration, step : float
+        Simulated time and time step, s.
+    pulse_width : float
+        Duration of the half-sine, s: its spectrum is flat to within 10 % below
+        0.3 / pulse_width.
+    amplitude : float
+        Peak torque, N m: small enough to stay linear (the exudyn elements are nonlinear).
+    """
+    import scipy.signal
+    from exudyn.itemInterface import LoadCoordinate
+
+    if manipulator.joints[joint - 1].is_rigid:
+        raise ValueError(f"joint {joint} is rigid: a torque across it does no work")
+    model = build(manipulator, theory="timoshenko", elements=elements)
+    mbs = model.mbs
+    after = int(model.link_nodes[joint - 1][0])
+    nodes = [(after, 1.0)]
+    if joint > 1:
+        nodes.append((int(model.link_nodes[joint - 2][-1]), -1.0))
+
+    def pulse(t: float) -> float:
+        return amplitude * math.sin(math.pi * t / pulse_width) if t < pulse_width else 0.0
+
+    # loads on the rotation coordinates of the nodes on both sides of the joint
+    mbs_nodes = {int(mbs.GetNodeODE2Index(n)): n for n in range(1, mbs.systemData.NumberOfNodes())}
+    for coord, sign in nodes:
+        marker = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=mbs_nodes[coord], coordinate=2))
+        mbs.AddLoad(
+            LoadCoordinate(
+                markerNumber=marker,
+                load=0.0,
+                loadUserFunction=lambda _mbs, t, _load, s=sign: s * pulse(t),
+            )
+        )
+    mbs.Assemble()
+    if type(output).__name__ == "JointAngle":
+        row = joint_rotation_row(model, output.joint)
+    else:
+        row = translation_rows(model, output.point)[0 if output.direction == "x" else 1]
+    steps = round(duration / step)
+    record: list[float] = []
+
+    def pre_step(_mbs, _t) -> bool:
+        record.append(float(row @ _mbs.systemData.GetODE2Coordinates()))
+        return True
+
+    mbs.SetPreStepUserFunction(pre_step)
+    settings = simulation_settings()
+    settings.timeIntegration.endTime = steps * step
+    settings.timeIntegration.numberOfSteps = steps
+    settings.timeIntegration.verboseMode = 0
+    settings.timeIntegration.newton.useModifiedNewton = True
+    settings.timeIntegration.generalizedAlpha.spectralRadius = 1.0
+    settings.timeIntegration.generalizedAlpha.computeInitialAccelerations = True
+    exu.SolveDynamic(mbs, settings, solverType=exu.DynamicSolverType.TrapezoidalIndex2)
+    y = np.asarray(record[:steps])
+    t = step * np.arange(y.size)
+    x = np.array([pulse(v) for v in t])
+    fs = 1.0 / step
+    f, pxy = scipy.signal.csd(x, y, fs=fs, window="boxcar", nperseg=y.size, detrend=False)
+    _, pxx = scipy.signal.welch(x, fs=fs, window="boxcar", nperseg=y.size, detrend=False)
+    _, psd = scipy.signal.periodogram(y, fs=fs, window="hann", detrend=False)
+    idx, _ = scipy.signal.find_peaks(psd, height=1e-6 * psd.max())
+    return PulseResponse(
+        time=t,
+        torque=x,
+        output=y,
+        frequency_hz=f,
+        H=pxy / np.where(pxx > 0, pxx, np.inf),
+        psd=psd,
+        peaks_hz=f[idx],
+        resolution_hz=1.0 / (y.size * step),
+    )
