@@ -1480,13 +1480,15 @@ def modal_gains(
     elements: int | Sequence[int] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """omega (N,), input gains (N, n_in), output gains (N, n_out) of the exudyn modes."""
+    from flexmodes.modal import convention_signs
+
     model, lin, found = _exudyn_modes(manipulator, theory, modes, elements)
-    q = found.vectors
-    return (
-        np.sqrt(found.eigenvalues),
-        q.T @ _input_vectors(model, lin, inputs),
-        _output_values(model, q, outputs),
-    )
+    n, p = manipulator.n_links, STATIONS_PER_LINK
+    u = np.asarray(model.station_u @ found.vectors).T.reshape(modes, n, p)
+    v = np.asarray(model.station_v @ found.vectors).T.reshape(modes, n, p)
+    q = found.vectors * convention_signs(manipulator, u, v)[None, :]
+    b = q.T @ _input_vectors(model, lin, inputs)
+    return np.sqrt(found.eigenvalues), b, _output_values(model, q, outputs)
 
 
 def static_response(

@@ -22,7 +22,7 @@ import scipy.sparse.linalg as spla
 from fem.assembly import FemModel, assemble
 from fem.elements import N_LOCAL, element_matrices
 from fem.forces import link_fields
-from fem.modal import DEFAULT_ELEMENTS
+from fem.modal import DEFAULT_ELEMENTS, local_displacements
 from fem.spectrum import eigen
 from flexmodes.channels import (
     BaseRotation,
@@ -32,7 +32,7 @@ from flexmodes.channels import (
     PointMotion,
     Strain,
 )
-from flexmodes.modal import ModalData, make_modal_data
+from flexmodes.modal import ModalData, convention_signs, make_modal_data
 from flexmodes.model import Manipulator, stations
 
 
@@ -201,8 +201,10 @@ def modal_gains(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """omega (N,), input gains (N, n_in), output gains (N, n_out) of the fem modes."""
     model, sol = _model_and_modes(manipulator, theory, modes, elements)
-    b = sol.vectors.T @ input_vectors(model, inputs)
-    c = output_values(model, sol.vectors, sol.eigenvalues, outputs)
+    u, v = local_displacements(model, sol.vectors, stations(manipulator).x)
+    q = sol.vectors * convention_signs(manipulator, u, v)[None, :]
+    b = q.T @ input_vectors(model, inputs)
+    c = output_values(model, q, sol.eigenvalues, outputs)
     return np.sqrt(sol.eigenvalues), b, c
 
 

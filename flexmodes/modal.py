@@ -193,6 +193,13 @@ class ModalData:
         }
 
 
+def convention_signs(manipulator: Manipulator, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """+1 or -1 per mode: what makes modes with local displacements u, v (m, n, P) at the
+    stations follow the sign convention (:func:`flexmodes.results.shape_scale`)."""
+    st = stations(manipulator)
+    return np.sign(shape_scale(st.to_global(np.asarray(u, float), np.asarray(v, float))))
+
+
 def make_modal_data(
     manipulator: Manipulator,
     *,
@@ -222,8 +229,7 @@ def make_modal_data(
     check_theory(theory)
     st = stations(manipulator)
     u, v = np.asarray(u, float), np.asarray(v, float)
-    glob = st.to_global(u, v)
-    scale = shape_scale(glob)  # unit largest magnitude, with the sign
+    scale = shape_scale(st.to_global(u, v))  # unit largest magnitude, with the sign
     sign = np.sign(scale)
 
     def signed(a: np.ndarray) -> np.ndarray:

@@ -1,0 +1,407 @@
+"""Model updating: fit chosen case parameters to measured natural frequencies.
+
+The free parameters (case-file keys, 0-based: ``joints[1].stiffness``, ``links[2].tip_mass``,
+``links[0].tip_inertia``, ``joints[2].angle_deg``) are fitted by
+:func:`scipy.optimize.least_squares` (trust-region reflective, bounds p >= 0 for
+stiffnesses, masses and inertias) to the measured frequencies, weighted by their scatter,
+with the exact frequencies and their exact derivatives (:mod:`analytic.sensitivity`) as
+residuals and Jacobian. Each parameter is scaled by its starting value (or a natural scale
+where that is 0), so that the Jacobian's columns are comparable.
+
+Confidence intervals: with J the Jacobian of the weighted residuals r_k = (f_k - f_meas,k) /
+s_k at the solution, the covariance of the parameters is (J^T J)^{-1} times sigma^2, where
+sigma = 1 when the scatter s_k (``std_hz``) is given and the residual scatter
+sqrt(sum r^2 / (k - p)) otherwise; the 95 % interval is the value -+ z sqrt(C_jj), z the
+normal quantile 1.96 (known scatter) or Student's t with k - p degrees of freedom.
+
+A parameter the measured frequencies cannot determine (a zero or dependent column of the
+Jacobian at the start: theta_1, more parameters than modes, two parameters that act alike) is
+refused before fitting, with the key named (:class:`~flexmodes.errors.CaseError`).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+from scipy import optimize, stats
+
+from flexmodes.errors import CaseError
+from flexmodes.model import Manipulator
+
+#: A Jacobian (of weighted residuals, scaled parameters) whose smallest singular value is
+#: below this fraction of its largest leaves a parameter combination that the frequencies do
+#: not determine: a change of 1 in it moves the residuals by less than 1e-8 of the best
+#: determined one's, below the accuracy of measured frequencies by far.
+IDENTIFIABLE_RCOND = 1e-8
+
+#: Normal quantile of a two-sided 95 % interval.
+Z95 = 1.959963984540054
+
+_COMMAND_LINE = "<command line>"
+
+
+@dataclass(frozen=True)
+class Measured:
+    """Measured natural frequencies.
+
+    Attributes
+    ----------
+    mode : ndarray of int, shape (k,)
+        1-based number of the model mode each is paired with (ascending frequency).
+    frequency_hz : ndarray, shape (k,)
+    std_hz : ndarray, shape (k,), or None
+        Standard deviation of each measurement (its scatter), Hz.
+    """
+
+    mode: np.ndarray
+    frequency_hz: np.ndarray
+    std_hz: np.ndarray | None = None
+
+
+def read_measured(path: str | Path) -> Measured:
+    """Read a CSV with the header ``mode,frequency_hz`` and an optional ``std_hz`` column.
+
+    Raises
+    ------
+    CaseError
+        Naming the file, the row and column, what was found and what is allowed.
+    """
+    source = str(path)
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CaseError(
+            source, "", f"a file that cannot be read ({exc})", "a UTF-8 CSV file"
+        ) from None
+    rows = [r for r in rows if any(c.strip() for c in r)]
+    if not rows:
+        raise CaseError(source, "header", "an empty file", "mode,frequency_hz[,std_hz]")
+    header = [c.strip() for c in rows[0]]
+    if header[:2] != ["mode", "frequency_hz"] or header[2:] not in ([], ["std_hz"]):
+        raise CaseError(source, "header", repr(",".join(header)), "mode,frequency_hz[,std_hz]")
+    modes, freqs, stds = [], [], []
+    for n, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise CaseError(source, f"row {n}", f"{len(row)} columns", f"{len(header)} columns")
+        try:
+            mode = int(row[0])
+        except ValueError:
+            raise CaseError(source, f"row {n}.mode", repr(row[0]), "an integer >= 1") from None
+        if mode < 1:
+            raise CaseError(source, f"row {n}.mode", repr(row[0]), "an integer >= 1")
+        vals = []
+        for name, text in zip(header[1:], row[1:], strict=True):
+            try:
+                v = float(text)
+            except ValueError:
+                v = math.nan
+            if not (math.isfinite(v) and v > 0):
+                raise CaseError(source, f"row {n}.{name}", repr(text), "a finite number > 0")
+            vals.append(v)
+        modes.append(mode)
+        freqs.append(vals[0])
+        if len(vals) > 1:
+            stds.append(vals[1])
+    if not modes:
+        raise CaseError(source, "rows", "no measurement", "at least one row after the header")
+    if len(set(modes)) != len(modes):
+        raise CaseError(source, "mode", "a mode given twice", "each mode at most once")
+    return Measured(
+        mode=np.array(modes, dtype=int),
+        frequency_hz=np.array(freqs),
+        std_hz=np.array(stds) if stds else None,
+    )
+
+
+@dataclass(frozen=True)
+class Fitted:
+    """One fitted parameter: its key, starting and fitted value, standard error and 95 %
+    confidence interval (units of the key: N m/rad, kg, kg m^2, degrees)."""
+
+    key: str
+    initial: float
+    value: float
+    std: float
+    ci95: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Identification:
+    """The result of :func:`identify`.
+
+    Attributes
+    ----------
+    manipulator : Manipulator
+        The case with the fitted values.
+    fitted : tuple of Fitted
+    measured : Measured
+    model_hz : ndarray, shape (k,)
+        The fitted model's frequencies of the measured modes.
+    residuals_hz : ndarray, shape (k,)
+        model - measured.
+    sigma : float
+        The scatter the intervals use: 1 (weighted residuals, known scatter) or the residual
+        scatter.
+    dof : int
+        k - p.
+    message : str
+        least_squares' message.
+    nfev : int
+    """
+
+    manipulator: Manipulator
+    fitted: tuple[Fitted, ...]
+    measured: Measured
+    model_hz: np.ndarray
+    residuals_hz: np.ndarray
+    sigma: float
+    dof: int
+    message: str
+    nfev: int
+
+    def to_dict(self) -> dict:
+        """The ``fitted``, ``residuals_hz`` ... part of ``flexmodes identify --json``."""
+        return {
+            "fitted": {
+                f.key: {
+                    "value": f.value,
+                    "ci95": [_finite(f.ci95[0]), _finite(f.ci95[1])],
+                    "std": _finite(f.std),
+                    "initial": f.initial,
+                }
+                for f in self.fitted
+            },
+            "measured": [
+                {"mode": int(m), "frequency_hz": float(v)}
+                for m, v in zip(self.measured.mode, self.measured.frequency_hz, strict=True)
+            ],
+            "model_hz": [float(v) for v in self.model_hz],
+            "residuals_hz": [float(v) for v in self.residuals_hz],
+            "sigma": self.sigma,
+            "dof": self.dof,
+            "optimizer": {"message": self.message, "nfev": self.nfev},
+        }
+
+
+def _finite(v: float) -> float | None:
+    return float(v) if math.isfinite(v) else None
+
+
+def parameter_value(manipulator: Manipulator, key: str) -> float:
+    """The current value of a parameter key (a rigid joint's stiffness has none)."""
+    from analytic.sensitivity import parse_key
+
+    p = parse_key(key, manipulator)
+    owner = manipulator.joints[p.index] if key.startswith("joints") else manipulator.links[p.index]
+    value = getattr(owner, p.kind)
+    if value is None:
+        raise ValueError(f"{key}: the joint is rigid; only an elastic joint's stiffness is fitted")
+    return float(value)
+
+
+def with_parameter(manipulator: Manipulator, key: str, value: float) -> Manipulator:
+    """A new manipulator with parameter ``key`` set to ``value``."""
+    from analytic.sensitivity import parse_key
+
+    p = parse_key(key, manipulator)
+    if key.startswith("joints"):
+        joints = list(manipulator.joints)
+        joints[p.index] = replace(joints[p.index], **{p.kind: float(value)})
+        return replace(manipulator, joints=tuple(joints))
+    links = list(manipulator.links)
+    links[p.index] = replace(links[p.index], **{p.kind: float(value)})
+    return replace(manipulator, links=tuple(links))
+
+
+def _scale(manipulator: Manipulator, key: str, value: float) -> float:
+    """The parameter's unit of change: its own size, or a natural one where it is 0."""
+    if value != 0.0:
+        return abs(value)
+    kind = key.split(".")[1]
+    index = int(key[key.index("[") + 1 : key.index("]")])
+    link = manipulator.links[index]
+    if kind == "stiffness":
+        return link.EI / link.length
+    if kind == "tip_mass":
+        return link.mass
+    if kind == "tip_inertia":
+        return link.mass * link.length**2
+    return 1.0  # degrees
+
+
+def identify(
+    manipulator: Manipulator,
+    measured: Measured,
+    free: Sequence[str],
+    *,
+    theory: str = "timoshenko",
+) -> Identification:
+    """Fit the parameters ``free`` of ``manipulator`` to ``measured`` frequencies.
+
+    Parameters
+    ----------
+    manipulator : Manipulator
+        The case, whose values of the free parameters are the starting point.
+    measured : Measured
+    free : sequence of str
+        Case-file keys (0-based), e.g. ``("joints[1].stiffness", "links[2].tip_mass")``.
+    theory : str
+
+    Raises
+    ------
+    CaseError
+        ``--free`` naming the key: unknown, a rigid joint's stiffness, given twice, or one
+        the frequencies cannot determine.
+    """
+    from analytic.sensitivity import frequency_sensitivities
+
+    keys = [k.strip() for k in free]
+    if not keys:
+        raise CaseError(_COMMAND_LINE, "--free", "no key", "at least one parameter key")
+    if len(set(keys)) != len(keys):
+        raise CaseError(_COMMAND_LINE, "--free", f"a key given twice in {keys}", "distinct keys")
+    start = []
+    for key in keys:
+        try:
+            start.append(parameter_value(manipulator, key))
+        except ValueError as exc:
+            raise CaseError(
+                _COMMAND_LINE, "--free", repr(key), str(exc).split(": ", 1)[1]
+            ) from None
+    start = np.array(start)
+    scale = np.array([_scale(manipulator, k, v) for k, v in zip(keys, start, strict=True)])
+    bounded = np.array([not k.endswith("angle_deg") for k in keys])
+    lower = np.where(bounded, 0.0, -np.inf)
+    z0 = start / scale
+    modes = int(measured.mode.max())
+    sigma_k = measured.std_hz if measured.std_hz is not None else np.ones(measured.mode.size)
+    pick = measured.mode - 1
+    cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+    def arm_of(z: np.ndarray) -> Manipulator:
+        arm = manipulator
+        for key, value in zip(keys, z * scale, strict=True):
+            arm = with_parameter(arm, key, value)
+        return arm
+
+    def evaluate(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        tag = np.asarray(z, float).tobytes()
+        if tag not in cache:
+            s = frequency_sensitivities(arm_of(z), theory=theory, modes=modes, parameters=keys)
+            cache.clear()
+            cache[tag] = (s.frequencies_hz[pick], s.derivatives[pick])
+        return cache[tag]
+
+    def residual(z):
+        f, _ = evaluate(z)
+        return (f - measured.frequency_hz) / sigma_k
+
+    def jacobian(z):
+        _, d = evaluate(z)
+        return np.nan_to_num(d) * scale[None, :] / sigma_k[:, None]
+
+    _check_identifiable(keys, jacobian(z0), measured.mode.size)
+    sol = optimize.least_squares(
+        residual,
+        z0,
+        jac=jacobian,
+        bounds=(lower, np.full(z0.size, np.inf)),
+        method="trf",
+        x_scale="jac",
+        xtol=1e-12,
+        ftol=1e-12,
+        gtol=1e-12,
+        max_nfev=200,
+    )
+    j = jacobian(sol.x)
+    k, p = measured.mode.size, len(keys)
+    dof = k - p
+    r = residual(sol.x)
+    if measured.std_hz is not None:
+        sigma, quantile = 1.0, Z95
+    elif dof > 0:
+        sigma, quantile = float(np.sqrt(r @ r / dof)), float(stats.t.ppf(0.975, dof))
+    else:
+        sigma, quantile = math.nan, math.nan
+    try:
+        cov = np.linalg.inv(j.T @ j) * sigma**2
+    except np.linalg.LinAlgError:
+        cov = np.full((p, p), math.nan)
+    values = sol.x * scale
+    std = np.sqrt(np.abs(np.diag(cov))) * scale
+    fitted = tuple(
+        Fitted(
+            key=key,
+            initial=float(s0),
+            value=float(v),
+            std=float(e),
+            ci95=(float(v - quantile * e), float(v + quantile * e)),
+        )
+        for key, s0, v, e in zip(keys, start, values, std, strict=True)
+    )
+    f, _ = evaluate(sol.x)
+    return Identification(
+        manipulator=arm_of(sol.x),
+        fitted=fitted,
+        measured=measured,
+        model_hz=f,
+        residuals_hz=f - measured.frequency_hz,
+        sigma=sigma,
+        dof=dof,
+        message=str(sol.message),
+        nfev=int(sol.nfev),
+    )
+
+
+def _check_identifiable(keys: list[str], jac: np.ndarray, measurements: int) -> None:
+    """Refuse a parameter the frequencies cannot determine (see :data:`IDENTIFIABLE_RCOND`)."""
+    if len(keys) > measurements:
+        raise CaseError(
+            _COMMAND_LINE,
+            "--free",
+            f"{len(keys)} parameters ({', '.join(keys)}) for {measurements} measured frequencies",
+            "at most as many free parameters as measured frequencies",
+        )
+    cols = np.linalg.norm(jac, axis=0)
+    if not np.all(np.isfinite(jac)) or cols.max() == 0.0:
+        raise CaseError(
+            _COMMAND_LINE,
+            "--free",
+            f"{', '.join(keys)}: no effect on the measured frequencies",
+            "parameters the measured frequencies depend on",
+        )
+    _, sv, vt = np.linalg.svd(jac / cols.max())
+    if sv[-1] < IDENTIFIABLE_RCOND * sv[0]:
+        worst = keys[int(np.argmax(np.abs(vt[-1])))]
+        raise CaseError(
+            _COMMAND_LINE,
+            "--free",
+            f"{worst}, which the measured frequencies cannot determine (sensitivity rank "
+            f"{int(np.sum(sv >= IDENTIFIABLE_RCOND * sv[0]))} of {len(keys)})",
+            "parameters that change the measured frequencies independently",
+        )
+
+
+def updated_case_text(case_path: str | Path, identification: Identification) -> str:
+    """The case file's own text with the fitted values written in (comments and layout kept:
+    tomlkit), for ``flexmodes identify`` to save."""
+    import tomlkit
+
+    from flexmodes.tomlfile import read_toml
+
+    read_toml(case_path, kind="case file")  # the bounded, checked read first
+    doc = tomlkit.parse(Path(case_path).read_text(encoding="utf-8"))
+    for f in identification.fitted:
+        table, rest = f.key.split("[", 1)
+        index = int(rest.split("]", 1)[0])
+        name = rest.split(".", 1)[1]
+        item = doc[table][index]
+        item[name] = f.value
+        item[name].comment(f"identified: 95 % interval [{f.ci95[0]:.6g}, {f.ci95[1]:.6g}]")
+    return tomlkit.dumps(doc)
