@@ -58,7 +58,7 @@ def _build_parser() -> argparse.ArgumentParser:
         "manipulators: exact, finite elements and exudyn, cross-validated.",
     )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for add in (_add_solve, _add_report):
+    for add in (_add_solve, _add_report, _add_export, _add_identify):
         add(sub)
     return parser
 
@@ -243,6 +243,34 @@ def _report(args: argparse.Namespace) -> int:
     return report_command(
         suite=args.suite, out=args.out, jobs=args.jobs, progress=not args.no_progress
     )
+
+
+# --------------------------------------------------------------------------------------------
+# export and identify (docs/MODAL_MODELS.md); their logic lives in flexmodes.commands
+# --------------------------------------------------------------------------------------------
+
+
+def _add_export(sub: argparse._SubParsersAction) -> None:
+    from flexmodes.commands import add_export_arguments, export_command
+
+    e = sub.add_parser(
+        "export",
+        help="write modes, frequency responses or a state-space model to CSV, .npz, .mat, "
+        "UFF or JSON",
+    )
+    e.set_defaults(handler=export_command)
+    add_export_arguments(e)
+
+
+def _add_identify(sub: argparse._SubParsersAction) -> None:
+    from flexmodes.commands import add_identify_arguments, identify_command
+
+    i = sub.add_parser(
+        "identify",
+        help="fit case parameters (joint stiffness, payload, ...) to measured frequencies",
+    )
+    i.set_defaults(handler=identify_command)
+    add_identify_arguments(i)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -39,6 +39,10 @@ from flexmodes.model import Manipulator
 #: determined one's, below the accuracy of measured frequencies by far.
 IDENTIFIABLE_RCOND = 1e-8
 
+#: A reduced chi-square sum(r^2) / (k - p) of the weighted residuals above this is flagged: for
+#: k - p = 1 its chance under the stated scatter is below 0.1 % (chi-square quantile 10.8).
+CHI2_WARN = 10.8
+
 #: Normal quantile of a two-sided 95 % interval.
 Z95 = 1.959963984540054
 
@@ -153,6 +157,10 @@ class Identification:
     message : str
         least_squares' message.
     nfev : int
+    warnings : tuple of str
+        When the fitted residuals exceed the given scatter (reduced chi-square above
+        :data:`CHI2_WARN`): the model does not explain the measurements, and intervals that
+        assume the scatter are too narrow.
     """
 
     manipulator: Manipulator
@@ -164,6 +172,7 @@ class Identification:
     dof: int
     message: str
     nfev: int
+    warnings: tuple[str, ...] = ()
 
     def to_dict(self) -> dict:
         """The ``fitted``, ``residuals_hz`` ... part of ``flexmodes identify --json``."""
@@ -186,6 +195,7 @@ class Identification:
             "sigma": self.sigma,
             "dof": self.dof,
             "optimizer": {"message": self.message, "nfev": self.nfev},
+            "warnings": list(self.warnings),
         }
 
 
@@ -346,6 +356,14 @@ def identify(
         for key, s0, v, e in zip(keys, start, values, std, strict=True)
     )
     f, _ = evaluate(sol.x)
+    notes = []
+    chi2 = float(r @ r) / max(dof, 1)
+    if measured.std_hz is not None and chi2 > CHI2_WARN:
+        notes.append(
+            f"the fitted residuals exceed the measured scatter (reduced chi-square {chi2:.3g}): "
+            "the model with these free parameters does not explain the measurements, and the "
+            "intervals, which assume the scatter, are too narrow"
+        )
     return Identification(
         manipulator=arm_of(sol.x),
         fitted=fitted,
@@ -356,6 +374,7 @@ def identify(
         dof=dof,
         message=str(sol.message),
         nfev=int(sol.nfev),
+        warnings=tuple(notes),
     )
 
 

@@ -189,8 +189,50 @@ class ModalData:
             "sign": "largest-magnitude component of the global displacements positive",
             "stations_x": _jsonable(self.x),
             "rigid_inertia_kg_m2": float(self.rigid_inertia),
+            "axial_stiffness_n": _jsonable(self.axial_stiffness),
+            "bending_stiffness_n_m2": _jsonable(self.bending_stiffness),
+            "half_depth_m": _jsonable(self.half_depth),
             "modes": modes,
         }
+
+
+def modal_from_dict(doc: Mapping[str, Any]) -> ModalData:
+    """The :class:`ModalData` of a ``flexmodes.result/2`` document (JSON nulls become NaN)."""
+    if doc.get("schema") != "flexmodes.result/2" or "modal" not in doc:
+        raise ValueError("not a flexmodes.result/2 document with a 'modal' object")
+    mo = doc["modal"]
+
+    def arr(v: Any) -> np.ndarray:
+        return np.array(v, dtype=float)  # None -> nan
+
+    modes = mo["modes"]
+
+    def stack(name: str) -> np.ndarray:
+        return _frozen(np.array([arr(m[name]) for m in modes]))
+
+    angles = np.radians(np.asarray(doc["angles_deg"], dtype=float))
+    return ModalData(
+        case=doc["case"],
+        solver=doc["solver"],
+        theory=doc["theory"],
+        angles_deg=tuple(doc["angles_deg"]),
+        omega=_frozen([2.0 * math.pi * m["frequency_hz"] for m in modes]),
+        x=_frozen(arr(mo["stations_x"])),
+        absolute_angles=_frozen(np.cumsum(angles)),
+        u=stack("u"),
+        v=stack("v"),
+        psi=stack("psi"),
+        axial_force=stack("axial_force"),
+        shear_force=stack("shear_force"),
+        bending_moment=stack("bending_moment"),
+        joint_rotation=stack("joint_rotation"),
+        modal_mass=_frozen([m["modal_mass_kg"] for m in modes]),
+        participation=_frozen([m["participation"] for m in modes]),
+        rigid_inertia=float(mo["rigid_inertia_kg_m2"]),
+        axial_stiffness=_frozen(arr(mo["axial_stiffness_n"])),
+        bending_stiffness=_frozen(arr(mo["bending_stiffness_n_m2"])),
+        half_depth=_frozen(arr(mo["half_depth_m"])),
+    )
 
 
 def convention_signs(manipulator: Manipulator, u: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -20,6 +20,10 @@ import numpy as np
 from flexmodes.model import THEORIES, Manipulator, stations
 
 SCHEMA = "flexmodes.result/1"
+#: The document with complete modes (the ``modal`` object, docs/CASE_FORMAT.md): /1's fields
+#: unchanged plus ``modal``; documents without it stay /1.
+SCHEMA_V2 = "flexmodes.result/2"
+SCHEMAS: tuple[str, ...] = (SCHEMA, SCHEMA_V2)
 SOLVERS: tuple[str, ...] = ("analytic", "fem", "exudyn")
 
 
@@ -237,16 +241,21 @@ class ModalResult:
         """Circular frequencies, rad/s, shape (m,)."""
         return 2.0 * math.pi * self.frequencies_hz
 
-    def to_dict(self, *, include_shapes: bool = False) -> dict[str, Any]:
+    def to_dict(
+        self, *, include_shapes: bool = False, modal: Mapping[str, Any] | None = None
+    ) -> dict[str, Any]:
         """The JSON document of the ``solve`` contract (schema ``flexmodes.result/1``).
 
         Parameters
         ----------
         include_shapes : bool
             Add the ``modes`` list (stations, displacements, links) as ``--shapes`` does.
+        modal : Mapping, optional
+            The complete modes (:meth:`flexmodes.modal.ModalData.to_dict`): the document is
+            then ``flexmodes.result/2``, the /1 fields unchanged plus ``modal``.
         """
         doc: dict[str, Any] = {
-            "schema": SCHEMA,
+            "schema": SCHEMA if modal is None else SCHEMA_V2,
             "case": self.case,
             "solver": self.solver,
             "theory": self.theory,
@@ -269,13 +278,17 @@ class ModalResult:
         if self.accuracy is not None:
             doc["accuracy"] = self.accuracy.to_dict()
         doc["details"] = _jsonable(dict(self.details))
+        if modal is not None:
+            doc["modal"] = _jsonable(dict(modal))
         return doc
 
     @classmethod
     def from_dict(cls, doc: Mapping[str, Any]) -> ModalResult:
-        """Rebuild a result from :meth:`to_dict` output (shapes need ``include_shapes``)."""
-        if doc.get("schema") != SCHEMA:
-            raise ValueError(f"schema must be {SCHEMA!r}, got {doc.get('schema')!r}")
+        """Rebuild a result from :meth:`to_dict` output (shapes need ``include_shapes``), of
+        schema /1 or /2 (a /2 document's ``modal`` object is read by
+        :func:`flexmodes.modal.modal_from_dict`)."""
+        if doc.get("schema") not in SCHEMAS:
+            raise ValueError(f"schema must be one of {SCHEMAS}, got {doc.get('schema')!r}")
         f = np.array(doc["frequencies_hz"], dtype=float)
         modes = doc.get("modes")
         if not modes:
