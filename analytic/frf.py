@@ -181,6 +181,11 @@ def _response(manipulator, theory, inputs, outputs, w, eta, damped) -> np.ndarra
     q = q_hat * s[None, :, None]
     out = np.zeros((w.size, len(outputs), len(inputs)), dtype=complex)
     coef = None
+    if any(isinstance(o, Strain) for o in outputs):
+        # the fields of the absolute motion are the members' homogeneous solutions (a base
+        # input's relative motion carries the rigid rotation's distributed inertia)
+        free, q_abs = _absolute(manipulator, theory, dm, q, inputs, w)
+        coef = _coefficients(free, table, w, q_abs, members, states)
     for row, o in enumerate(outputs):
         if isinstance(o, JointAngle):
             out[:, row] = q[:, _label_index(dm, o.joint)]
@@ -189,8 +194,6 @@ def _response(manipulator, theory, inputs, outputs, w, eta, damped) -> np.ndarra
             val = np.einsum("j,fjk->fk", r, q)
             out[:, row] = val if o.kind == "displacement" else -(w**2)[:, None] * val
         elif isinstance(o, Strain):
-            if coef is None:
-                coef = _coefficients(dm, table, w, q, members, states)
             i = o.link - 1
             x = np.zeros((table.n, 1))
             x[i, 0] = o.x
@@ -199,6 +202,22 @@ def _response(manipulator, theory, inputs, outputs, w, eta, damped) -> np.ndarra
             axial = 0.0 if table.axially_rigid else fields[:, N] / table.ES[i]
             out[:, row] = axial - o.fibre_of(manipulator) * fields[:, M] / table.EI[i]
     return out
+
+
+def _absolute(manipulator, theory, dm, q, inputs, w):
+    """The DOF map and DOF vectors (f, N', k) of the absolute motion: the ground turned by
+    theta_b = -alpha / omega^2 for a base input (a unit angular acceleration alpha), not at
+    all for the others."""
+    base = np.array([isinstance(i, BaseRotation) for i in inputs])
+    if not base.any():
+        return dm, q
+    theta = np.where(base[None, :], -1.0 / (w**2)[:, None], 0.0)  # (f, k)
+    if manipulator.joints[0].is_rigid:
+        free = dof_map(manipulator.with_joint_stiffness(1, 0.0), theory)
+        return free, np.concatenate([theta[:, None, :].astype(q.dtype), q], axis=1)
+    q_abs = q.copy()
+    q_abs[:, 0, :] += theta
+    return dm, q_abs
 
 
 def _base_force(manipulator, theory, dm, table, w, damped) -> np.ndarray:

@@ -166,9 +166,14 @@ def input_vectors(model: FemModel, inputs: tuple) -> np.ndarray:
 
 
 def output_values(
-    model: FemModel, vectors: np.ndarray, lam: np.ndarray, outputs: tuple
+    model: FemModel,
+    vectors: np.ndarray,
+    lam: np.ndarray,
+    outputs: tuple,
+    base: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Each output of each state (in displacement terms), shape (m, n_out)."""
+    """Each output of each state (in displacement terms), shape (m, n_out); ``base`` the
+    base angular acceleration each state responds to (:func:`fem.forces.link_fields`)."""
     vectors = np.asarray(vectors, float)
     out = np.zeros((vectors.shape[1], len(outputs)))
     man = model.manipulator
@@ -180,7 +185,7 @@ def output_values(
         elif isinstance(o, Strain):
             x = np.zeros((man.n_links, 1))
             x[o.link - 1, 0] = o.x
-            fl = link_fields(model, vectors, lam, x)
+            fl = link_fields(model, vectors, lam, x, base)
             i = o.link - 1
             link = man.links[i]
             axial = 0.0 if model.theory == "inextensible" else fl.axial_force[:, i, 0] / link.ES
@@ -223,4 +228,5 @@ def static_response(
     lam = float(omega) ** 2
     lu = spla.splu((model.stiffness - lam * model.mass).tocsc())
     x = lu.solve(input_vectors(model, inputs))
-    return output_values(model, x, np.full(x.shape[1], lam), outputs).T
+    base = np.array([isinstance(i, BaseRotation) for i in inputs], dtype=float)
+    return output_values(model, x, np.full(x.shape[1], lam), outputs, base).T
