@@ -1583,6 +1583,20 @@ def torque_pulse_response(
 
     if manipulator.joints[joint - 1].is_rigid:
         raise ValueError(f"joint {joint} is rigid: a torque across it does no work")
+    kinked = [
+        i + 1
+        for i, j in enumerate(manipulator.joints[1:], start=1)
+        if j.is_rigid and j.angle_deg % 360.0 != 0.0
+    ]
+    if kinked:
+        # the node shared by two links at a rigid joint keeps the first link's reference
+        # rotation: the linearisation is exact, but exudyn's nonlinear dynamic residual is not
+        # in equilibrium at the reference there (Newton diverges at the first step, measured
+        # on the three-link arm at (45, 90) deg)
+        raise ValueError(
+            f"rigid joint(s) {kinked} between links at an angle: the time integration of the "
+            "exudyn model needs them elastic (a stiffness) or straight (angle 0)"
+        )
     model = build(manipulator, theory="timoshenko", elements=elements)
     mbs = model.mbs
     after = int(model.link_nodes[joint - 1][0])
@@ -1622,9 +1636,19 @@ def torque_pulse_response(
     settings.timeIntegration.numberOfSteps = steps
     settings.timeIntegration.verboseMode = 0
     settings.timeIntegration.newton.useModifiedNewton = True
+    settings.timeIntegration.adaptiveStep = False
+    # the residual is a force: converged when below 1e-9 of the pulse (the default absolute
+    # tolerance, 1e-10 N, is below the rounding of stiff links' elastic forces)
+    settings.timeIntegration.newton.absoluteTolerance = 1e-9 * abs(amplitude)
+    # and relative to the step's first residual 1e-6: the rounding of the stiff links' forces
+    # leaves 5e-8 (the default 1e-8 is not reached); the spectrum needs far less
+    settings.timeIntegration.newton.relativeTolerance = 1e-6
     settings.timeIntegration.generalizedAlpha.spectralRadius = 1.0
     settings.timeIntegration.generalizedAlpha.computeInitialAccelerations = True
-    exu.SolveDynamic(mbs, settings, solverType=exu.DynamicSolverType.TrapezoidalIndex2)
+    try:
+        exu.SolveDynamic(mbs, settings, solverType=exu.DynamicSolverType.TrapezoidalIndex2)
+    except exu.SolverError as exc:  # pragma: no cover - exudyn's own failure
+        raise SolverError(SOLVER, f"the time integration failed: {exc}") from None
     y = np.asarray(record[:steps])
     t = step * np.arange(y.size)
     x = np.array([pulse(v) for v in t])
