@@ -9,10 +9,12 @@ residuals and Jacobian. Each parameter is scaled by its starting value (or a nat
 where that is 0), so that the Jacobian's columns are comparable.
 
 Confidence intervals: with J the Jacobian of the weighted residuals r_k = (f_k - f_meas,k) /
-s_k at the solution, the covariance of the parameters is (J^T J)^{-1} times sigma^2, where
-sigma = 1 when the scatter s_k (``std_hz``) is given and the residual scatter
-sqrt(sum r^2 / (k - p)) otherwise; the 95 % interval is the value -+ z sqrt(C_jj), z the
-normal quantile 1.96 (known scatter) or Student's t with k - p degrees of freedom.
+s_k at the solution, the covariance of the parameters is (J^T J)^{-1} times sigma^2. With the
+scatter s_k given (``std_hz``), sigma = 1. Without it the measurements are taken to share one
+relative scatter (s_k = f_meas,k times an unknown fraction, as the errors of a frequency
+estimate are), and sigma = sqrt(sum r^2 / (k - p)) is that fraction, from the residuals. The
+95 % interval is the value -+ z sqrt(C_jj), z the normal quantile 1.96 (known scatter) or
+Student's t with k - p degrees of freedom.
 
 A parameter the measured frequencies cannot determine (a zero or dependent column of the
 Jacobian at the start: theta_1, more parameters than modes, two parameters that act alike) is
@@ -150,8 +152,8 @@ class Identification:
     residuals_hz : ndarray, shape (k,)
         model - measured.
     sigma : float
-        The scatter the intervals use: 1 (weighted residuals, known scatter) or the residual
-        scatter.
+        The scatter the intervals use: 1 (weighted residuals, known scatter) or the relative
+        scatter estimated from the residuals.
     dof : int
         k - p.
     message : str
@@ -290,7 +292,8 @@ def identify(
     lower = np.where(bounded, 0.0, -np.inf)
     z0 = start / scale
     modes = int(measured.mode.max())
-    sigma_k = measured.std_hz if measured.std_hz is not None else np.ones(measured.mode.size)
+    # without a stated scatter, the measurements share one relative scatter (estimated below)
+    sigma_k = measured.std_hz if measured.std_hz is not None else measured.frequency_hz.copy()
     pick = measured.mode - 1
     cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
