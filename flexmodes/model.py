@@ -17,6 +17,8 @@ from typing import Literal
 
 import numpy as np
 
+from flexmodes.text import joint_angles_text
+
 Theory = Literal["timoshenko", "euler-bernoulli", "inextensible"]
 THEORIES: tuple[str, ...] = ("timoshenko", "euler-bernoulli", "inextensible")
 
@@ -39,6 +41,16 @@ def check_theory(theory: str) -> str:
     if theory not in THEORIES:
         raise ValueError(f"theory must be one of {', '.join(THEORIES)}; got {theory!r}")
     return theory
+
+
+def reduce_deg(angle_deg: float) -> float:
+    """``angle_deg`` reduced modulo 360 degrees into (-360, 360), the sign kept.
+
+    :func:`math.fmod` of two floats is exact, so ``reduce_deg(1e20)`` is exactly 280.0
+    (1e20 = 277777777777777777 * 360 + 280), where converting 1e20 degrees to radians first
+    and reducing modulo 2 pi loses every digit. A negative zero becomes 0.0.
+    """
+    return math.fmod(float(angle_deg), 360.0) + 0.0
 
 
 # --------------------------------------------------------------------------------------------
@@ -515,7 +527,9 @@ class Joint:
     ----------
     angle_deg : float
         theta_i, degrees, from the axis of link i-1 (the global X0 axis for i = 1) to the axis
-        of link i, counter-clockwise positive.
+        of link i, counter-clockwise positive. Stored reduced modulo 360 (:func:`reduce_deg`:
+        exact, the sign kept, so that -90 and 270 stay as given and 370 becomes 10), so that
+        every solver sees the same posture however large the number given.
     stiffness : float or None
         k_T >= 0, N m/rad; ``None`` is a rigid joint; 0 a pin.
     """
@@ -524,8 +538,10 @@ class Joint:
     stiffness: float | None = None
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.angle_deg, int | float) and math.isfinite(self.angle_deg)):
-            raise ValueError(f"Joint.angle_deg must be a finite number, got {self.angle_deg!r}")
+        a = self.angle_deg
+        if isinstance(a, bool) or not (isinstance(a, int | float) and math.isfinite(a)):
+            raise ValueError(f"Joint.angle_deg must be a finite number, got {a!r}")
+        object.__setattr__(self, "angle_deg", reduce_deg(a))
         if self.stiffness is not None:
             _require_nonnegative("Joint", "stiffness", self.stiffness)
 
@@ -541,8 +557,8 @@ class Joint:
 
     @property
     def angle(self) -> float:
-        """theta_i in radians."""
-        return math.radians(self.angle_deg)
+        """theta_i in radians (reduced modulo 360 degrees first)."""
+        return math.radians(reduce_deg(self.angle_deg))
 
 
 @dataclass(frozen=True)
@@ -578,9 +594,21 @@ class Manipulator:
         return tuple(float(j.angle_deg) for j in self.joints)
 
     @property
+    def absolute_angles_deg(self) -> np.ndarray:
+        """phi_i = theta_1 + ... + theta_i reduced modulo 360, degrees, shape (n,).
+
+        The joint angles are already reduced (:class:`Joint`), so no partial sum exceeds
+        n turns and no digit of one angle is lost to a huge one before it; the sums are
+        reduced once more so that every phi_i lies in (-360, 360).
+        """
+        phi = np.cumsum(self.angles_deg)
+        return np.fmod(phi, 360.0) + 0.0
+
+    @property
     def absolute_angles(self) -> np.ndarray:
-        """phi_i = theta_1 + ... + theta_i, radians, shape (n,)."""
-        return np.cumsum(np.radians(self.angles_deg))
+        """phi_i = theta_1 + ... + theta_i, radians, shape (n,) (reduced modulo 360 degrees
+        before the conversion)."""
+        return np.radians(self.absolute_angles_deg)
 
     @property
     def joint_positions(self) -> np.ndarray:
@@ -610,8 +638,7 @@ class Manipulator:
         angles = list(angles_deg)
         if len(angles) != self.n_links - 1:
             raise ValueError(
-                f"angles: expected {self.n_links - 1} values (theta_2 ... theta_{self.n_links}), "
-                f"got {len(angles)}"
+                f"angles: expected {joint_angles_text(self.n_links)}, got {len(angles)}"
             )
         moved = (
             replace(j, angle_deg=float(a)) for j, a in zip(self.joints[1:], angles, strict=True)

@@ -22,6 +22,7 @@ from flexmodes.model import (
     cowper_circle,
     cowper_rectangle,
     cowper_tube,
+    reduce_deg,
     stations,
 )
 
@@ -131,6 +132,8 @@ def test_material_from_shear_modulus() -> None:
         lambda: Tube(diameter=0.1, wall=0.06),
         lambda: Joint(stiffness=-1.0),
         lambda: Joint(angle_deg=math.nan),
+        lambda: Joint(angle_deg=math.inf),
+        lambda: Joint(angle_deg=True),
         lambda: Link(length=1.0, material=ALU, section=Circle(diameter=0.1), tip_mass=-1.0),
         lambda: Manipulator(name="x", links=(), joints=()),
     ],
@@ -182,3 +185,61 @@ def test_thickening_scales_in_plane_thickness_only() -> None:
     assert arm.links[0].section.thickness == pytest.approx(0.1)
     assert arm.links[0].section.width == 0.05
     assert arm.links[0].tip_mass == 0.0
+
+
+# 1e20 = 277777777777777777 * 360 + 280 in exact integer arithmetic (1e20 = 2^20 5^20 is a
+# double), so 1e20 degrees is the posture of exactly 280 degrees
+HUGE_ANGLE, ITS_RESIDUE = 1e20, 280.0
+
+
+def test_the_huge_angle_of_the_test_is_what_it_claims() -> None:
+    assert int(HUGE_ANGLE) == 10**20
+    assert 10**20 % 360 == int(ITS_RESIDUE)
+
+
+@pytest.mark.parametrize(
+    ("given", "stored"),
+    [
+        (HUGE_ANGLE, ITS_RESIDUE),
+        (-HUGE_ANGLE, -ITS_RESIDUE),
+        (370.0, 10.0),
+        (-90.0, -90.0),  # the sign is kept: -90 and 270 stay as written
+        (270.0, 270.0),
+        (720.0, 0.0),
+        (-360.0, 0.0),
+        (45.5, 45.5),
+        (2.0**60 + 0.0, float(2**60 % 360)),
+    ],
+)
+def test_joint_angles_are_reduced_modulo_360_exactly(given: float, stored: float) -> None:
+    joint = Joint(angle_deg=given)
+    assert joint.angle_deg == stored
+    assert math.copysign(1.0, joint.angle_deg) == (1.0 if stored >= 0 else -1.0)  # no -0.0
+    assert joint.angle == math.radians(stored)
+    assert reduce_deg(given) == stored
+
+
+def test_a_huge_angle_gives_the_posture_of_its_residue() -> None:
+    arm = _arm()
+    huge = arm.with_angles([HUGE_ANGLE, 45.0])
+    plain = arm.with_angles([ITS_RESIDUE, 45.0])
+    assert huge == plain
+    np.testing.assert_array_equal(huge.absolute_angles, plain.absolute_angles)
+    np.testing.assert_array_equal(stations(huge).points, stations(plain).points)
+
+
+def test_absolute_angles_are_reduced_before_radians() -> None:
+    """Four quarter turns make a full turn: phi_4 is 0 degrees, so its sine is exactly 0 (not
+    sin(2 pi) = -2.4e-16)."""
+    link = _arm().links[0]
+    arm = Manipulator(name="square", links=(link,) * 4, joints=(Joint(90.0),) + (Joint(90.0),) * 3)
+    assert list(arm.absolute_angles_deg) == [90.0, 180.0, 270.0, 0.0]
+    assert np.sin(arm.absolute_angles[3]) == 0.0
+
+
+def test_the_angle_count_message_reads_for_people() -> None:
+    two = Manipulator(name="two", links=_arm().links[:2], joints=_arm().joints[:2])
+    with pytest.raises(ValueError, match=r"expected 1 value \(theta_2\), got 2"):
+        two.with_angles([1.0, 2.0])
+    with pytest.raises(ValueError, match=r"expected 2 values \(theta_2, theta_3\), got 1"):
+        _arm().with_angles([1.0])
