@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import stat
+import sys
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
@@ -28,12 +29,29 @@ MAX_DEPTH = 16
 _BOM = b"\xef\xbb\xbf"
 
 
-def _depth(value: Any) -> int:
-    if isinstance(value, Mapping):
-        return 1 + max((_depth(v) for v in value.values()), default=0)
-    if isinstance(value, list):
-        return 1 + max((_depth(v) for v in value), default=0)
-    return 0
+def _depth(value: Any, *, limit: int) -> int:
+    """Nesting depth of tables and arrays in ``value``, counted up to ``limit`` + 1.
+
+    Without recursion: dotted keys (``a.b.c...``) and table headers nest as deep as the file
+    is long without troubling the TOML parser, and a recursive walk would overflow the
+    stack on them.
+    """
+    deepest = 0
+    stack = [(value, 0)]
+    while stack:
+        node, depth = stack.pop()
+        if isinstance(node, Mapping):
+            children = node.values()
+        elif isinstance(node, list):
+            children = node
+        else:
+            continue
+        depth += 1
+        deepest = max(deepest, depth)
+        if deepest > limit:
+            break
+        stack.extend((child, depth) for child in children)
+    return deepest
 
 
 def parse_toml(text: str, *, source: str, kind: str) -> dict[str, Any]:
@@ -76,12 +94,21 @@ def parse_toml(text: str, *, source: str, kind: str) -> dict[str, Any]:
             "arrays or tables nested too deeply to parse",
             f"a {kind} nested at most {MAX_DEPTH} levels deep",
         ) from None
-    depth = _depth(doc)
+    except ValueError as exc:
+        # valid TOML, but an integer of more digits than Python converts
+        digits = sys.get_int_max_str_digits()
+        found = (
+            f"an integer of more than {digits} digits"
+            if "digits" in str(exc)
+            else f"a value that cannot be read ({exc})"
+        )
+        raise CaseError(source, "", found, f"a valid TOML {kind} of ordinary numbers") from None
+    depth = _depth(doc, limit=MAX_DEPTH)
     if depth > MAX_DEPTH:
         raise CaseError(
             source,
             "",
-            f"arrays or tables nested {depth} levels deep",
+            f"arrays or tables nested more than {MAX_DEPTH} levels deep",
             f"a {kind} nested at most {MAX_DEPTH} levels deep",
         )
     return doc
@@ -111,6 +138,11 @@ def read_toml(path: str | Path, *, kind: str) -> dict[str, Any]:
     source = str(p)
     try:
         info = os.stat(p)
+    except ValueError:
+        # a NUL byte in the path (possible from Python, not from a shell)
+        raise CaseError(
+            repr(source), "", "a path with a NUL byte", f"the path of a readable TOML {kind}"
+        ) from None
     except FileNotFoundError:
         raise CaseError(source, "", "no such file", f"the path of a readable TOML {kind}") from None
     except OSError as exc:
@@ -142,7 +174,10 @@ def read_toml(path: str | Path, *, kind: str) -> dict[str, Any]:
         ) from None
     if len(raw) > MAX_BYTES:
         raise CaseError(
-            source, "", f"a file of more than {MAX_BYTES} bytes", f"a {kind} of at most that"
+            source,
+            "",
+            f"a file of more than {MAX_BYTES} bytes",
+            f"a {kind} of at most {MAX_BYTES} bytes",
         )
     if raw.startswith(_BOM):
         raise CaseError(

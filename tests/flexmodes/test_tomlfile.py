@@ -4,6 +4,7 @@ refusals (a :class:`CaseError`) for everything else, never a hang or a traceback
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -70,3 +71,37 @@ def test_deep_nesting_is_refused_not_a_recursion_error(tmp_path: Path, opener: s
 
 def test_a_valid_case_still_loads() -> None:
     assert load_case(CASE).n_links == 2
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "x" + ".a" * 3000 + " = 1\n",  # dotted keys nest without troubling the parser
+        "[" + ".".join(["a"] * 3000) + "]\nx = 1\n",  # so do table headers
+    ],
+    ids=["dotted keys", "table header"],
+)
+def test_deep_dotted_keys_are_refused_not_a_recursion_error(tmp_path: Path, text: str) -> None:
+    p = tmp_path / "dotted.toml"
+    p.write_text(text)
+    assert f"nested more than {MAX_DEPTH} levels deep" in _refusal(p)
+
+
+def test_an_integer_too_long_to_convert_is_refused(tmp_path: Path) -> None:
+    """TOML allows any number of digits; Python converts at most sys.get_int_max_str_digits()
+    (4300) and raises ValueError beyond."""
+    p = tmp_path / "digits.toml"
+    p.write_text("x = " + "9" * (sys.get_int_max_str_digits() + 1) + "\n")
+    assert f"an integer of more than {sys.get_int_max_str_digits()} digits" in _refusal(p)
+
+
+def test_a_path_with_a_nul_byte_is_refused() -> None:
+    with pytest.raises(CaseError, match="a path with a NUL byte"):
+        read_toml("case\x00.toml", kind="case file")
+
+
+def test_the_size_refusal_names_the_limit(tmp_path: Path) -> None:
+    p = tmp_path / "big.toml"
+    p.write_bytes(b"#" * (MAX_BYTES + 1))
+    message = _refusal(p)
+    assert message.endswith(f"allowed: a case file of at most {MAX_BYTES} bytes")
