@@ -1,19 +1,24 @@
 """Case files (TOML) in, :class:`~flexmodes.model.Manipulator` out.
 
-The format is the contract of ``shared/CASE_FORMAT.md``. Every refusal raises
+The format is the contract of ``docs/CASE_FORMAT.md``. Every refusal raises
 :class:`~flexmodes.errors.CaseError` naming the file, the key path (0-based array indices,
 for example ``links[1].section.thickness``), what was found and what is allowed, before any
-computation starts.
+computation starts. A valid case whose values lie outside the physical range of structural
+materials and arms is not refused: each such value is a
+:class:`~flexmodes.errors.PlausibilityWarning` (:mod:`flexmodes.plausibility`), issued by
+:func:`load_case` or returned by :func:`read_case`.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from flexmodes.errors import CaseError
+from flexmodes.errors import CaseError, PlausibilityWarning
 from flexmodes.model import (
     SECTION_SHAPES,
     Box,
@@ -27,6 +32,8 @@ from flexmodes.model import (
     Section,
     Tube,
 )
+from flexmodes.plausibility import KeyPaths, plausibility_warnings
+from flexmodes.text import plural
 from flexmodes.tomlfile import parse_toml, read_toml
 
 _TOP_KEYS = ("name", "description", "material", "section", "links", "joints")
@@ -51,8 +58,22 @@ def _describe(value: Any) -> str:
     if isinstance(value, Mapping):
         return "a table"
     if isinstance(value, list):
-        return f"an array of {len(value)}"
+        return f"an array of {plural(len(value), 'value')}" if value else "an empty array"
     return repr(value)
+
+
+def _range_text(low: float, low_open: bool, high: float, *, finite: bool = False) -> str:
+    """The allowed values, for people: "a number > 0", "a number in (-1, 0.5)", "a number"
+    (no bound is written as "> -inf"); "a finite number ..." for a NaN or infinity found."""
+    noun = "a finite number" if finite else "a number"
+    has_low, has_high = low != -math.inf, high != math.inf
+    if has_low and has_high:
+        return f"{noun} in {'(' if low_open else '['}{low:g}, {high:g})"
+    if has_low:
+        return f"{noun} {'>' if low_open else '>='} {low:g}"
+    if has_high:
+        return f"{noun} < {high:g}"
+    return noun
 
 
 class _Reader:
@@ -60,6 +81,8 @@ class _Reader:
 
     def __init__(self, source: str) -> None:
         self.source = source
+        # where each link's material and section came from, for the plausibility warnings
+        self.key_paths: list[KeyPaths] = []
 
     def fail(self, key: str, found: str, allowed: str) -> CaseError:
         return CaseError(self.source, key, found, allowed)
@@ -87,25 +110,20 @@ class _Reader:
         self, value: Any, key: str, *, low: float, low_open: bool = True, high: float = math.inf
     ) -> float:
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise self.fail(key, _describe(value), self._range_text(low, low_open, high))
-        v = float(value)
-        if not math.isfinite(v):
+            raise self.fail(key, _describe(value), _range_text(low, low_open, high))
+        try:
+            v = float(value)
+        except OverflowError:
+            # an integer of hundreds of digits: past any float
             raise self.fail(
-                key, repr(value), "a finite number: " + self._range_text(low, low_open, high)
-            )
+                key, "an integer too large for a float", _range_text(low, low_open, high)
+            ) from None
+        if not math.isfinite(v):
+            raise self.fail(key, repr(value), _range_text(low, low_open, high, finite=True))
         too_low = v <= low if low_open else v < low
         if too_low or v >= high:
-            raise self.fail(key, repr(value), self._range_text(low, low_open, high))
+            raise self.fail(key, repr(value), _range_text(low, low_open, high))
         return v
-
-    @staticmethod
-    def _range_text(low: float, low_open: bool, high: float) -> str:
-        lo = f"> {low:g}" if low_open else f">= {low:g}"
-        if math.isinf(high):
-            return f"a number {lo}"
-        if low == -math.inf:
-            return f"a number < {high:g}"
-        return f"a number in {'(' if low_open else '['}{low:g}, {high:g})"
 
     def string(self, value: Any, key: str) -> str:
         if not isinstance(value, str):
@@ -217,6 +235,8 @@ class _Reader:
             t = self.table(raw, key)
             self.known_keys(t, key, _LINK_KEYS)
             length = self.number(self.required(t, "length", key), f"{key}.length", low=0)
+            material_key = f"{key}.material" if "material" in t else "material"
+            section_key = f"{key}.section" if "section" in t else "section"
             if "material" in t:
                 material = self.material(t["material"], f"{key}.material")
             elif default_material is not None:
@@ -246,6 +266,7 @@ class _Reader:
             k = None
             if "shear_coefficient" in t:
                 k = self.shear_coefficient(t["shear_coefficient"], f"{key}.shear_coefficient")
+            self.key_paths.append(KeyPaths(material_key, section_key))
             links.append(
                 Link(
                     length=length,
@@ -272,8 +293,66 @@ class _Reader:
         return Manipulator(name=name, links=tuple(links), joints=joints, description=description)
 
 
+@dataclass(frozen=True)
+class LoadedCase:
+    """A case file read and checked, with what looks implausible in it.
+
+    Attributes
+    ----------
+    manipulator : Manipulator
+    warnings : tuple of PlausibilityWarning
+        One per implausible value (:mod:`flexmodes.plausibility`); the case is valid and
+        solved as given.
+    source : str
+        The file name used in messages.
+    """
+
+    manipulator: Manipulator
+    warnings: tuple[PlausibilityWarning, ...]
+    source: str
+
+
+def _checked(doc: Mapping[str, Any], source: str) -> LoadedCase:
+    reader = _Reader(source)
+    manipulator = reader.manipulator(doc)
+    found = plausibility_warnings(manipulator, source=source, key_paths=reader.key_paths)
+    return LoadedCase(manipulator=manipulator, warnings=found, source=source)
+
+
+def _issue(case: LoadedCase) -> Manipulator:
+    # stacklevel 3: the warning points at the caller of load_case / loads_case / parse_case
+    for w in case.warnings:
+        warnings.warn(w, stacklevel=3)
+    return case.manipulator
+
+
+def read_case(path: str | Path) -> LoadedCase:
+    """Read and check a case file; return the manipulator and its plausibility warnings
+    (without issuing them).
+
+    Parameters
+    ----------
+    path : str or Path
+        A TOML case file.
+
+    Returns
+    -------
+    LoadedCase
+
+    Raises
+    ------
+    CaseError
+        If the file cannot be read, is not valid TOML, or breaks the format.
+    """
+    source = str(Path(path))
+    return _checked(read_toml(path, kind="case file"), source)
+
+
 def parse_case(doc: Mapping[str, Any], *, source: str = "<case>") -> Manipulator:
     """Build a manipulator from an already parsed case document.
+
+    Each implausible value (:mod:`flexmodes.plausibility`) is issued as a
+    :class:`~flexmodes.errors.PlausibilityWarning` with :func:`warnings.warn`.
 
     Parameters
     ----------
@@ -285,18 +364,22 @@ def parse_case(doc: Mapping[str, Any], *, source: str = "<case>") -> Manipulator
     Raises
     ------
     CaseError
-        For any refusal of ``shared/CASE_FORMAT.md``.
+        For any refusal of ``docs/CASE_FORMAT.md``.
     """
-    return _Reader(source).manipulator(doc)
+    return _issue(_checked(doc, source))
 
 
 def loads_case(text: str, *, source: str = "<string>") -> Manipulator:
     """Parse a case from TOML text. See :func:`load_case`."""
-    return parse_case(parse_toml(text, source=source, kind="case file"), source=source)
+    return _issue(_checked(parse_toml(text, source=source, kind="case file"), source))
 
 
 def load_case(path: str | Path) -> Manipulator:
     """Read and check a case file.
+
+    Each implausible value (:mod:`flexmodes.plausibility`) is issued as a
+    :class:`~flexmodes.errors.PlausibilityWarning` with :func:`warnings.warn`;
+    :func:`read_case` returns them instead.
 
     Parameters
     ----------
@@ -312,4 +395,4 @@ def load_case(path: str | Path) -> Manipulator:
     CaseError
         If the file cannot be read, is not valid TOML, or breaks the format.
     """
-    return parse_case(read_toml(path, kind="case file"), source=str(Path(path)))
+    return _issue(read_case(path))

@@ -213,3 +213,28 @@ length = 1.0
 """
     with pytest.raises(CaseError, match=r"x.toml: material\.youngs_modulus: found nan"):
         loads_case(text, source="x.toml")
+
+
+# messages worded for people: no "a number > -inf", no "an array of 1", a NaN told what
+# finite range is allowed
+WORDING = [
+    ("joints[1].angle_deg", "45", "found '45' (a string); allowed: a number"),
+    ("joints[1].angle_deg", math.nan, "found nan; allowed: a finite number"),
+    ("links[0].length", math.nan, "found nan; allowed: a finite number > 0"),
+    ("links[0].tip_mass", math.inf, "found inf; allowed: a finite number >= 0"),
+    ("material.poisson_ratio", math.nan, "found nan; allowed: a finite number in (-1, 0.5)"),
+    ("links", [], "found an empty array; allowed: an array of at least one [[links]] table"),
+    ("material", [1.0], "found an array of 1 value; allowed: a table"),
+    ("section", [1.0, 2.0], "found an array of 2 values; allowed: a table"),
+    ("links[0].length", 10**400, "found an integer too large for a float; allowed: a number > 0"),
+]
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "text"), WORDING, ids=[f"{w[0]}={w[1]!r}"[:40] for w in WORDING]
+)
+def test_refusals_read_for_people(path: str, value, text: str) -> None:
+    with pytest.raises(CaseError) as info:
+        parse_case(_with(path, value), source="arm.toml")
+    assert str(info.value) == f"arm.toml: {path}: {text}"
+    assert "inf)" not in str(info.value) and "> -inf" not in str(info.value)
