@@ -9,11 +9,56 @@ comparison is a function of results and nothing else.
 
 from __future__ import annotations
 
-from flexmodes.errors import SolverError
-from flexmodes.model import Manipulator, check_theory
+from typing import Any
+
+from numpy.linalg import LinAlgError
+
+from flexmodes.budget import check_budget, check_memory_budget, default_budget
+from flexmodes.errors import CaseError, OptionError, SolverError
+from flexmodes.model import THEORIES, Manipulator
 from flexmodes.results import SOLVERS, ModalResult
 
 METHODS: tuple[str, ...] = ("dynamic-stiffness", "paper")
+
+
+def _is_count(value: Any) -> bool:
+    return not isinstance(value, bool) and isinstance(value, int) and value >= 1
+
+
+def _choices(values: tuple[str, ...]) -> str:
+    return "one of " + ", ".join(values)
+
+
+def check_options(
+    *,
+    solver: str,
+    theory: str,
+    modes: int,
+    elements: int | None,
+    method: str | None,
+) -> None:
+    """Refuse options that no model could make valid.
+
+    Raises
+    ------
+    OptionError
+        For an unknown solver, theory or method, ``modes`` or ``elements`` not an integer
+        >= 1, ``method`` without the analytic solver, ``elements`` with it.
+    """
+    if solver not in SOLVERS:
+        raise OptionError("solver", repr(solver), _choices(SOLVERS))
+    if theory not in THEORIES:
+        raise OptionError("theory", repr(theory), _choices(THEORIES))
+    if not _is_count(modes):
+        raise OptionError("modes", repr(modes), "an integer >= 1")
+    if method is not None and solver != "analytic":
+        raise OptionError("method", repr(method), "only with the analytic solver")
+    if method is not None and method not in METHODS:
+        raise OptionError("method", repr(method), _choices(METHODS))
+    if elements is not None and solver == "analytic":
+        raise OptionError("elements", repr(elements), "only with the fem or exudyn solver")
+    if elements is not None and not _is_count(elements):
+        raise OptionError("elements", repr(elements), "an integer >= 1 (elements per link)")
 
 
 def solve(
@@ -24,8 +69,12 @@ def solve(
     modes: int = 10,
     elements: int | None = None,
     method: str | None = None,
+    memory_budget: float | None = None,
 ) -> ModalResult:
     """Natural frequencies and mode shapes of ``manipulator`` from one solver.
+
+    The options are checked, then the request's peak memory is estimated and refused if it
+    exceeds the budget, all before the solver allocates anything.
 
     Parameters
     ----------
@@ -38,40 +87,69 @@ def solve(
         Elements per link (``fem`` and ``exudyn``); ``None`` takes the solver's default.
     method : {"dynamic-stiffness", "paper"}, optional
         Exact method (``analytic`` only); ``None`` takes the default.
+    memory_budget : float, optional
+        Largest estimated peak memory accepted, bytes (``math.inf``: no limit); ``None``
+        takes :func:`flexmodes.budget.default_budget` (half the memory available now).
 
     Raises
     ------
-    ValueError
-        For an unknown solver, theory or method, or ``modes`` < 1.
+    OptionError
+        For an option out of range (:func:`check_options`) or a request the solver cannot
+        honour for this model; a ``ValueError``.
+    BudgetError
+        When the estimated peak memory exceeds the budget (an :class:`OptionError`).
     SolverError
-        When the solver fails.
+        When the solver cannot deliver, including a model it cannot factor (numpy's
+        ``LinAlgError``, an overflow, or a ``ValueError`` raised inside the solver that is
+        not an :class:`OptionError`).
     """
-    check_theory(theory)
-    if solver not in SOLVERS:
-        raise ValueError(f"solver must be one of {', '.join(SOLVERS)}; got {solver!r}")
-    if isinstance(modes, bool) or not isinstance(modes, int) or modes < 1:
-        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
-    if method is not None and solver != "analytic":
-        raise ValueError(f"method applies to the analytic solver only; got solver {solver!r}")
-    if elements is not None and solver == "analytic":
-        raise ValueError("elements applies to the fem and exudyn solvers, not to analytic")
-    if elements is not None and (
-        isinstance(elements, bool) or not isinstance(elements, int) or elements < 1
-    ):
-        raise ValueError(f"elements must be an integer >= 1; got {elements!r}")
+    check_options(solver=solver, theory=theory, modes=modes, elements=elements, method=method)
+    budget = default_budget() if memory_budget is None else check_memory_budget(memory_budget)
+    try:
+        check_budget(
+            manipulator,
+            solver=solver,
+            theory=theory,
+            modes=modes,
+            elements=elements,
+            method=method,
+            budget=budget,
+        )
+        return _dispatch(
+            manipulator, solver=solver, theory=theory, modes=modes, elements=elements, method=method
+        )
+    except (CaseError, SolverError):
+        raise
+    except LinAlgError as exc:
+        # a ValueError to numpy, but the solver breaking down on this model, not bad input
+        raise SolverError(solver, f"numerical breakdown on this model: {exc}") from exc
+    except (ValueError, ArithmeticError) as exc:
+        # raised inside the solver, past the option checks: the model is one the solver
+        # cannot factor or represent (e.g. moduli of 1e-300 or 1e300), not a bad option
+        what = "" if isinstance(exc, ValueError) else f"{type(exc).__name__}: "
+        raise SolverError(solver, f"cannot solve this model: {what}{exc}") from exc
+
+
+def _dispatch(
+    manipulator: Manipulator,
+    *,
+    solver: str,
+    theory: str,
+    modes: int,
+    elements: int | None,
+    method: str | None,
+) -> ModalResult:
     if solver == "analytic":
         import analytic
 
-        if method is not None and method not in METHODS:
-            raise ValueError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
-        kwargs = {} if method is None else {"method": method}
+        kwargs: dict[str, Any] = {} if method is None else {"method": method}
         return analytic.solve(manipulator, theory=theory, modes=modes, **kwargs)
+    kwargs = {} if elements is None else {"elements": elements}
     if solver == "fem":
         try:
             import fem
         except ImportError as exc:  # pragma: no cover - a broken install
             raise SolverError("fem", f"the fem package cannot be imported ({exc})") from None
-        kwargs = {} if elements is None else {"elements": elements}
         return fem.solve(manipulator, theory=theory, modes=modes, **kwargs)
     try:
         from fem import exudyn_model
@@ -79,5 +157,4 @@ def solve(
         raise SolverError(
             "exudyn", f"the exudyn model builder cannot be imported ({exc})"
         ) from None
-    kwargs = {} if elements is None else {"elements": elements}
     return exudyn_model.solve(manipulator, theory=theory, modes=modes, **kwargs)
