@@ -1,7 +1,11 @@
 """The ``flexmodes`` command line.
 
-Exit status: 0 on success, 2 for bad input (a refused case file or option), 1 when a solver
-fails. No traceback is printed for either.
+Exit status: 0 on success, 2 for bad input (a refused case file or option, an impossible
+request, a request over the memory budget), 1 when a solver cannot deliver, 130 when
+interrupted (Ctrl-C). Every refusal and failure is one line on standard error, never a
+traceback; warnings are one line each, ``flexmodes: warning: ...``, with exit status 0.
+Everything printed from the input (a case name, a file name) has its control characters
+escaped (:func:`flexmodes.text.printable`).
 """
 
 from __future__ import annotations
@@ -11,24 +15,27 @@ import json
 import math
 import sys
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
-from numpy.linalg import LinAlgError
-
-from flexmodes.cases import load_case
-from flexmodes.errors import AccuracyWarning, CaseError, SolverError
+from flexmodes.cases import read_case
+from flexmodes.errors import AccuracyWarning, CaseError, PlausibilityWarning, SolverError
 from flexmodes.model import THEORIES
 from flexmodes.results import SOLVERS, ModalResult
+from flexmodes.text import joint_angles_text, plural, printable
 
 EXIT_OK, EXIT_SOLVER, EXIT_INPUT = 0, 1, 2
+#: Exit status after Ctrl-C: 128 + SIGINT, as a shell reports a process ended by it.
+EXIT_INTERRUPTED = 130
 
 
 class _Parser(argparse.ArgumentParser):
     """An argument parser whose usage errors exit with status 2 and one clear line."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        self.print_usage(sys.stderr)
-        self.exit(EXIT_INPUT, f"{self.prog}: error: {message}\n")
+        self.exit(
+            EXIT_INPUT,
+            printable(f"{self.prog}: error: {message} (see '{self.prog} --help')") + "\n",
+        )
 
 
 def _parse_angles(text: str) -> list[float]:
@@ -58,7 +65,7 @@ def _build_parser() -> argparse.ArgumentParser:
         "manipulators: exact, finite elements and exudyn, cross-validated.",
     )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for add in (_add_solve, _add_report):
+    for add in (_add_solve, _add_check, _add_report):
         add(sub)
     return parser
 
@@ -96,8 +103,28 @@ def _add_solve(sub: argparse._SubParsersAction) -> None:
         help="elements per link for fem and exudyn (default: fem a fixed mesh converged to 1e-6 on "
         "the bundled cases; exudyn a mesh chosen per link from the case)",
     )
+    s.add_argument(
+        "--memory-budget",
+        type=float,
+        default=None,
+        metavar="GB",
+        help="refuse a request whose estimated peak memory exceeds GB gigabytes (1 GB = 1e9 "
+        "bytes; inf: no limit; default: half the memory available)",
+    )
     s.add_argument("--json", action="store_true", help="print one JSON document")
-    s.add_argument("--shapes", action="store_true", help="include mode shapes in the JSON")
+    s.add_argument(
+        "--shapes", action="store_true", help="include mode shapes in the JSON (needs --json)"
+    )
+
+
+def _add_check(sub: argparse._SubParsersAction) -> None:
+    c = sub.add_parser(
+        "check",
+        help="check a case file and print a summary of its model (links, joints, bodies), "
+        "with a warning for each implausible value",
+    )
+    c.set_defaults(handler=_check)
+    c.add_argument("case", help="a TOML case file (format: docs/CASE_FORMAT.md)")
 
 
 def _add_report(sub: argparse._SubParsersAction) -> None:
@@ -130,7 +157,7 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
 
 def _table(result: ModalResult) -> str:
     lines = [
-        f"{result.case}: solver {result.solver}, theory {result.theory}, "
+        f"{printable(result.case)}: solver {result.solver}, theory {result.theory}, "
         f"angles {', '.join(f'{a:g}' for a in result.angles_deg)} deg",
         f"{'mode':>4}  {'frequency (Hz)':>18}  {'kind':<8}  {'axial share':>11}"
         + ("  est. rel. error" if result.accuracy is not None else ""),
@@ -163,37 +190,67 @@ def _error_text(value: float) -> str:
     return f"{value:.1e}"
 
 
+def _warning_lines(texts: Iterable[str]) -> None:
+    """Each warning as one line on standard error, a repeated one once (numpy warns for
+    every array it overflows in)."""
+    seen: set[str] = set()
+    for text in texts:
+        if text not in seen:
+            seen.add(text)
+            print(printable(f"flexmodes: warning: {text}"), file=sys.stderr)
+
+
+def _recorded(caught: Iterable[warnings.WarningMessage], solver: str) -> list[str]:
+    """Our warnings as they are; any other (numpy's RuntimeWarnings on an overflow) one line
+    per category, its distinct messages joined."""
+    ours, others = [], {}
+    for w in caught:
+        if issubclass(w.category, AccuracyWarning | PlausibilityWarning):
+            ours.append(str(w.message))
+        else:
+            others.setdefault(w.category.__name__, {})[str(w.message)] = None
+    for category, messages in others.items():
+        ours.append(f"solver {solver}: {category}: {'; '.join(messages)}")
+    return ours
+
+
+def _angles_option(text: str, n_links: int) -> list[float]:
+    angles = _parse_angles(text)
+    if len(angles) != n_links - 1:
+        allowed = (
+            "no --angles: a 1-link case has only theta_1, which changes no frequency"
+            if n_links == 1
+            else f"{joint_angles_text(n_links)} for this {n_links}-link case"
+        )
+        raise CaseError("<command line>", "--angles", plural(len(angles), "value"), allowed)
+    return angles
+
+
 def _solve(args: argparse.Namespace) -> int:
     from flexmodes.solvers import solve
 
-    manipulator = load_case(args.case)
-    if args.angles is not None:
-        angles = _parse_angles(args.angles)
-        if len(angles) != manipulator.n_links - 1:
-            raise CaseError(
-                "<command line>",
-                "--angles",
-                f"{len(angles)} values",
-                f"{manipulator.n_links - 1} values (theta_2 ... "
-                f"theta_{manipulator.n_links}) for this {manipulator.n_links}-link "
-                "case",
-            )
-        manipulator = manipulator.with_angles(angles)
-    if args.modes < 1:
-        raise CaseError("<command line>", "--modes", repr(args.modes), "an integer >= 1")
-    if args.elements is not None and args.elements < 1:
-        raise CaseError("<command line>", "--elements", repr(args.elements), "an integer >= 1")
-    if args.method is not None and args.solver != "analytic":
-        raise CaseError(
-            "<command line>", "--method", repr(args.method), "only with --solver analytic"
-        )
-    if args.elements is not None and args.solver == "analytic":
+    if args.shapes and not args.json:
         raise CaseError(
             "<command line>",
-            "--elements",
-            repr(args.elements),
-            "only with --solver fem or --solver exudyn",
+            "--shapes",
+            "--shapes without --json",
+            "--shapes only with --json (the table has no mode shapes)",
         )
+    budget = None
+    if args.memory_budget is not None:
+        if not args.memory_budget > 0:  # NaN fails this too
+            raise CaseError(
+                "<command line>",
+                "--memory-budget",
+                repr(args.memory_budget),
+                "a number of GB > 0 (inf: no limit)",
+            )
+        budget = args.memory_budget * 1e9
+    case = read_case(args.case)
+    _warning_lines(str(w) for w in case.warnings)
+    manipulator = case.manipulator
+    if args.angles is not None:
+        manipulator = manipulator.with_angles(_angles_option(args.angles, manipulator.n_links))
     if args.theory == "timoshenko":
         for i, link in enumerate(manipulator.links):
             if not link.has_shear_coefficient:
@@ -203,9 +260,9 @@ def _solve(args: argparse.Namespace) -> int:
                     "a custom section without a shear coefficient",
                     "a number in (0, 1] in the section or the link, for the timoshenko theory",
                 )
-    try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", AccuracyWarning)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", AccuracyWarning)
+        try:
             result = solve(
                 manipulator,
                 solver=args.solver,
@@ -213,26 +270,33 @@ def _solve(args: argparse.Namespace) -> int:
                 modes=args.modes,
                 elements=args.elements,
                 method=args.method,
+                memory_budget=budget,
             )
-    except (SolverError, CaseError):
-        raise
-    except ValueError as exc:
-        if isinstance(exc, LinAlgError):
-            # a ValueError to numpy, but a breakdown of the solver, not bad input
-            raise SolverError(args.solver, f"numerical breakdown: {exc}") from exc
-        # options the solver cannot honour for this model (e.g. more modes than DOFs)
-        raise CaseError("<command line>", "options", str(exc), "what the solver accepts") from None
-    except Exception as exc:  # a bug or a numerical breakdown: still no traceback for users
-        raise SolverError(args.solver, f"unexpected {type(exc).__name__}: {exc}") from exc
-    for w in caught:
-        if issubclass(w.category, AccuracyWarning):
-            print(f"flexmodes: warning: {w.message}", file=sys.stderr)
-        else:
-            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+        except (SolverError, CaseError):
+            raise
+        except Exception as exc:  # a bug: still no traceback for users
+            raise SolverError(args.solver, f"unexpected {type(exc).__name__}: {exc}") from exc
+        finally:
+            # what the solver said before it failed helps to read its failure
+            _warning_lines(_recorded(caught, args.solver))
     if args.json:
         print(json.dumps(result.to_dict(include_shapes=args.shapes), allow_nan=False))
     else:
         print(_table(result))
+    return EXIT_OK
+
+
+def _check(args: argparse.Namespace) -> int:
+    from flexmodes.summary import format_summary, summarise
+
+    case = read_case(args.case)
+    print(format_summary(summarise(case.manipulator)))
+    _warning_lines(str(w) for w in case.warnings)
+    if case.warnings:
+        print(
+            f"{plural(len(case.warnings), 'warning')}: the case is valid and is solved as "
+            "given; see the lines on standard error",
+        )
     return EXIT_OK
 
 
@@ -246,16 +310,23 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit status."""
-    args = _build_parser().parse_args(argv)
+    """Run the command line; returns the exit status.
+
+    A refusal (:class:`~flexmodes.errors.CaseError`) is exit status 2, a solver failure
+    (:class:`~flexmodes.errors.SolverError`) 1, Ctrl-C 130; each one line on standard error.
+    """
     try:
+        args = _build_parser().parse_args(argv)
         return args.handler(args)
     except CaseError as exc:
-        print(f"flexmodes: error: {exc}", file=sys.stderr)
+        print(printable(f"flexmodes: error: {exc.command_line_text()}"), file=sys.stderr)
         return EXIT_INPUT
     except SolverError as exc:
-        print(f"flexmodes: {exc}", file=sys.stderr)
+        print(printable(f"flexmodes: {exc}"), file=sys.stderr)
         return EXIT_SOLVER
+    except KeyboardInterrupt:
+        print("flexmodes: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except BrokenPipeError:
         # the reader went away (`flexmodes solve ... | head`): not an error of ours
         sys.stderr.close()

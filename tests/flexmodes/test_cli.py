@@ -66,7 +66,7 @@ def test_solve_table() -> None:
 @pytest.mark.parametrize(
     ("args", "needle"),
     [
-        (["--angles", "45"], "--angles: found 1 values"),
+        (["--angles", "45"], "--angles: found 1 value; allowed: 2 values (theta_2, theta_3)"),
         (["--angles", "a,b"], "--angles: found 'a,b'"),
         (["--modes", "0"], "--modes: found 0"),
         (["--theory", "rayleigh"], "invalid choice: 'rayleigh'"),
@@ -109,13 +109,14 @@ def test_a_linear_algebra_breakdown_is_a_solver_failure(
     "options") but the solver failing (exit 1, named)."""
     import numpy as np
 
-    import flexmodes.solvers
+    import analytic
     from flexmodes.cli import main
 
     def broken(*args, **kwargs):
         raise np.linalg.LinAlgError("Singular matrix")
 
-    monkeypatch.setattr(flexmodes.solvers, "solve", broken)
+    # the solver itself breaks down, so that the hub's mapping (flexmodes.solvers) is used
+    monkeypatch.setattr(analytic, "solve", broken)
     assert main(["solve", str(THREE)]) == 1
     err = capsys.readouterr().err
     assert "analytic" in err and "Singular matrix" in err and "options" not in err
