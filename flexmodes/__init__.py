@@ -1,12 +1,21 @@
 """flexmodes: natural frequencies and mode shapes of planar multi-link flexible manipulators.
 
 The shared vocabulary of the project: the manipulator model (:mod:`flexmodes.model`), case
-files (:mod:`flexmodes.cases`), the one result type (:mod:`flexmodes.results`) and the
+files (:mod:`flexmodes.cases`) and the plausibility of their values
+(:mod:`flexmodes.plausibility`), the one result type (:mod:`flexmodes.results`), the solver
+registry (:mod:`flexmodes.solvers`) and its memory budget (:mod:`flexmodes.budget`), and the
 command line (:mod:`flexmodes.cli`).
 """
 
-from flexmodes.cases import load_case, loads_case, parse_case
-from flexmodes.errors import AccuracyWarning, CaseError, SolverError
+from flexmodes.cases import LoadedCase, load_case, loads_case, parse_case, read_case
+from flexmodes.errors import (
+    AccuracyWarning,
+    BudgetError,
+    CaseError,
+    OptionError,
+    PlausibilityWarning,
+    SolverError,
+)
 from flexmodes.model import (
     STATIONS_PER_LINK,
     THEORIES,
@@ -31,14 +40,18 @@ __all__ = [
     "Accuracy",
     "AccuracyWarning",
     "Box",
+    "BudgetError",
     "CaseError",
     "Circle",
     "Custom",
     "Joint",
     "Link",
+    "LoadedCase",
     "Manipulator",
     "Material",
     "ModalResult",
+    "OptionError",
+    "PlausibilityWarning",
     "Rectangle",
     "SolverError",
     "Tube",
@@ -47,5 +60,6 @@ __all__ = [
     "loads_case",
     "make_result",
     "parse_case",
+    "read_case",
     "stations",
 ]

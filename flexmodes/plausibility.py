@@ -206,6 +206,37 @@ def _mass_is_plausible(link: Link) -> bool:
     )
 
 
+def _body(
+    source: str,
+    key: str,
+    value: float,
+    unit: str,
+    *,
+    scale: float,
+    bound: float,
+    against: str,
+    mistakes: Sequence[tuple[float, str]],
+) -> PlausibilityWarning | None:
+    """A tip body's mass or inertia over ``bound`` times ``scale`` (the link's own mass, or
+    that times its length squared, described by ``against``)."""
+    limit = bound * scale
+    if value <= limit:
+        return None
+    hint = f"check its unit ({unit})"
+    for factor, written in mistakes:
+        if value * factor <= limit:
+            v = number(value)
+            hint = f"{v} looks like {written} ({v} {written} = {number(value * factor)} {unit})"
+            break
+    return PlausibilityWarning(
+        source,
+        key,
+        f"{number(value)} {unit}, {number(value / scale)} times {against}",
+        f"at most {number(bound)} times that",
+        hint,
+    )
+
+
 def _link(source: str, i: int, link: Link) -> list[PlausibilityWarning]:
     key = f"links[{i}]"
     out = []
@@ -236,45 +267,31 @@ def _link(source: str, i: int, link: Link) -> list[PlausibilityWarning]:
         # only blame the body
         return out
     mass = link.mass
-    if link.tip_mass > MAX_BODY_MASS_RATIO * mass:
-        hint = "check its unit (kg)"
-        for factor, unit in _MASS_ABOVE:
-            if link.tip_mass * factor <= MAX_BODY_MASS_RATIO * mass:
-                hint = (
-                    f"{number(link.tip_mass)} looks like {unit} ({number(link.tip_mass)} {unit} = "
-                    f"{number(link.tip_mass * factor)} kg)"
-                )
-                break
-        out.append(
-            PlausibilityWarning(
-                source,
-                f"{key}.tip_mass",
-                f"{number(link.tip_mass)} kg, {number(link.tip_mass / mass)} times the link's "
-                f"own mass ({number(mass)} kg)",
-                f"at most {number(MAX_BODY_MASS_RATIO)} times the link's mass",
-                hint,
-            )
-        )
     scale = mass * link.length**2
-    if link.tip_inertia > MAX_BODY_INERTIA_RATIO * scale:
-        hint = "check its unit (kg m^2)"
-        for factor, unit in _INERTIA_ABOVE:
-            if link.tip_inertia * factor <= MAX_BODY_INERTIA_RATIO * scale:
-                hint = (
-                    f"{number(link.tip_inertia)} looks like {unit} ({number(link.tip_inertia)} "
-                    f"{unit} = {number(link.tip_inertia * factor)} kg m^2)"
-                )
-                break
-        out.append(
-            PlausibilityWarning(
-                source,
-                f"{key}.tip_inertia",
-                f"{number(link.tip_inertia)} kg m^2, {number(link.tip_inertia / scale)} times the "
-                f"link's mass times its length squared ({number(scale)} kg m^2)",
-                f"at most {number(MAX_BODY_INERTIA_RATIO)} times that",
-                hint,
-            )
-        )
+    for w in (
+        _body(
+            source,
+            f"{key}.tip_mass",
+            link.tip_mass,
+            "kg",
+            scale=mass,
+            bound=MAX_BODY_MASS_RATIO,
+            against=f"the link's own mass ({number(mass)} kg)",
+            mistakes=_MASS_ABOVE,
+        ),
+        _body(
+            source,
+            f"{key}.tip_inertia",
+            link.tip_inertia,
+            "kg m^2",
+            scale=scale,
+            bound=MAX_BODY_INERTIA_RATIO,
+            against=f"the link's mass times its length squared ({number(scale)} kg m^2)",
+            mistakes=_INERTIA_ABOVE,
+        ),
+    ):
+        if w is not None:
+            out.append(w)
     return out
 
 

@@ -1,4 +1,4 @@
-"""Case files: every bundled case loads; every refusal of shared/CASE_FORMAT.md is made, with a
+"""Case files: every bundled case loads; every refusal of docs/CASE_FORMAT.md is made, with a
 message naming the file, the key path, what was found and what is allowed."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The ``flexmodes solve`` command of shared/CASE_FORMAT.md, run as a real process."""
+"""The ``flexmodes solve`` command of docs/CASE_FORMAT.md, run as a real process."""
 
 from __future__ import annotations
 
