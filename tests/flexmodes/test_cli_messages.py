@@ -213,6 +213,65 @@ def test_extreme_moduli_warn_in_two_lines_and_fail_in_one(capsys, tmp_path) -> N
 
 
 # -------------------------------------------------------------------------------------------
+# case files that are not plain small UTF-8 TOML (the bounded reader, flexmodes.tomlfile)
+
+
+def _special_file(tmp_path: Path, kind: str) -> Path:
+    """A case path of the kind the fuzz found escaping: each gave a hang, a traceback or a
+    message that did not name what was wrong."""
+    p = tmp_path / f"{kind}.toml"
+    text = TWO.read_text()
+    if kind == "fifo":
+        os.mkfifo(p)
+    elif kind == "dev-zero":
+        p.symlink_to("/dev/zero")
+    elif kind == "dev-urandom":
+        p.symlink_to("/dev/urandom")
+    elif kind == "bom":
+        p.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    elif kind == "latin-1":
+        p.write_bytes(text.replace("(paper)", "(papier \u00e9)").encode("latin-1"))
+    elif kind == "deep-array":
+        p.write_text(text + "x = " + "[" * 5000 + "]" * 5000 + "\n")
+    elif kind == "deep-table":
+        p.write_text(text + "x = " + "{a = " * 5000 + "1" + "}" * 5000 + "\n")
+    elif kind == "deep-dotted":
+        p.write_text("x" + ".a" * 1000 + " = 1\n" + text)
+    elif kind == "long-integer":
+        p.write_text(text.replace("length = 0.5\n", "length = " + "9" * 5000 + "\n", 1))
+    elif kind == "huge":
+        p.write_bytes(text.encode() + b"#" * (4 * 1024 * 1024))
+    elif kind == "angle-string":
+        p.write_text(text.replace("angle_deg = 45.0", 'angle_deg = "45"'))
+    return p
+
+
+FILE_REFUSALS = [
+    ("fifo", "found a special file (not a regular file); allowed: a regular TOML case file"),
+    ("dev-zero", "found a special file (not a regular file); allowed: a regular TOML case file"),
+    ("dev-urandom", "found a special file (not a regular file)"),
+    ("bom", "found a UTF-8 byte-order mark (bytes EF BB BF) at the start of the file"),
+    # the name is on line 7 of the paper's two-link case
+    ("latin-1", "found a byte that is not UTF-8 (0xE9 at line 7)"),
+    ("deep-array", "found arrays or tables nested too deeply to parse"),
+    ("deep-table", "found arrays or tables nested too deeply to parse"),
+    ("deep-dotted", "found arrays or tables nested more than 16 levels deep"),
+    ("long-integer", "found an integer of more than 4300 digits"),
+    ("huge", "allowed: a case file of at most 4194304 bytes"),
+    ("angle-string", "joints[1].angle_deg: found '45' (a string); allowed: a number"),
+]
+
+
+@pytest.mark.parametrize(("kind", "text"), FILE_REFUSALS, ids=[f[0] for f in FILE_REFUSALS])
+def test_a_case_file_the_reader_refuses_is_one_line_with_status_2(capsys, tmp_path, kind, text):
+    path = _special_file(tmp_path, kind)
+    for command in ("solve", "check"):
+        line = refused(capsys, command, path)
+        assert line.startswith(f"flexmodes: error: {path}: "), line
+        assert text in line, line
+
+
+# -------------------------------------------------------------------------------------------
 # plausibility warnings and flexmodes check
 
 
