@@ -25,8 +25,6 @@ MAX_BYTES = 4 * 1024 * 1024
 #: (``links[1].section.shape``), study files 4.
 MAX_DEPTH = 16
 
-_BOM = b"\xef\xbb\xbf"
-
 
 def _depth(value: Any) -> int:
     if isinstance(value, Mapping):
@@ -62,7 +60,7 @@ def parse_toml(text: str, *, source: str, kind: str) -> dict[str, Any]:
         raise CaseError(
             source,
             "",
-            "a byte-order mark (U+FEFF) at the start of the text",
+            "a byte-order mark (U+FEFF, bytes EF BB BF in UTF-8) at the start",
             f"a UTF-8 {kind} without a byte-order mark (save it as plain UTF-8)",
         )
     try:
@@ -143,13 +141,6 @@ def read_toml(path: str | Path, *, kind: str) -> dict[str, Any]:
     if len(raw) > MAX_BYTES:
         raise CaseError(
             source, "", f"a file of more than {MAX_BYTES} bytes", f"a {kind} of at most that"
-        )
-    if raw.startswith(_BOM):
-        raise CaseError(
-            source,
-            "",
-            "a UTF-8 byte-order mark (bytes EF BB BF) at the start of the file",
-            f"a UTF-8 {kind} without a byte-order mark (save it as plain UTF-8)",
         )
     try:
         text = raw.decode("utf-8")
