@@ -26,8 +26,6 @@ MAX_BYTES = 4 * 1024 * 1024
 #: (``links[1].section.shape``), study files 4.
 MAX_DEPTH = 16
 
-_BOM = b"\xef\xbb\xbf"
-
 
 def _depth(value: Any, *, limit: int) -> int:
     """Nesting depth of tables and arrays in ``value``, counted up to ``limit`` + 1.
@@ -80,7 +78,7 @@ def parse_toml(text: str, *, source: str, kind: str) -> dict[str, Any]:
         raise CaseError(
             source,
             "",
-            "a byte-order mark (U+FEFF) at the start of the text",
+            "a byte-order mark (U+FEFF, bytes EF BB BF in UTF-8) at the start",
             f"a UTF-8 {kind} without a byte-order mark (save it as plain UTF-8)",
         )
     try:
@@ -178,13 +176,6 @@ def read_toml(path: str | Path, *, kind: str) -> dict[str, Any]:
             "",
             f"a file of more than {MAX_BYTES} bytes",
             f"a {kind} of at most {MAX_BYTES} bytes",
-        )
-    if raw.startswith(_BOM):
-        raise CaseError(
-            source,
-            "",
-            "a UTF-8 byte-order mark (bytes EF BB BF) at the start of the file",
-            f"a UTF-8 {kind} without a byte-order mark (save it as plain UTF-8)",
         )
     try:
         text = raw.decode("utf-8")
