@@ -250,7 +250,7 @@ FILE_REFUSALS = [
     ("fifo", "found a special file (not a regular file); allowed: a regular TOML case file"),
     ("dev-zero", "found a special file (not a regular file); allowed: a regular TOML case file"),
     ("dev-urandom", "found a special file (not a regular file)"),
-    ("bom", "found a UTF-8 byte-order mark (bytes EF BB BF) at the start of the file"),
+    ("bom", "found a byte-order mark (U+FEFF, bytes EF BB BF in UTF-8) at the start"),
     # the name is on line 7 of the paper's two-link case
     ("latin-1", "found a byte that is not UTF-8 (0xE9 at line 7)"),
     ("deep-array", "found arrays or tables nested too deeply to parse"),
