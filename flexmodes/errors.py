@@ -138,8 +138,8 @@ class BudgetError(OptionError):
 
 
 def format_bytes(n_bytes: float) -> str:
-    """``n_bytes`` for people, in decimal units: "120 GB", "1.5 GB", "340 MB", "4 kB"."""
-    for unit, size in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+    """``n_bytes`` for people, in decimal units: "4032 TB", "120 GB", "1.5 GB", "340 MB"."""
+    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
         if n_bytes >= size:
             value = n_bytes / size
             return f"{value:.0f} {unit}" if value >= 10 else f"{value:.2g} {unit}"

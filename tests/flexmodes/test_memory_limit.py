@@ -58,8 +58,8 @@ def _needs_estimator(solver: str):
 
 
 REFUSAL = re.compile(
-    r"flexmodes: error: --(?P<option>[a-z]+) 1000000000 needs about \S+ [kMG]?B of memory; "
-    r"the budget is \S+ [kMG]?B \(--memory-budget\)"
+    r"flexmodes: error: --(?P<option>[a-z]+) 1000000000 needs about \S+ [kMGT]?B of memory; "
+    r"the budget is \S+ [kMGT]?B \(--memory-budget\)"
 )
 
 
