@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flexmodes.cases import load_case
+from flexmodes.cases import read_case
 from flexmodes.errors import AccuracyWarning, CaseError, SolverError
 from flexmodes.model import THEORIES, Manipulator
 from flexmodes.results import SOLVERS
@@ -27,6 +27,15 @@ _FORMATS = {
     "frf": (".csv", ".npz", ".mat", ".uff", ".unv"),
     "statespace": (".npz", ".mat"),
 }
+
+
+def _case(path: str, angles: str | None) -> Manipulator:
+    """The case file's manipulator in the posture of ``--angles``; its plausibility warnings
+    on standard error, as ``flexmodes solve`` shows them."""
+    case = read_case(path)
+    for w in case.warnings:
+        print(f"flexmodes: warning: {w}", file=sys.stderr)
+    return _with_angles(case.manipulator, angles)
 
 
 def _with_angles(manipulator: Manipulator, text: str | None) -> Manipulator:
@@ -127,7 +136,7 @@ def export_command(args: argparse.Namespace) -> int:
     """Handler of ``flexmodes export``."""
     from flexmodes.channels import parse_input, parse_output
 
-    arm = _with_angles(load_case(args.case), args.angles)
+    arm = _case(args.case, args.angles)
     out = Path(args.out)
     suffix = out.suffix.lower()
     if suffix not in _FORMATS[args.what]:
@@ -310,7 +319,7 @@ def identify_command(args: argparse.Namespace) -> int:
     """Handler of ``flexmodes identify``."""
     from flexmodes.identify import identify, read_measured, updated_case_text
 
-    arm = _with_angles(load_case(args.case), args.angles)
+    arm = _case(args.case, args.angles)
     measured = read_measured(args.measured)
     free = [k for k in args.free.split(",") if k.strip()]
     try:
