@@ -297,3 +297,36 @@ def static_response(
         manipulator, theory=theory, inputs=inputs, outputs=disp, omega=np.array([omega])
     ).H[0]
     return np.real(h)
+
+
+def displacements_at(
+    manipulator: Manipulator,
+    *,
+    theory: str,
+    modes: int,
+    link: np.ndarray,
+    x: np.ndarray,
+    rtol: float = DEFAULT_RTOL,
+) -> np.ndarray:
+    """Global (x, y) displacement of the ``modes`` lowest mass-normalised exact modes at
+    sensor points: point k on link ``link[k]`` (1-based) at abscissa ``x[k]`` (m).
+
+    Returns
+    -------
+    ndarray, shape (modes, s, 2)
+    """
+    link = np.asarray(link, dtype=int)
+    x = np.asarray(x, dtype=float)
+    nm = normalised_modes(manipulator, theory=theory, modes=modes, rtol=rtol)
+    phi = manipulator.absolute_angles
+    out = np.zeros((nm.omega.size, x.size, 2))
+    with _one_blas_thread():
+        for i in np.unique(link):
+            sel = np.flatnonzero(link == i)
+            xs = np.zeros((nm.table.n, sel.size))
+            xs[i - 1] = x[sel]
+            f = fields_at(nm, xs)[:, i - 1]  # (m, p, 6)
+            c, s = np.cos(phi[i - 1]), np.sin(phi[i - 1])
+            out[:, sel, 0] = f[..., U] * c - f[..., V] * s
+            out[:, sel, 1] = f[..., U] * s + f[..., V] * c
+    return out

@@ -307,6 +307,12 @@ def add_identify_arguments(i: argparse.ArgumentParser) -> None:
         help="case parameters to fit, e.g. joints[1].stiffness,links[2].tip_mass (0-based)",
     )
     i.add_argument(
+        "--measured-shapes",
+        default=None,
+        metavar="FILE.csv",
+        help="measured mode shapes (header mode,link,x_m,ux,uy): pair modes by MAC",
+    )
+    i.add_argument(
         "--out",
         default=None,
         metavar="PATH",
@@ -317,13 +323,14 @@ def add_identify_arguments(i: argparse.ArgumentParser) -> None:
 
 def identify_command(args: argparse.Namespace) -> int:
     """Handler of ``flexmodes identify``."""
-    from flexmodes.identify import identify, read_measured, updated_case_text
+    from flexmodes.identify import identify, read_measured, read_shapes, updated_case_text
 
     arm = _case(args.case, args.angles)
     measured = read_measured(args.measured)
     free = [k for k in args.free.split(",") if k.strip()]
+    shapes = read_shapes(args.measured_shapes, arm) if args.measured_shapes else None
     try:
-        result = identify(arm, measured, free, theory=args.theory)
+        result = identify(arm, measured, free, theory=args.theory, shapes=shapes)
     except (CaseError, SolverError):
         raise
     except ValueError as exc:

@@ -126,6 +126,123 @@ def read_measured(path: str | Path) -> Measured:
 
 
 @dataclass(frozen=True)
+class MeasuredShapes:
+    """Measured mode shapes at sensor points.
+
+    Attributes
+    ----------
+    mode : ndarray of int, shape (k,)
+        The measured modes' labels (the ``mode`` column of the frequency file).
+    link : ndarray of int, shape (s,)
+        1-based link of each sensor point.
+    x : ndarray, shape (s,)
+        Its abscissa on the link, m.
+    values : ndarray, shape (k, s, 2)
+        Measured global (x, y) displacement of each mode at each point (any scale).
+    """
+
+    mode: np.ndarray
+    link: np.ndarray
+    x: np.ndarray
+    values: np.ndarray
+
+
+def read_shapes(path: str | Path, manipulator: Manipulator) -> MeasuredShapes:
+    """Read a CSV with the header ``mode,link,x_m,ux,uy`` (one row per mode and sensor
+    point; every mode at the same points, ``link`` 1-based, ``x_m`` in [0, L])."""
+    source = str(path)
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            rows = [r for r in csv.reader(fh) if any(c.strip() for c in r)]
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CaseError(
+            source, "", f"a file that cannot be read ({exc})", "a UTF-8 CSV file"
+        ) from None
+    want = ["mode", "link", "x_m", "ux", "uy"]
+    if not rows or [c.strip() for c in rows[0]] != want:
+        head = ",".join(rows[0]) if rows else "an empty file"
+        raise CaseError(source, "header", repr(head), ",".join(want))
+    table: dict[int, dict[tuple[int, float], tuple[float, float]]] = {}
+    for n, row in enumerate(rows[1:], start=2):
+        try:
+            mode, link = int(row[0]), int(row[1])
+            x, ux, uy = float(row[2]), float(row[3]), float(row[4])
+        except (ValueError, IndexError):
+            raise CaseError(
+                source, f"row {n}", repr(",".join(row)), "mode,link integers; x_m,ux,uy numbers"
+            ) from None
+        if not 1 <= link <= manipulator.n_links or not (
+            0.0 <= x <= manipulator.links[link - 1].length
+        ):
+            raise CaseError(
+                source,
+                f"row {n}",
+                f"link {link} at x_m = {x!r}",
+                f"a link in 1..{manipulator.n_links} and x_m in [0, L] of that link",
+            )
+        if not (math.isfinite(ux) and math.isfinite(uy)):
+            raise CaseError(source, f"row {n}", repr(",".join(row)), "finite ux, uy")
+        table.setdefault(mode, {})[(link, x)] = (ux, uy)
+    if not table:
+        raise CaseError(source, "rows", "no measurement", "at least one row after the header")
+    points = sorted(next(iter(table.values())))
+    if any(sorted(v) != points for v in table.values()):
+        raise CaseError(source, "points", "modes measured at different points", "the same points")
+    modes = sorted(table)
+    values = np.array([[table[m][p] for p in points] for m in modes])
+    return MeasuredShapes(
+        mode=np.array(modes, dtype=int),
+        link=np.array([p[0] for p in points], dtype=int),
+        x=np.array([p[1] for p in points]),
+        values=values,
+    )
+
+
+def pair_by_mac(
+    manipulator: Manipulator,
+    measured: Measured,
+    shapes: MeasuredShapes,
+    *,
+    theory: str = "timoshenko",
+    candidates: int | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pair each measured mode with a model mode by the MAC of their shapes at the sensor
+    points (a one-to-one assignment maximising the total MAC, scipy's linear_sum_assignment).
+
+    Returns
+    -------
+    model_mode : ndarray of int, shape (k,)
+        1-based model mode of each measured one (in the order of ``measured.mode``).
+    mac : ndarray, shape (k,)
+        The MAC of each pair.
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    from analytic.modal import displacements_at
+
+    missing = sorted(set(measured.mode.tolist()) - set(shapes.mode.tolist()))
+    if missing:
+        raise CaseError(
+            _COMMAND_LINE,
+            "--measured-shapes",
+            f"no shape for measured mode(s) {missing}",
+            "a shape for every measured frequency",
+        )
+    count = candidates or 2 * int(measured.mode.size) + 2
+    model = displacements_at(
+        manipulator, theory=theory, modes=count, link=shapes.link, x=shapes.x
+    ).reshape(count, -1)
+    rows = [int(np.flatnonzero(shapes.mode == m)[0]) for m in measured.mode]
+    meas = shapes.values[rows].reshape(len(rows), -1)
+    num = (meas @ model.T) ** 2
+    den = np.einsum("ip,ip->i", meas, meas)[:, None] * np.einsum("jp,jp->j", model, model)
+    mac = num / np.where(den > 0, den, 1.0)
+    r, c = linear_sum_assignment(-mac)
+    order = np.argsort(r)
+    return c[order] + 1, mac[r[order], c[order]]
+
+
+@dataclass(frozen=True)
 class Fitted:
     """One fitted parameter: its key, starting and fitted value, standard error and 95 %
     confidence interval (units of the key: N m/rad, kg, kg m^2, degrees)."""
@@ -159,6 +276,11 @@ class Identification:
     message : str
         least_squares' message.
     nfev : int
+    mac : ndarray, shape (k,), or None
+        With measured shapes: the MAC of each measured mode with its model partner (at the
+        start, where the pairs are made; the model mode numbers are in ``model_mode``).
+    model_mode : ndarray of int, shape (k,)
+        The 1-based model mode paired with each measured one.
     warnings : tuple of str
         When the fitted residuals exceed the given scatter (reduced chi-square above
         :data:`CHI2_WARN`): the model does not explain the measurements, and intervals that
@@ -174,6 +296,8 @@ class Identification:
     dof: int
     message: str
     nfev: int
+    model_mode: np.ndarray | None = None
+    mac: np.ndarray | None = None
     warnings: tuple[str, ...] = ()
 
     def to_dict(self) -> dict:
@@ -193,6 +317,8 @@ class Identification:
                 for m, v in zip(self.measured.mode, self.measured.frequency_hz, strict=True)
             ],
             "model_hz": [float(v) for v in self.model_hz],
+            "model_mode": None if self.model_mode is None else [int(v) for v in self.model_mode],
+            "mac": None if self.mac is None else [float(v) for v in self.mac],
             "residuals_hz": [float(v) for v in self.residuals_hz],
             "sigma": self.sigma,
             "dof": self.dof,
@@ -253,6 +379,7 @@ def identify(
     free: Sequence[str],
     *,
     theory: str = "timoshenko",
+    shapes: MeasuredShapes | None = None,
 ) -> Identification:
     """Fit the parameters ``free`` of ``manipulator`` to ``measured`` frequencies.
 
@@ -264,6 +391,9 @@ def identify(
     free : sequence of str
         Case-file keys (0-based), e.g. ``("joints[1].stiffness", "links[2].tip_mass")``.
     theory : str
+    shapes : MeasuredShapes, optional
+        Measured shapes: each measured frequency is then paired with the model mode whose
+        shape matches it best (:func:`pair_by_mac`, at the start) instead of by its number.
 
     Raises
     ------
@@ -291,10 +421,14 @@ def identify(
     bounded = np.array([not k.endswith("angle_deg") for k in keys])
     lower = np.where(bounded, 0.0, -np.inf)
     z0 = start / scale
-    modes = int(measured.mode.max())
+    mac = None
+    model_mode = measured.mode.copy()
+    if shapes is not None:
+        model_mode, mac = pair_by_mac(manipulator, measured, shapes, theory=theory)
+    modes = int(model_mode.max())
     # without a stated scatter, the measurements share one relative scatter (estimated below)
     sigma_k = measured.std_hz if measured.std_hz is not None else measured.frequency_hz.copy()
-    pick = measured.mode - 1
+    pick = model_mode - 1
     cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
     def arm_of(z: np.ndarray) -> Manipulator:
@@ -377,6 +511,8 @@ def identify(
         dof=dof,
         message=str(sol.message),
         nfev=int(sol.nfev),
+        model_mode=model_mode,
+        mac=mac,
         warnings=tuple(notes),
     )
 

@@ -27,7 +27,7 @@ from flexmodes.channels import (
 )
 from flexmodes.cli import main
 from flexmodes.errors import CaseError
-from flexmodes.identify import identify, read_measured, with_parameter
+from flexmodes.identify import Measured, identify, read_measured, with_parameter
 from flexmodes.modal import exact_frequency_response, modal_data, modal_from_dict, modal_model
 from flexmodes.results import SCHEMA, SCHEMA_V2, ModalResult
 from flexmodes.statespace import posture_table, state_space
@@ -347,3 +347,38 @@ def test_export_command_formats(tmp_path, capsys) -> None:
     assert code == 2 and "--inputs" in err
     code, _, err = run_main(capsys, "export", str(THREE), "--out", str(tmp_path / "x.txt"))
     assert code == 2 and "--out" in err
+
+
+def test_identification_pairs_measured_modes_by_mac(tmp_path) -> None:
+    """A test that missed the third mode numbers the ones it found 1..4: paired by number the
+    fit would match them to the wrong model modes; with the measured shapes (sensor points
+    on every link, 2 % seeded noise) the MAC pairs them with model modes 1, 2, 4, 5, and the
+    fit recovers the true parameters within its intervals."""
+    from analytic.modal import displacements_at
+    from flexmodes.identify import pair_by_mac, read_shapes
+
+    truth = load_case(THREE).with_joint_stiffness(2, TRUE[0])
+    f = analytic.solve(truth, modes=6).frequencies_hz
+    found = np.array([0, 1, 3, 4])  # model modes 1, 2, 4, 5
+    rng = np.random.default_rng(11)
+    link = np.repeat([1, 2, 3], 4)
+    x = np.tile([0.3, 0.6, 0.9, 1.2], 3)
+    shapes = displacements_at(truth, theory="timoshenko", modes=6, link=link, x=x)[found]
+    shapes = shapes * (1.0 + 0.02 * rng.standard_normal(shapes.shape))
+    lines = ["mode,link,x_m,ux,uy"]
+    for k in range(found.size):
+        for p in range(link.size):
+            ux, uy = (float(v) for v in shapes[k, p])
+            lines.append(f"{k + 1},{link[p]},{float(x[p])!r},{ux!r},{uy!r}")
+    (tmp_path / "shapes.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    freq = f[found] * (1.0 + 1e-3 * rng.standard_normal(found.size))
+    measured = Measured(mode=np.arange(1, 5), frequency_hz=freq, std_hz=1e-3 * f[found])
+    read = read_shapes(tmp_path / "shapes.csv", truth)
+    model_mode, mac = pair_by_mac(truth, measured, read)
+    np.testing.assert_array_equal(model_mode, found + 1)
+    assert mac.min() > 0.99
+    start = with_parameter(load_case(THREE).with_joint_stiffness(2, 5e5), FREE[1], 10.0)
+    result = identify(start, measured, FREE, shapes=read)
+    np.testing.assert_array_equal(result.model_mode, found + 1)
+    for fit, true in zip(result.fitted, TRUE, strict=True):
+        assert fit.ci95[0] <= true <= fit.ci95[1], (fit, true)
