@@ -1,27 +1,34 @@
-"""Figures of the report (matplotlib, Agg). The studies never import this module.
+"""Figures of the report (matplotlib, Agg): what several studies draw, and the rendering.
 
-Every function takes results or study data and returns a :class:`matplotlib.figure.Figure`
-drawn on an Agg canvas; nothing touches pyplot's global state, so figures can be made in any
-process without a display. :func:`figure_png` renders one to PNG bytes.
+Every function takes results or arrays and returns a :class:`matplotlib.figure.Figure` drawn
+on an Agg canvas; nothing touches pyplot's global state, so figures can be made in any
+process without a display. :func:`figure_png` renders one to PNG bytes. The studies'
+own figures are in their modules (:mod:`validation.studies`).
+
+Names are data: a case name is drawn as plain text, never parsed as mathtext (a name such as
+``$\\foo{x}$`` would otherwise fail inside matplotlib after all the computing), see
+:func:`figure_png`.
 """
 
 from __future__ import annotations
 
 import io
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 
+import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.text import Text
 
+from flexmodes.model import Manipulator
 from flexmodes.results import ModalResult
-from validation.compare import mac_matrix, pair_modes
-from validation.study import ConvergenceData, SolversData, SweepData, TheoriesData
+from validation.compare import mac_matrix
 
 #: One colour per mode (up to 10) and per thickening factor; tab10 is colour-blind tolerant
 #: enough and keeps neighbours distinct.
-_COLOURS = (
+COLOURS = (
     "#1f77b4",
     "#ff7f0e",
     "#2ca02c",
@@ -33,16 +40,17 @@ _COLOURS = (
     "#bcbd22",
     "#17becf",
 )
-_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*", "<", ">")
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*", "<", ">")
 
 
-def _figure(width: float, height: float) -> Figure:
+def new_figure(width: float, height: float) -> Figure:
+    """A constrained-layout figure of ``width`` x ``height`` inches on an Agg canvas."""
     fig = Figure(figsize=(width, height), layout="constrained")
     FigureCanvasAgg(fig)
     return fig
 
 
-def _log_scales(ax, *, x: bool = False, y: bool = True, base_x: float = 10) -> None:
+def log_scales(ax, *, x: bool = False, y: bool = True, base_x: float = 10) -> None:
     """Log scales where the axis has positive data; otherwise say there is none.
 
     A panel whose solves all failed has nothing positive to show, and a log axis over no
@@ -69,54 +77,29 @@ def _log_scales(ax, *, x: bool = False, y: bool = True, base_x: float = 10) -> N
 
 
 def figure_png(fig: Figure, *, dpi: int = 100) -> bytes:
-    """The figure as PNG bytes."""
+    """The figure as PNG bytes, every text drawn as plain text (no mathtext).
+
+    Texts made so far are switched to plain text one by one, and the rendering runs with
+    mathtext off so that texts matplotlib makes while drawing (tick labels) are plain too.
+    """
+    for text in fig.findobj(Text):
+        text.set_parse_math(False)
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
+    with matplotlib.rc_context({"text.parse_math": False, "text.usetex": False}):
+        fig.savefig(buf, format="png", dpi=dpi)
     return buf.getvalue()
 
 
-def _posture(angles: Sequence[float]) -> str:
+def posture_text(angles: Sequence[float]) -> str:
+    """``45, 90``."""
     return ", ".join(f"{a:g}" for a in angles)
-
-
-# --------------------------------------------------------------------------------------------
-
-
-def plot_theories(data: TheoriesData) -> Figure:
-    """|Delta%| of each theory against the reference, by slenderness, one panel a posture.
-
-    Rows: the non-reference theories; columns: postures; one line per mode.
-    """
-    s = data.spec
-    others = s.theories[1:]
-    rows, cols = max(len(others), 1), len(s.postures)
-    fig = _figure(3.6 * cols, 3.0 * rows)
-    axes = fig.subplots(rows, cols, squeeze=False, sharex=True)
-    x = data.slenderness[:, 0]
-    for r, th in enumerate(others):
-        ith = s.theories.index(th)
-        for c, p in enumerate(s.postures):
-            ax = axes[r, c]
-            for k in range(s.modes):
-                y = np.abs(data.delta_percent[:, c, ith, k])
-                y = np.where(y > 0, y, np.nan)
-                ax.plot(x, y, marker="o", ms=3, lw=1, color=_COLOURS[k % 10], label=f"{k + 1}")
-            _log_scales(ax, x=True)
-            ax.grid(True, which="both", alpha=0.3)
-            ax.set_title(f"{th} vs {s.theories[0]}, θ = ({_posture(p)})", fontsize=9)
-            if c == 0:
-                ax.set_ylabel("|Δ%|")
-            if r == rows - 1:
-                ax.set_xlabel("L1 / h")
-    axes[0, -1].legend(title="mode", fontsize=7, title_fontsize=7, ncol=2, loc="lower left")
-    return fig
 
 
 def plot_mac(a: ModalResult, b: ModalResult, *, title: str | None = None) -> Figure:
     """The MAC matrix of ``a`` (rows) against ``b`` (columns) as a heat map with values."""
     mac = mac_matrix(a, b)
     ma, mb = mac.shape
-    fig = _figure(1.0 + 0.55 * mb, 0.8 + 0.5 * ma)
+    fig = new_figure(1.0 + 0.55 * mb, 0.8 + 0.5 * ma)
     ax = fig.subplots()
     im = ax.imshow(mac, vmin=0.0, vmax=1.0, cmap="Blues", aspect="auto")
     for i in range(ma):
@@ -140,189 +123,199 @@ def plot_mac(a: ModalResult, b: ModalResult, *, title: str | None = None) -> Fig
     )
     ax.set_xlabel(f"{b.solver} ({b.theory}): mode, Hz", fontsize=8)
     ax.set_ylabel(f"{a.solver} ({a.theory}): mode, Hz", fontsize=8)
-    ax.set_title(title or f"MAC, {a.case} at ({_posture(a.angles_deg[1:])})", fontsize=9)
+    ax.set_title(title or f"MAC, {a.case} at ({posture_text(a.angles_deg[1:])})", fontsize=9)
     fig.colorbar(im, ax=ax, shrink=0.8, label="MAC")
     return fig
 
 
-def _draw_mode(ax, result: ModalResult, k: int, scale: float) -> None:
+#: Deformation drawn: the largest displacement of a mode is this share of the arm's extent.
+SHAPE_SCALE = 0.15
+
+
+def shape_amplitude(result: ModalResult, fraction: float = SHAPE_SCALE) -> float:
+    """The drawn size of a unit mode displacement, m: ``fraction`` of the arm's extent."""
+    extent = float(np.ptp(result.points, axis=0).max()) or 1.0
+    return fraction * extent
+
+
+def _aligned(shape: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """``shape`` with its sign flipped if that brings it closer to ``reference``."""
+    return -shape if float(np.sum(shape * reference)) < 0 else shape
+
+
+def _draw_arm(
+    ax,
+    arm: Manipulator,
+    result: ModalResult,
+    shape: np.ndarray | None,
+    amp: float,
+    *,
+    colour: str,
+    style: str = "-",
+) -> None:
     pts = result.points
-    for link in np.unique(result.link):
-        sel = result.link == link
-        ax.plot(pts[sel, 0], pts[sel, 1], color="0.75", lw=2.5, solid_capstyle="round")
-        d = pts[sel] + scale * result.shapes[k][sel]
-        ax.plot(d[:, 0], d[:, 1], color=_COLOURS[(int(link) - 1) % 10], lw=1.5)
-    ax.plot([pts[0, 0]], [pts[0, 1]], marker="s", color="k", ms=4)
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xticks([])
-    ax.set_yticks([])
+    links = result.link
+    moved = pts if shape is None else pts + amp * shape
+    for link in range(1, arm.n_links + 1):
+        sel = links == link
+        if shape is None:
+            ax.plot(pts[sel, 0], pts[sel, 1], color="0.8", lw=3.0, solid_capstyle="round", zorder=1)
+        else:
+            ax.plot(moved[sel, 0], moved[sel, 1], color=colour, lw=1.6, ls=style, zorder=3)
+    if shape is None or style != "-":
+        return
+    # joints at the start of each link, bodies at the end of each: on the deformed arm
+    first = np.flatnonzero(np.r_[True, np.diff(links) != 0])
+    last = np.r_[first[1:] - 1, len(links) - 1]
+    for i, joint in enumerate(arm.joints):
+        x, y = moved[first[i]]
+        if joint.is_rigid:
+            ax.plot(x, y, marker="o", ms=4.5, color="k", zorder=5)
+        elif joint.is_pin:
+            ax.plot(x, y, marker="o", ms=7, mfc="white", mec="k", mew=1.2, zorder=5)
+        else:
+            ax.plot(x, y, marker="o", ms=8, mfc="#fde0c5", mec="#c2410c", mew=1.5, zorder=5)
+    for i, link in enumerate(arm.links):
+        if link.tip_mass <= 0 and link.tip_inertia <= 0:
+            continue
+        x, y = moved[last[i]]
+        payload = i == arm.n_links - 1
+        ax.plot(
+            x,
+            y,
+            marker="D" if payload else "s",
+            ms=7 if payload else 6,
+            color="#6d28d9" if payload else "#334155",
+            zorder=6,
+        )
+
+
+def _legend_handles(arm: Manipulator, compare: str | None, theory: str) -> list:
+    from matplotlib.lines import Line2D
+
+    h = [
+        Line2D([], [], color="0.8", lw=3, label="undeformed"),
+        Line2D([], [], color=COLOURS[0], lw=1.6, label=f"mode shape ({theory})"),
+    ]
+    if compare:
+        h.append(
+            Line2D([], [], color=COLOURS[3], lw=1.4, ls="--", label=f"MAC partner ({compare})")
+        )
+    h.append(Line2D([], [], ls="none", marker="^", ms=8, color="k", label="ground (shoulder)"))
+    kinds = {("rigid" if j.is_rigid else "pin" if j.is_pin else "elastic") for j in arm.joints}
+    if "rigid" in kinds:
+        h.append(Line2D([], [], ls="none", marker="o", ms=4.5, color="k", label="rigid joint"))
+    if "elastic" in kinds:
+        h.append(
+            Line2D(
+                [],
+                [],
+                ls="none",
+                marker="o",
+                ms=8,
+                mfc="#fde0c5",
+                mec="#c2410c",
+                label="elastic joint (spring)",
+            )
+        )
+    if "pin" in kinds:
+        h.append(
+            Line2D([], [], ls="none", marker="o", ms=7, mfc="white", mec="k", label="pinned joint")
+        )
+    if any(link.tip_mass > 0 or link.tip_inertia > 0 for link in arm.links[:-1]):
+        h.append(
+            Line2D([], [], ls="none", marker="s", ms=6, color="#334155", label="joint body (motor)")
+        )
+    last = arm.links[-1]
+    if last.tip_mass > 0 or last.tip_inertia > 0:
+        h.append(Line2D([], [], ls="none", marker="D", ms=7, color="#6d28d9", label="payload"))
+    return h
 
 
 def plot_mode_shapes(
-    left: ModalResult, right: ModalResult, *, modes: int = 10, scale: float = 0.15
+    arm: Manipulator,
+    result: ModalResult,
+    *,
+    modes: int = 10,
+    compare: ModalResult | None = None,
+    fraction: float = SHAPE_SCALE,
+    columns: int = 3,
 ) -> Figure:
-    """Mode shapes in the global frame, ``left`` and ``right`` side by side (the paper's Fig. 5).
+    """Mode shapes to scale in the global frame, one panel a mode, axes in metres.
 
-    The undeformed arm is drawn in grey; displacements are scaled to ``scale`` times the
-    arm's extent. Each mode of ``left`` is shown beside its MAC partner of ``right``.
+    The undeformed arm is grey; each mode (normalised to a largest displacement of 1) is
+    drawn with its largest displacement at ``fraction`` of the arm's extent (the scale is
+    in the title). The shoulder's ground, rigid, elastic and pinned joints, the joint bodies
+    and the payload are marked. With ``compare`` (another theory of the same arm), each
+    mode's MAC partner is drawn dashed over it (the paper's Figure 5).
 
     Parameters
     ----------
-    left, right : ModalResult
-        The same manipulator and posture, e.g. Timoshenko and Euler-Bernoulli.
+    arm : Manipulator
+        The manipulator solved, in the result's posture.
+    result : ModalResult
     modes : int
-        The first ``modes`` modes of ``left``.
-    scale : float
+        The first ``modes`` modes.
+    compare : ModalResult, optional
+    fraction : float
+    columns : int
     """
-    m = min(modes, left.n_modes)
-    pairing = pair_modes(right, left)
-    partner = {int(b): int(a) for a, b in zip(pairing.index_a, pairing.index_b, strict=True)}
-    extent = float(np.ptp(left.points, axis=0).max()) or 1.0
-    per_row = 2
-    nrows = math.ceil(m / per_row)
-    fig = _figure(11.0, 2.4 * nrows)
-    axes = fig.subplots(nrows, 2 * per_row, squeeze=False)
-    for ax in axes.flat:
+    from validation.compare import pair_modes
+
+    m = min(modes, result.n_modes)
+    amp = shape_amplitude(result, fraction)
+    partner: dict[int, tuple[int, float]] = {}
+    if compare is not None:
+        pairing = pair_modes(compare, result)
+        for ia, ib, mac in zip(pairing.index_a, pairing.index_b, pairing.mac, strict=True):
+            partner[int(ib)] = (int(ia), float(mac))
+    lo = result.points.min(axis=0) - 1.3 * amp
+    hi = result.points.max(axis=0) + 1.3 * amp
+    span = hi - lo
+    cols = max(1, min(columns, m))
+    rows = math.ceil(m / cols)
+    panel_w = 3.6
+    panel_h = max(1.6, min(4.0, panel_w * span[1] / max(span[0], 1e-12))) + 0.5
+    fig = new_figure(panel_w * cols + 0.3, panel_h * rows + 1.1)
+    axes = fig.subplots(rows, cols, squeeze=False, sharex=True, sharey=True)
+    for ax in axes.flat[m:]:
         ax.set_axis_off()
     for k in range(m):
-        r, c = divmod(k, per_row)
-        ax_l, ax_r = axes[r, 2 * c], axes[r, 2 * c + 1]
-        for ax in (ax_l, ax_r):
-            ax.set_axis_on()
-        _draw_mode(ax_l, left, k, scale * extent)
-        ax_l.set_title(f"mode {k + 1} {left.theory}\n{left.frequencies_hz[k]:.5g} Hz", fontsize=8)
-        j = partner.get(k)
-        if j is None:
-            ax_r.set_title("no partner", fontsize=8)
-            continue
-        _draw_mode(ax_r, right, j, scale * extent)
-        mac = float(pairing.mac[list(pairing.index_b).index(k)])
-        ax_r.set_title(
-            f"mode {j + 1} {right.theory}\n{right.frequencies_hz[j]:.5g} Hz (MAC {mac:.3f})",
-            fontsize=8,
-        )
-    fig.suptitle(
-        f"{left.case} at ({_posture(left.angles_deg[1:])}): {left.theory} | {right.theory}",
-        fontsize=10,
+        ax = axes.flat[k]
+        _draw_arm(ax, arm, result, None, amp, colour="0.8")
+        ax.plot(0.0, 0.0, marker="^", ms=9, color="k", zorder=4, clip_on=False)
+        _draw_arm(ax, arm, result, result.shapes[k], amp, colour=COLOURS[0])
+        title = f"mode {k + 1}: {result.frequencies_hz[k]:.5g} Hz"
+        if k in partner:
+            j, mac = partner[k]
+            shape = _aligned(compare.shapes[j], result.shapes[k])
+            _draw_arm(ax, arm, compare, shape, amp, colour=COLOURS[3], style="--")
+            f_j = compare.frequencies_hz[j]
+            title += f"\n{compare.theory} mode {j + 1}: {f_j:.5g} Hz, MAC {mac:.3f}"
+        elif compare is not None:
+            title += f"\nno {compare.theory} partner among its first {compare.n_modes}"
+        ax.set_title(title, fontsize=8)
+        ax.set_aspect("equal", adjustable="box")
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.grid(True, alpha=0.25)
+        ax.tick_params(labelsize=7)
+        if k % cols == 0:
+            ax.set_ylabel("Y0 (m)", fontsize=8)
+        if k >= m - cols:
+            ax.set_xlabel("X0 (m)", fontsize=8)
+            ax.xaxis.set_tick_params(labelbottom=True)
+    fig.legend(
+        handles=_legend_handles(arm, compare.theory if compare else None, result.theory),
+        loc="outside lower center",
+        ncol=4,
+        fontsize=7,
+        frameon=False,
     )
-    return fig
-
-
-def plot_convergence(data: ConvergenceData, variant: int = 0) -> Figure:
-    """Relative error against elements per link, one panel per solver and theory."""
-    s = data.spec
-    ns, nth = len(s.solvers), len(s.theories)
-    fig = _figure(4.2 * nth, 3.3 * ns)
-    axes = fig.subplots(ns, nth, squeeze=False, sharex=True)
-    n = np.asarray(s.elements, dtype=float)
-    for i_s, solver in enumerate(s.solvers):
-        for ith, th in enumerate(s.theories):
-            ax = axes[i_s, ith]
-            err = data.errors[variant, i_s, ith]
-            for k in range(s.modes):
-                e = np.where(err[:, k] > 0, err[:, k], np.nan)
-                ax.plot(n, e, marker="o", ms=3, lw=1, color=_COLOURS[k % 10], label=f"{k + 1}")
-            for t in s.targets:
-                ax.axhline(t, color="0.5", ls=":", lw=0.8)
-            sl = -data.slopes[variant, i_s, ith]
-            fin = sl[np.isfinite(sl)]
-            order = f"fitted order {np.min(fin):.2f} ... {np.max(fin):.2f}" if fin.size else ""
-            _log_scales(ax, x=True, base_x=2)
-            ax.grid(True, which="both", alpha=0.3)
-            ax.set_title(f"{solver}, {th}\n{order}", fontsize=9)
-            if ith == 0:
-                ax.set_ylabel("|f - f_exact| / f_exact")
-            if i_s == ns - 1:
-                ax.set_xlabel("elements per link")
-    axes[0, -1].legend(title="mode", fontsize=7, title_fontsize=7, ncol=2, loc="lower left")
-    fig.suptitle(f"Convergence: {s.variants[variant].label}", fontsize=10)
-    return fig
-
-
-def plot_sweep_grid(data: SweepData) -> Figure:
-    """The paper's Table 7 as a grid: rows modes, columns postures, one log-x panel each.
-
-    Each panel shows f / f_rigid against k_T: exact curves (lines) and fem markers, one
-    colour and marker per thickening factor; the dashed line is the drop level.
-    """
-    s = data.spec
-    m, np_ = s.modes, len(s.postures)
-    fig = _figure(3.4 * np_ + 1.0, 1.9 * m + 0.6)
-    axes = fig.subplots(m, np_, squeeze=False, sharex=True)
-    level = 1.0 - s.drop
-    for k in range(m):
-        for ip, p in enumerate(s.postures):
-            ax = axes[k, ip]
-            for it, t in enumerate(s.thickenings):
-                ref = data.rigid_hz[it, ip, k]
-                colour = _COLOURS[it % 10]
-                ax.plot(data.k, data.exact_hz[it, ip, :, k] / ref, color=colour, lw=1.2)
-                ax.plot(
-                    data.k_fem,
-                    data.fem_hz[it, ip, :, k] / ref,
-                    ls="none",
-                    marker=_MARKERS[it % 10],
-                    ms=4,
-                    mfc="none",
-                    color=colour,
-                    label=f"x{t:g} (L1/h {data.slenderness[it, 0]:.3g})",
-                )
-            ax.axhline(level, color="0.4", ls="--", lw=0.7)
-            ax.set_xscale("log")
-            ax.grid(True, which="both", alpha=0.25)
-            ax.tick_params(labelsize=7)
-            if k == 0:
-                ax.set_title(f"θ = ({_posture(p)})", fontsize=9)
-            if ip == 0:
-                ax.set_ylabel(f"mode {k + 1}\nf / f_rigid", fontsize=8)
-            if k == m - 1:
-                ax.set_xlabel("k_T (N m/rad)", fontsize=8)
-    handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside upper center", ncol=len(s.thickenings), fontsize=8)
-    return fig
-
-
-def plot_solver_errors(
-    data: SolversData, *, tolerances: Mapping[str, float] | None = None
-) -> Figure:
-    """The largest relative frequency difference from the exact solver, case by case.
-
-    Parameters
-    ----------
-    data : SolversData
-    tolerances : Mapping, optional
-        Candidate label -> tolerance, drawn as a dashed line in the candidate's colour.
-    """
-    cands = [(c, th) for c in data.spec.candidates for th in c.theories]
-    fig = _figure(12.0, 4.4)
-    ax = fig.subplots()
-    labels = [v.label for v in data.spec.variants]
-    x = np.arange(len(labels))
-    for i, (cand, th) in enumerate(cands):
-        y = np.full(len(labels), np.nan)
-        for comp in data.comparisons:
-            if comp.candidate == cand and comp.theory == th:
-                y[comp.variant_index] = comp.max_rel_error
-        y = np.where(y > 0, y, np.nan)
-        ax.plot(
-            x + (i - len(cands) / 2) * 0.05,
-            y,
-            ls="none",
-            marker=_MARKERS[i % 10],
-            color=_COLOURS[i % 10],
-            ms=5,
-            label=f"{cand.label}, {th}",
-        )
-    first_colour = {}
-    for i, (cand, _) in enumerate(cands):
-        first_colour.setdefault(cand.label, _COLOURS[i % 10])
-    for label, tol in (tolerances or {}).items():
-        if label in first_colour:
-            ax.axhline(tol, color=first_colour[label], ls="--", lw=0.9, label=f"{label} tolerance")
-    _log_scales(ax)
-    ax.set_xticks(x, labels, rotation=60, ha="right", fontsize=7)
-    ax.set_ylabel("max |f - f_exact| / f_exact")
-    ax.grid(True, which="both", axis="y", alpha=0.3)
-    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
-    ax.set_title("Each solver against the exact solution, every case", fontsize=10)
+    fig.suptitle(
+        f"{result.case} at ({posture_text(result.angles_deg[1:])}) deg, {result.theory}: "
+        f"largest displacement of each mode drawn as {amp:.3g} m "
+        f"({100 * fraction:g} % of the arm's extent)",
+        fontsize=9,
+    )
     return fig

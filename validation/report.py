@@ -1,31 +1,38 @@
-"""The report: the summary of the cross-checks, every study's tables and figures, on disk.
+"""The report: every study's section, the cross-checks, provenance; on disk as one folder.
 
-:func:`build_report` turns the data of a suite run into a :class:`Report` (tables, PNG
-figures, checks, provenance); :func:`write_report` writes it as
+:func:`build_report` turns the data of a suite run into a :class:`Report` (sections with
+tables and PNG figures, checks, provenance); :func:`write_report` writes it as
 
 - ``DIR/index.html``: one self-contained page (figures embedded as base64 PNG, styles
   inline, no external resource), readable offline;
 - ``DIR/report.md``: the same in Markdown, with the figures as files in ``DIR/figures/``;
-- ``DIR/data/``: every table as ``KEY.csv`` and ``KEY.json``, plus ``summary.json``.
+- ``DIR/data/``: every table as ``KEY.csv`` and ``KEY.json``, plus ``report.json``.
 
-Writing is atomic: the report is built in a temporary folder beside ``DIR`` and moved into
-place only when complete, so a failed or interrupted run leaves the previous report as it was.
-The pages are rendered with the Jinja2 templates in ``validation/templates/``.
+The layout: the verdict line, then the inputs, the results and the validation detail
+(sections in the order of their studies' parts), then the cross-checks with the reason of
+each tolerance, failed solves, and provenance last.
+
+Names are data: every text that may come from a case or study file is escaped in HTML (by
+Jinja2's autoescape) and in Markdown (:func:`md_escape`, applied to every value the Markdown
+template prints), and drawn as plain text in figures (:func:`validation.plotting.figure_png`).
+
+Writing goes through :mod:`validation.folder`: the report folder is always either the
+previous report or the new one.
 """
 
 from __future__ import annotations
 
 import base64
 import csv
+import html
 import json
 import math
 import os
 import platform
-import shutil
+import re
 import subprocess
-import tempfile
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -33,15 +40,35 @@ from typing import Any
 
 import jinja2
 
-from flexmodes.errors import CaseError
 from validation import plotting, tables
-from validation.checks import Check, suite_checks
-from validation.suite import STUDY_TITLES, SuiteData
+from validation.checks import Check
+from validation.folder import MARKER, check_target, report_folder
+from validation.runner import Progress
+from validation.studies import PARTS, registry
+from validation.suite import SuiteData
 from validation.tables import Table
 
+__all__ = [
+    "MARKER",
+    "FigureItem",
+    "Report",
+    "Section",
+    "build_report",
+    "check_target",
+    "git_commit",
+    "md_escape",
+    "render",
+    "write_report",
+]
+
 TEMPLATES_DIR = Path(__file__).resolve().parent / "templates"
-#: A file every report folder holds, so that only a report folder is ever replaced.
-MARKER = ".flexmodes-report"
+
+#: Headings of the report's parts.
+PART_TITLES: Mapping[str, str] = {
+    "inputs": "The arms",
+    "results": "Results",
+    "validation": "Validation detail",
+}
 
 
 @dataclass(frozen=True)
@@ -74,6 +101,8 @@ class Section:
     Attributes
     ----------
     key, title : str
+    part : str
+        ``"inputs"``, ``"results"`` or ``"validation"``.
     text : str
         What the study does, in a paragraph.
     run_time_s : float
@@ -84,6 +113,7 @@ class Section:
 
     key: str
     title: str
+    part: str
     text: str
     run_time_s: float
     tables: tuple[Table, ...]
@@ -103,6 +133,7 @@ class Report:
     checks : tuple of Check
     summary : Table
     sections : tuple of Section
+        In report order (inputs, results, validation).
     failures : Table
         Every failed solve (may have no rows).
     provenance : Mapping
@@ -123,9 +154,23 @@ class Report:
         """Every check passed."""
         return all(c.passed for c in self.checks)
 
+    @property
+    def parts(self) -> list[tuple[str, str, list[Section]]]:
+        """(part, heading, its sections) of every part that has sections."""
+        out = []
+        for part in PARTS:
+            secs = [s for s in self.sections if s.part == part]
+            if secs:
+                out.append((part, PART_TITLES[part], secs))
+        return out
+
     def all_tables(self) -> list[Table]:
         """The summary, the failures and every section's tables."""
         return [self.summary, self.failures, *(t for s in self.sections for t in s.tables)]
+
+    def all_figures(self) -> list[FigureItem]:
+        """Every section's figures."""
+        return [f for s in self.sections for f in s.figures]
 
 
 # --------------------------------------------------------------------------------------------
@@ -168,7 +213,15 @@ def _relative(path: Path, root: Path) -> str:
     try:
         return str(path.resolve().relative_to(root))
     except ValueError:
-        return str(path)
+        return path.name
+
+
+def _load() -> str:
+    """The 1, 5 and 15 minute load averages (how busy the machine was), or ``unknown``."""
+    try:
+        return ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:  # pragma: no cover - not on Unix
+        return "unknown"
 
 
 def provenance(data: SuiteData, *, jobs: int | None = None) -> dict[str, Any]:
@@ -181,6 +234,7 @@ def provenance(data: SuiteData, *, jobs: int | None = None) -> dict[str, Any]:
         },
         "python": platform.python_version(),
         "machine": f"{platform.system()} {platform.machine()}, {os.cpu_count()} cores",
+        "load_average": _load(),
         "git_commit": git_commit(project),
         "started": data.started,
         "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
@@ -196,201 +250,36 @@ def provenance(data: SuiteData, *, jobs: int | None = None) -> dict[str, Any]:
 # --------------------------------------------------------------------------------------------
 
 
-def _fig(key: str, title: str, caption: str, fig: Any, dpi: int) -> FigureItem:
-    png = plotting.figure_png(fig, dpi=dpi)
-    return FigureItem(key=key, title=title, caption=caption, png=png)
+def _study_checks(data: SuiteData) -> dict[str, list[Check]]:
+    return {key: registry()[key].checks(data.data[key]) for key in data.suite.studies()}
 
 
-def _postures(postures: Sequence[Sequence[float]]) -> str:
-    """``((0,), (45,))`` as ``(0), (45)``."""
-    return ", ".join("(" + ", ".join(f"{a:g}" for a in p) + ")" for p in postures)
+def _plans(data: SuiteData, checks: Mapping[str, list[Check]]) -> dict[str, Any]:
+    return {key: registry()[key].section(data.data[key], checks[key]) for key in checks}
 
 
-def _posture_key(angles: Sequence[float]) -> str:
-    return "_".join(f"{a:g}" for a in angles).replace("-", "m")
-
-
-def _sections(data: SuiteData, checks: Sequence[Check], dpi: int) -> list[Section]:
-    from flexmodes.results import ModalResult
-
-    out = []
-    times = data.run_time_s
-    if data.theories is not None:
-        d = data.theories
-        s = d.spec
-        out.append(
-            Section(
-                key="theories",
-                title=STUDY_TITLES["theories"],
-                text=f"{s.base.name} with both link thicknesses multiplied by "
-                f"{', '.join(f'{t:g}' for t in s.thickenings)} (joint bodies unchanged), in "
-                f"the postures theta_2 = {_postures(s.postures)} degrees: the first "
-                f"{s.modes} exact frequencies in each theory ({', '.join(s.theories)}), and "
-                f"the difference of each from {s.theories[0]}.",
-                run_time_s=times.get("theories", math.nan),
-                tables=tuple(tables.theories_tables(d)),
-                figures=(
-                    _fig(
-                        "theories_delta",
-                        "Differences from Timoshenko against slenderness",
-                        "|Δ%| of each theory against Timoshenko, mode by mode, against L1/h.",
-                        plotting.plot_theories(d),
-                        dpi,
-                    ),
-                ),
-            )
-        )
-    if data.three_link is not None:
-        d3 = data.three_link
-        s3 = d3.spec
-        figs = []
-        for ip, v in enumerate(s3.variants()):
-            key = _posture_key(v.angles_deg)
-            res = [d3.results[ip, th, "analytic"] for th in s3.theories[:2]]
-            if len(res) == 2 and all(isinstance(r, ModalResult) for r in res):
-                figs.append(
-                    _fig(
-                        f"three_link_shapes_{key}",
-                        f"Mode shapes at ({', '.join(f'{a:g}' for a in v.angles_deg)})",
-                        f"The first {s3.modes} exact modes in the global frame, {s3.theories[0]}"
-                        f" beside its MAC partner in {s3.theories[1]} (the paper's Figure 5);"
-                        " undeformed arm in grey.",
-                        plotting.plot_mode_shapes(res[0], res[1], modes=s3.modes),
-                        dpi,
-                    )
+def _render_figures(plans: Mapping[str, Any], dpi: int, progress: Progress) -> dict[str, tuple]:
+    total = sum(len(p.figures) for p in plans.values())
+    out: dict[str, tuple] = {}
+    with progress.stage("figures", total, unit="figure"):
+        for key, plan in plans.items():
+            items = []
+            for f in plan.figures:
+                items.append(
+                    FigureItem(f.key, f.title, f.caption, plotting.figure_png(f.draw(), dpi=dpi))
                 )
-                figs.append(
-                    _fig(
-                        f"three_link_mac_{key}",
-                        f"MAC {s3.theories[1]} against {s3.theories[0]} at "
-                        f"({', '.join(f'{a:g}' for a in v.angles_deg)})",
-                        "How the modes of the two theories correspond.",
-                        plotting.plot_mac(
-                            res[1], res[0], title=f"MAC {s3.theories[1]} vs {s3.theories[0]}"
-                        ),
-                        dpi,
-                    )
-                )
-        out.append(
-            Section(
-                key="three_link",
-                title=STUDY_TITLES["three_link"],
-                text=f"{s3.base.name} in the postures (theta_2, theta_3) = "
-                f"{_postures(s3.postures)} degrees: {' against '.join(s3.theories)}, and "
-                f"the exact solution against {', '.join(s3.solvers[1:])}.",
-                run_time_s=times.get("three_link", math.nan),
-                tables=tuple(tables.three_link_tables(d3)),
-                figures=tuple(figs),
-            )
-        )
-    if data.solvers is not None:
-        ds = data.solvers
-        figs = [
-            _fig(
-                "solvers_errors",
-                "Largest frequency difference, case by case",
-                "max |f - f_exact| / f_exact over the paired modes of each case.",
-                plotting.plot_solver_errors(
-                    ds,
-                    tolerances={
-                        c.name.split(" frequencies")[0]: c.tolerance
-                        for c in checks
-                        if c.study == "solvers" and " frequencies " in c.name
-                    },
-                ),
-                dpi,
-            )
-        ]
-        for cand in ds.spec.candidates:
-            comps = [c for c in ds.comparisons if c.candidate == cand and c.pairing is not None]
-            if not comps:
-                continue
-            worst = min(comps, key=lambda c: c.pairing.min_mac)
-            v = ds.spec.variants[worst.variant_index]
-            figs.append(
-                _fig(
-                    f"solvers_mac_{cand.label.replace('/', '_').replace(' ', '')}",
-                    f"MAC of {cand.label} against the exact modes, its worst case",
-                    f"{v.label}, {worst.theory}: the case with the lowest paired MAC.",
-                    plotting.plot_mac(
-                        worst.outcome,
-                        worst.reference,
-                        title=f"MAC {cand.label} vs exact: {v.label}, {worst.theory}",
-                    ),
-                    dpi,
-                )
-            )
-        out.append(
-            Section(
-                key="solvers",
-                title=STUDY_TITLES["solvers"],
-                text="The exact solver (dynamic stiffness with Wittrick-Williams counting) "
-                "against "
-                + ", ".join(f"{c.label} ({', '.join(c.theories)})" for c in ds.spec.candidates)
-                + f" at their default meshes, on all {len(ds.spec.variants)} cases and postures"
-                " of the studies above; modes paired by MAC.",
-                run_time_s=times.get("solvers", math.nan),
-                tables=tuple(tables.solvers_tables(ds)),
-                figures=tuple(figs),
-                notes=tuple(f"{c.label}: {c.note}" for c in ds.spec.candidates if c.note),
-            )
-        )
-    if data.convergence is not None:
-        dc = data.convergence
-        sc = dc.spec
-        out.append(
-            Section(
-                key="convergence",
-                title=STUDY_TITLES["convergence"],
-                text=f"Relative error of the first {sc.modes} frequencies of "
-                f"{', '.join(sc.solvers)} against the exact solution, on "
-                f"{', '.join(map(str, sc.elements))} elements per link, theories "
-                f"{', '.join(sc.theories)}.",
-                run_time_s=times.get("convergence", math.nan),
-                tables=tuple(tables.convergence_tables(dc)),
-                figures=tuple(
-                    _fig(
-                        f"convergence_{iv}",
-                        f"Convergence: {v.label}",
-                        "Dotted lines: the targets of the elements-needed table.",
-                        plotting.plot_convergence(dc, iv),
-                        dpi,
-                    )
-                    for iv, v in enumerate(sc.variants)
-                ),
-            )
-        )
-    if data.joint_stiffness is not None:
-        dw = data.joint_stiffness
-        sw = dw.spec
-        out.append(
-            Section(
-                key="joint_stiffness",
-                title=STUDY_TITLES["joint_stiffness"],
-                text=f"{sw.base.name}: the same torsional stiffness k_T at joints "
-                f"{', '.join(map(str, sw.joints))} from {sw.k_min:g} to {sw.k_max:g} N m/rad "
-                f"({sw.points_per_decade} exact solves a decade, fem every "
-                f"{max(1, round(sw.points_per_decade / sw.fem_points_per_decade))}), "
-                f"thickenings {', '.join(f'{t:g}' for t in sw.thickenings)}, postures "
-                f"{_postures(sw.postures)} degrees, {sw.theory} theory.",
-                run_time_s=times.get("joint_stiffness", math.nan),
-                tables=tuple(tables.sweep_tables(dw)),
-                figures=(
-                    _fig(
-                        "joint_stiffness_grid",
-                        "Frequencies against joint stiffness (Table 7)",
-                        "f / f_rigid against k_T; lines: exact, markers: fem; one colour and "
-                        f"marker per thickening; dashed: the {100 * sw.drop:g} % drop.",
-                        plotting.plot_sweep_grid(dw),
-                        dpi,
-                    ),
-                ),
-            )
-        )
+                progress.step()
+            out[key] = tuple(items)
     return out
 
 
-def build_report(data: SuiteData, *, jobs: int | None = None, dpi: int = 90) -> Report:
+def build_report(
+    data: SuiteData,
+    *,
+    jobs: int | None = None,
+    dpi: int = 90,
+    progress: Progress | None = None,
+) -> Report:
     """Tables, figures, checks and provenance of a suite run.
 
     Parameters
@@ -400,15 +289,36 @@ def build_report(data: SuiteData, *, jobs: int | None = None, dpi: int = 90) -> 
         Worker processes used (recorded only).
     dpi : int
         Resolution of the PNG figures.
+    progress : Progress, optional
+        The figures are one stage.
     """
-    checks = suite_checks(data)
+    progress = progress or Progress(enabled=False)
+    checks = _study_checks(data)
+    plans = _plans(data, checks)
+    figures = _render_figures(plans, dpi, progress)
+    order = {key: i for i, key in enumerate(registry())}
+    keys = sorted(plans, key=lambda k: (PARTS.index(registry()[k].part), order[k]))
+    sections = tuple(
+        Section(
+            key=key,
+            title=data.suite.title(key),
+            part=registry()[key].part,
+            text=plans[key].text,
+            run_time_s=data.run_time_s.get(key, math.nan),
+            tables=plans[key].tables,
+            figures=figures[key],
+            notes=plans[key].notes,
+        )
+        for key in keys
+    )
+    all_checks = tuple(c for key in keys for c in checks[key])
     return Report(
-        title=f"flexmodes validation report: {data.suite.name}",
+        title=f"flexmodes report: {data.suite.name}",
         suite=data.suite.name,
         description=data.suite.description,
-        checks=tuple(checks),
-        summary=tables.summary_table(checks),
-        sections=tuple(_sections(data, checks, dpi)),
+        checks=all_checks,
+        summary=tables.summary_table(all_checks),
+        sections=sections,
         failures=tables.failures_table(data.failures()),
         provenance=provenance(data, jobs=jobs),
     )
@@ -453,59 +363,65 @@ def _write_table(table: Table, folder: Path) -> None:
     )
 
 
-def _md_cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
+class _Raw(str):
+    """Text the Markdown template prints as it is (our own markup, file names)."""
 
 
-def _environment() -> jinja2.Environment:
+_CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]+")
+_MD_SPECIAL = re.compile(r"([\\`*_{}\[\]()#+!|~$])")
+
+
+def md_escape(value: Any) -> str:
+    """``value`` as literal text in Markdown, also inside a table cell.
+
+    Control characters (newlines among them, which could start a heading or end a table
+    row) become one space; ``& < >`` become HTML entities (no tag or entity of a name can
+    reach a Markdown renderer's HTML); Markdown's punctuation (emphasis, links, code, the
+    table's ``|``, ``$`` of math extensions) is backslash-escaped.
+    """
+    if isinstance(value, _Raw):
+        return str(value)
+    text = _CONTROL.sub(" ", str(value))
+    text = html.escape(text, quote=False)
+    return _MD_SPECIAL.sub(r"\\\1", text)
+
+
+def _finalize(value: Any) -> Any:
+    return md_escape(value) if isinstance(value, str) and not isinstance(value, _Raw) else value
+
+
+def _number(v: float, spec: str = ".3g") -> str:
+    return "–" if not math.isfinite(v) else tables.format_cell(float(v), spec)
+
+
+def _environment(markdown: bool) -> jinja2.Environment:
     env = jinja2.Environment(
         loader=jinja2.FileSystemLoader(str(TEMPLATES_DIR)),
-        autoescape=jinja2.select_autoescape(["html", "html.j2"]),
+        autoescape=not markdown,
         undefined=jinja2.StrictUndefined,
         trim_blocks=True,
         lstrip_blocks=True,
         keep_trailing_newline=True,
+        finalize=_finalize if markdown else None,
     )
-    env.filters["md"] = _md_cell
+    env.filters["raw"] = _Raw
     env.filters["seconds"] = lambda s: "–" if not math.isfinite(s) else f"{s:.1f} s"
-    env.filters["num"] = lambda v, spec=".3g": "–" if not math.isfinite(v) else format(v, spec)
+    env.filters["num"] = _number
+    env.filters["anchor"] = lambda s: re.sub(r"[^A-Za-z0-9_-]+", "-", str(s))
     return env
 
 
 def render(report: Report) -> tuple[str, str]:
     """The report as (HTML page, Markdown page)."""
-    env = _environment()
-    context = {"r": report}
+    context = {"r": report, "fold_rows": tables.FOLD_ROWS}
     return (
-        env.get_template("index.html.j2").render(context),
-        env.get_template("report.md.j2").render(context),
+        _environment(False).get_template("index.html.j2").render(context),
+        _environment(True).get_template("report.md.j2").render(context),
     )
 
 
-def check_target(out: Path) -> None:
-    """Refuse a report folder that is a file, or a folder holding something else."""
-    if out.exists() and not out.is_dir():
-        raise CaseError("<command line>", "--out", f"{out} (a file)", "a folder for the report")
-    if out.is_dir() and any(out.iterdir()) and not (out / MARKER).exists():
-        raise CaseError(
-            "<command line>",
-            "--out",
-            f"{out} (a folder with other content)",
-            "a new or empty folder, or one that holds an earlier flexmodes report (it is replaced)",
-        )
-
-
-def _write_into(report: Report, folder: Path) -> None:
-    html, md = render(report)
-    (folder / "figures").mkdir()
-    data = folder / "data"
-    data.mkdir()
-    for section in report.sections:
-        for fig in section.figures:
-            (folder / "figures" / f"{fig.key}.png").write_bytes(fig.png)
-    for table in report.all_tables():
-        _write_table(table, data)
-    summary = {
+def _report_json(report: Report) -> dict[str, Any]:
+    return {
         "suite": report.suite,
         "passed": report.passed,
         "checks": [
@@ -527,27 +443,47 @@ def _write_into(report: Report, folder: Path) -> None:
         ],
         "provenance": report.provenance,
     }
+
+
+def file_count(report: Report) -> int:
+    """Files a report folder holds (the progress total of writing it)."""
+    return len(report.all_figures()) + 2 * len(report.all_tables()) + 4
+
+
+def write_into(report: Report, folder: Path, progress: Progress) -> None:
+    """Write every file of ``report`` into the empty folder ``folder``."""
+    html_page, md_page = render(report)
+    (folder / "figures").mkdir()
+    data = folder / "data"
+    data.mkdir()
+    for fig in report.all_figures():
+        (folder / "figures" / f"{fig.key}.png").write_bytes(fig.png)
+        progress.step()
+    for table in report.all_tables():
+        _write_table(table, data)
+        progress.step(2)
     (data / "report.json").write_text(
-        json.dumps(summary, indent=1, allow_nan=False), encoding="utf-8"
+        json.dumps(_report_json(report), indent=1, allow_nan=False), encoding="utf-8"
     )
-    (folder / "index.html").write_text(html, encoding="utf-8")
-    (folder / "report.md").write_text(md, encoding="utf-8")
-    (folder / MARKER).write_text("written by flexmodes report; replaced by the next run\n")
+    (folder / "index.html").write_text(html_page, encoding="utf-8")
+    (folder / "report.md").write_text(md_page, encoding="utf-8")
+    progress.step(3)
 
 
-def write_report(report: Report, out: str | Path) -> Path:
-    """Write ``report`` into folder ``out`` atomically, replacing an earlier report there.
+def write_report(report: Report, out: str | Path, *, progress: Progress | None = None) -> Path:
+    """Write ``report`` into folder ``out``, replacing an earlier report there atomically.
 
-    The pages are rendered and every file written into a temporary folder beside ``out``;
-    only then is the old report moved aside, the new one renamed into place and the old one
-    deleted. Any failure before that leaves ``out`` untouched (and removes the temporary
-    folder).
+    Everything is written into a temporary folder beside ``out`` which then takes the old
+    report's place in one step (:mod:`validation.folder`); any failure before that leaves
+    ``out`` as it was and removes the temporary folder.
 
     Parameters
     ----------
     report : Report
     out : path
         The report folder; it must not exist, be empty, or hold an earlier report.
+    progress : Progress, optional
+        Writing is one stage.
 
     Returns
     -------
@@ -557,28 +493,10 @@ def write_report(report: Report, out: str | Path) -> Path:
     Raises
     ------
     flexmodes.errors.CaseError
-        If ``out`` is a file or a folder with other content.
+        If ``out`` is a file, a folder with other content, not writable, or another run is
+        writing into it.
     """
-    out = Path(out).resolve()
-    check_target(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
-    try:
-        os.chmod(tmp, 0o755)
-        _write_into(report, tmp)
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
-            old.rmdir()
-            os.rename(out, old)
-            try:
-                os.rename(tmp, out)
-            except BaseException:
-                os.rename(old, out)
-                raise
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.rename(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out
+    progress = progress or Progress(enabled=False)
+    with report_folder(out) as target:
+        with progress.stage("writing", file_count(report), unit="file"):
+            return target.publish(lambda folder: write_into(report, folder, progress))
