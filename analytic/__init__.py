@@ -21,12 +21,13 @@ import numpy as np
 from threadpoolctl import ThreadpoolController
 
 from analytic.shapes import ExactModes, axial_energy_fraction, sample_modes
+from analytic.stiffness_sweep import sweep_stiffness
 from flexmodes.model import Manipulator, check_theory
 from flexmodes.results import ModalResult, make_result
 
 METHODS: tuple[str, ...] = ("dynamic-stiffness", "paper")
 
-__all__ = ["DEFAULT_RTOL", "METHODS", "natural_modes", "solve", "sweep"]
+__all__ = ["DEFAULT_RTOL", "METHODS", "natural_modes", "solve", "sweep", "sweep_stiffness"]
 
 
 @functools.cache

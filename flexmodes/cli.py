@@ -58,7 +58,7 @@ def _build_parser() -> argparse.ArgumentParser:
         "manipulators: exact, finite elements and exudyn, cross-validated.",
     )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for add in (_add_solve, _add_report):
+    for add in (_add_solve, _add_report, _add_sweep, _add_cases):
         add(sub)
     return parser
 
@@ -103,20 +103,44 @@ def _add_solve(sub: argparse._SubParsersAction) -> None:
 def _add_report(sub: argparse._SubParsersAction) -> None:
     r = sub.add_parser(
         "report",
-        help="run a suite of validation studies and write its report (HTML, Markdown, data)",
+        help="cross-validate one arm (a case file), or run a suite of validation studies, and "
+        "write the report (HTML, Markdown, data)",
+        description="With a case file: a report on that arm (model summary, natural "
+        "frequencies from the exact solver with fem and exudyn beside them, theories, mode "
+        "shapes, convergence, joint flexibility, posture map, cross-checks). Without one: "
+        "the suite of --suite (default: the bundled default suite). See docs/REPORT.md.",
     )
     r.set_defaults(handler=_report)
+    r.add_argument("case", nargs="?", default=None, help="a TOML case file (docs/CASE_FORMAT.md)")
     r.add_argument(
         "--suite",
-        default="default",
+        default=None,
         metavar="NAME",
-        help="a bundled suite (default, quick) or the path of a study file (default: default)",
+        help="a bundled suite (default, quick) or the path of a study file "
+        "(docs/STUDY_FORMAT.md); default: default",
     )
     r.add_argument(
         "--out",
-        default="reports/latest",
+        default=None,
         metavar="DIR",
-        help="the report folder, replaced atomically (default: reports/latest)",
+        help="the report folder, replaced atomically (default: reports/latest for a suite, "
+        "reports/<case file name> for a case)",
+    )
+    r.add_argument(
+        "--angles",
+        action="append",
+        default=None,
+        metavar="DEG[,DEG...]",
+        help="a posture theta_2 ... theta_n in degrees (repeat for several; default: the "
+        "case file's); case reports only",
+    )
+    r.add_argument("--modes", type=int, default=None, metavar="N", help="modes (default 10)")
+    r.add_argument("--theory", choices=THEORIES, default=None, help="theory (default timoshenko)")
+    r.add_argument(
+        "--quick",
+        action="store_true",
+        help="a reduced case report (6 modes, meshes to 32 elements a link, 2 sweep points "
+        "a decade, a coarser posture map)",
     )
     r.add_argument(
         "--jobs",
@@ -125,7 +149,37 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
         metavar="N",
         help="worker processes (default: every available core)",
     )
-    r.add_argument("--no-progress", action="store_true", help="no progress bar on standard error")
+    r.add_argument("--no-progress", action="store_true", help="no progress bars on standard error")
+
+
+def _add_sweep(sub: argparse._SubParsersAction) -> None:
+    w = sub.add_parser(
+        "sweep",
+        help="exact frequencies over a joint-stiffness range or a posture grid, to CSV and JSON",
+        description="Either --joint I --stiffness LO:HI:N (N log-spaced k_T from LO to HI "
+        "N m/rad) or --angles LO:HI:N[,LO:HI:N...] (a grid of theta_2 ... theta_n in degrees).",
+    )
+    w.set_defaults(handler=_sweep)
+    w.add_argument("case", help="a TOML case file (docs/CASE_FORMAT.md)")
+    w.add_argument("--joint", default=None, metavar="I[,I...]", help="joint(s) swept (1: shoulder)")
+    w.add_argument("--stiffness", default=None, metavar="LO:HI:N", help="k_T range, N m/rad")
+    w.add_argument("--angles", default=None, metavar="LO:HI:N[,...]", help="posture grid, deg")
+    w.add_argument(
+        "--posture", default=None, metavar="DEG[,DEG...]", help="posture of a stiffness sweep"
+    )
+    w.add_argument("--theory", choices=THEORIES, default="timoshenko")
+    w.add_argument("--modes", type=int, default=6, metavar="N", help="modes (default 6)")
+    w.add_argument("--out", default=None, metavar="PREFIX", help="writes PREFIX.csv, PREFIX.json")
+    w.add_argument("--figure", default=None, metavar="FILE.png", help="also draw a figure")
+
+
+def _add_cases(sub: argparse._SubParsersAction) -> None:
+    c = sub.add_parser(
+        "cases",
+        help="list the bundled case files, or print one (to copy and edit)",
+    )
+    c.set_defaults(handler=_cases)
+    c.add_argument("name", nargs="?", default=None, help="a bundled case to print as TOML")
 
 
 def _table(result: ModalResult) -> str:
@@ -241,8 +295,52 @@ def _report(args: argparse.Namespace) -> int:
     from validation.command import report_command
 
     return report_command(
-        suite=args.suite, out=args.out, jobs=args.jobs, progress=not args.no_progress
+        suite=args.suite,
+        case=args.case,
+        out=args.out,
+        jobs=args.jobs,
+        progress=not args.no_progress,
+        angles=args.angles,
+        modes=args.modes,
+        theory=args.theory,
+        quick=args.quick,
     )
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from validation.sweep_command import sweep_command
+
+    return sweep_command(
+        case=args.case,
+        joint=args.joint,
+        stiffness=args.stiffness,
+        angles=args.angles,
+        posture=args.posture,
+        theory=args.theory,
+        modes=args.modes,
+        out=args.out,
+        figure=args.figure,
+    )
+
+
+def _cases(args: argparse.Namespace) -> int:
+    from validation.bundled import bundled_cases, case_path
+
+    if args.name is not None:
+        try:
+            path = case_path(args.name)
+        except KeyError as exc:
+            raise CaseError(
+                "<command line>", "cases NAME", repr(args.name), str(exc.args[0])
+            ) from None
+        sys.stdout.write(path.read_text(encoding="utf-8"))
+        return EXIT_OK
+    cases = bundled_cases()
+    width = max(len(c.name) for c in cases)
+    for c in cases:
+        print(f"{c.name:<{width}}  {c.links} link{'s' if c.links != 1 else ' '}  {c.title}")
+    print(f"(in {cases[0].path.parent}; print one with: flexmodes cases NAME > my_arm.toml)")
+    return EXIT_OK
 
 
 def main(argv: Sequence[str] | None = None) -> int:
