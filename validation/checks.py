@@ -176,7 +176,8 @@ def order_check(
     value, where, n = worst(excess, largest=True)
     return Check(
         study=study,
-        name=f"{low.capitalize()} frequencies are not above {high}'s",
+        name=f"{THEORY_NAMES.get(low, low)} frequencies are not above "
+        f"{THEORY_NAMES.get(high, high)} ones",
         quantity=f"max (f_{low} - f_{high}) / f_{high}",
         sense="<=",
         tolerance=THEORY_ORDER_SLACK,
@@ -187,6 +188,13 @@ def order_check(
         failures=explain(dict.fromkeys(failures)),
     )
 
+
+#: Theories as written in sentences.
+THEORY_NAMES = {
+    "timoshenko": "Timoshenko",
+    "euler-bernoulli": "Euler-Bernoulli",
+    "inextensible": "inextensible",
+}
 
 #: Pairs of theories whose exact frequencies are ordered (the weaker constraint first).
 ORDERED_THEORIES: tuple[tuple[str, str], ...] = (

@@ -170,11 +170,11 @@ def _draw_arm(
     for i, joint in enumerate(arm.joints):
         x, y = moved[first[i]]
         if joint.is_rigid:
-            ax.plot(x, y, marker="o", ms=4.5, color="k", zorder=5)
+            ax.plot(x, y, marker="o", ms=4.5, mfc="k", mec="white", mew=0.8, zorder=7)
         elif joint.is_pin:
-            ax.plot(x, y, marker="o", ms=7, mfc="white", mec="k", mew=1.2, zorder=5)
+            ax.plot(x, y, marker="o", ms=7, mfc="white", mec="k", mew=1.2, zorder=7)
         else:
-            ax.plot(x, y, marker="o", ms=8, mfc="#fde0c5", mec="#c2410c", mew=1.5, zorder=5)
+            ax.plot(x, y, marker="o", ms=9, mfc="#fde0c5", mec="#c2410c", mew=1.6, zorder=7)
     for i, link in enumerate(arm.links):
         if link.tip_mass <= 0 and link.tip_inertia <= 0:
             continue
@@ -184,8 +184,8 @@ def _draw_arm(
             x,
             y,
             marker="D" if payload else "s",
-            ms=7 if payload else 6,
-            color="#6d28d9" if payload else "#334155",
+            ms=7 if payload else 8,
+            color="#6d28d9" if payload else "#94a3b8",
             zorder=6,
         )
 
@@ -204,7 +204,9 @@ def _legend_handles(arm: Manipulator, compare: str | None, theory: str) -> list:
     h.append(Line2D([], [], ls="none", marker="^", ms=8, color="k", label="ground (shoulder)"))
     kinds = {("rigid" if j.is_rigid else "pin" if j.is_pin else "elastic") for j in arm.joints}
     if "rigid" in kinds:
-        h.append(Line2D([], [], ls="none", marker="o", ms=4.5, color="k", label="rigid joint"))
+        h.append(
+            Line2D([], [], ls="none", marker="o", ms=4.5, mfc="k", mec="white", label="rigid joint")
+        )
     if "elastic" in kinds:
         h.append(
             Line2D(
@@ -224,7 +226,7 @@ def _legend_handles(arm: Manipulator, compare: str | None, theory: str) -> list:
         )
     if any(link.tip_mass > 0 or link.tip_inertia > 0 for link in arm.links[:-1]):
         h.append(
-            Line2D([], [], ls="none", marker="s", ms=6, color="#334155", label="joint body (motor)")
+            Line2D([], [], ls="none", marker="s", ms=8, color="#94a3b8", label="joint body (motor)")
         )
     last = arm.links[-1]
     if last.tip_mass > 0 or last.tip_inertia > 0:

@@ -58,6 +58,8 @@ __all__ = [
     "git_commit",
     "md_escape",
     "render",
+    "suite_checks",
+    "write_into",
     "write_report",
 ]
 
@@ -252,6 +254,11 @@ def provenance(data: SuiteData, *, jobs: int | None = None) -> dict[str, Any]:
 
 def _study_checks(data: SuiteData) -> dict[str, list[Check]]:
     return {key: registry()[key].checks(data.data[key]) for key in data.suite.studies()}
+
+
+def suite_checks(data: SuiteData) -> list[Check]:
+    """Every cross-check of a suite run, study by study in registry order."""
+    return [c for checks in _study_checks(data).values() for c in checks]
 
 
 def _plans(data: SuiteData, checks: Mapping[str, list[Check]]) -> dict[str, Any]:

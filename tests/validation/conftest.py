@@ -68,7 +68,7 @@ def quick_data():
     """The ``quick`` suite's data, computed once with the real solvers on two workers."""
     from validation.suite import load_suite, run_suite
 
-    with pool_runner(jobs=2, progress=False) as run:
+    with pool_runner(jobs=2) as run:
         return run_suite(load_suite("quick"), run=run)
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from validation.checks import suite_checks
+from validation.report import suite_checks
 
 
 def test_every_study_ran_without_a_failed_solve(quick_data):

@@ -12,7 +12,13 @@ import pytest
 
 import validation.report as report_module
 from flexmodes.errors import CaseError
-from validation.report import MARKER, git_commit, write_report
+from validation.folder import MARKER
+from validation.report import git_commit, md_escape, write_report
+
+
+def _folders(parent: Path) -> list[str]:
+    """The folders beside a report (its lock file, .NAME.lock, stays: see validation.folder)."""
+    return sorted(p.name for p in parent.iterdir() if p.is_dir())
 
 
 def _tree(folder: Path) -> dict[str, bytes]:
@@ -43,10 +49,15 @@ def test_the_summary_comes_first_with_tolerances_and_provenance(quick_report):
     report, folder = quick_report
     html = (folder / "index.html").read_text()
     md = (folder / "report.md").read_text()
-    assert html.index('id="summary"') < html.index('id="theories-study"')
-    assert md.index("## Summary") < md.index("## Provenance") < md.index("## Theories")
+    # results first, then the validation detail, the cross-checks, and provenance last
+    assert html.index('id="model-study"') < html.index('id="theories-study"')
+    assert html.index('id="theories-study"') < html.index('id="convergence-study"')
+    assert html.index('id="convergence-study"') < html.index('id="summary"')
+    assert html.index('id="summary"') < html.index('id="provenance"')
+    assert md.index("## Results") < md.index("## Validation detail") < md.index("## Cross-checks")
+    assert md.index("## Cross-checks") < md.index("## Provenance")
     for check in report.checks:
-        assert check.name in md and check.reason in md
+        assert md_escape(check.name) in md and md_escape(check.reason) in md
     prov = report.provenance
     assert set(prov["versions"]) >= {"flexmodes", "numpy", "scipy", "exudyn"}
     assert prov["git_commit"]
@@ -90,7 +101,7 @@ def test_a_failure_midway_leaves_the_previous_report_intact(quick_report, tmp_pa
         write_report(report, out)
     assert calls["n"] == 3  # it did fail midway, after writing some tables
     assert _tree(out) == before
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["latest"]  # no temporary left
+    assert _folders(tmp_path) == ["latest"]  # no temporary left
 
 
 def test_an_interrupted_run_leaves_the_previous_report_intact(quick_report, tmp_path, monkeypatch):
@@ -106,7 +117,7 @@ def test_an_interrupted_run_leaves_the_previous_report_intact(quick_report, tmp_
     with pytest.raises(KeyboardInterrupt):
         write_report(report, out)
     assert _tree(out) == before
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["latest"]
+    assert _folders(tmp_path) == ["latest"]
 
 
 def test_a_new_report_replaces_the_old_one_completely(quick_report, tmp_path):
@@ -117,7 +128,7 @@ def test_a_new_report_replaces_the_old_one_completely(quick_report, tmp_path):
     write_report(report, out)
     assert not (out / "data" / "stale.csv").exists()
     assert (out / MARKER).is_file()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["latest"]
+    assert _folders(tmp_path) == ["latest"]
 
 
 def test_a_folder_that_is_not_a_report_is_never_replaced(quick_report, tmp_path):

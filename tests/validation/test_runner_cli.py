@@ -8,10 +8,10 @@ import numpy as np
 from flexmodes.cases import load_case
 from flexmodes.cli import main
 from flexmodes.results import ModalResult
+from validation.bundled import cases_dir
 from validation.runner import Failure, SolveTask, pool_runner, serial_runner
-from validation.suite import CASES_DIR
 
-CANTILEVER = load_case(CASES_DIR / "cantilever_slender.toml")
+CANTILEVER = load_case(cases_dir() / "cantilever_slender.toml")
 
 
 def test_a_failing_task_becomes_a_failure_and_the_rest_still_solve():
@@ -30,7 +30,7 @@ def test_the_pool_gives_the_serial_answers_in_order_and_solves_each_task_once():
         for n in (4, 8)
     ]
     serial = serial_runner()(tasks)
-    with pool_runner(jobs=2, progress=False) as run:
+    with pool_runner(jobs=2) as run:
         pooled = run([*tasks, tasks[0]])
         again = run(tasks[:1])
     for a, b in zip(serial, pooled, strict=False):

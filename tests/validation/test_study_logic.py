@@ -13,30 +13,24 @@ import numpy as np
 import pytest
 
 from flexmodes.cases import load_case
-from validation.checks import (
-    FEM_REL_TOL,
-    convergence_checks,
-    solver_checks,
-    sweep_checks,
-    theory_order_checks,
-)
-from validation.study import (
-    Candidate,
+from validation.bundled import cases_dir
+from validation.checks import FEM_REL_TOL
+from validation.studies.base import make_variant
+from validation.studies.convergence import (
     ConvergenceSpec,
-    SolversSpec,
-    SweepSpec,
-    TheoriesSpec,
     convergence,
     elements_needed,
     fit_slopes,
-    joint_stiffness_sweep,
-    make_variant,
-    solvers_compared,
-    theories_compared,
 )
-from validation.suite import CASES_DIR
+from validation.studies.convergence import checks as convergence_checks
+from validation.studies.joint_stiffness import SweepSpec, joint_stiffness_sweep
+from validation.studies.joint_stiffness import checks as sweep_checks
+from validation.studies.solvers import Candidate, SolversSpec, solvers_compared
+from validation.studies.solvers import checks as solver_checks
+from validation.studies.theories import TheoriesSpec, theories_compared
+from validation.studies.theories import checks as theory_order_checks
 
-TWO_LINK = load_case(CASES_DIR / "two_link_paper.toml")
+TWO_LINK = load_case(cases_dir() / "two_link_paper.toml")
 #: Slopes fitted to exact power laws: what remains is round-off of the errors themselves,
 #: formed as f - f_exact (~1e-16 absolute) for errors down to ~1e-9, i.e. 1e-7 relative.
 FIT_TOL = 1e-7
@@ -89,10 +83,11 @@ def test_theories_delta_percent_and_slenderness(closed_form_runner):
     np.testing.assert_allclose(data.delta_percent[..., 1, :], 2.0, rtol=1e-12)
     np.testing.assert_allclose(data.delta_percent[..., 2, :], 50.0, rtol=1e-12)
     np.testing.assert_array_equal(data.delta_percent[..., 0, :], 0.0)
-    # PAPER_CASES.md: L1/h = 833.3 and LT/h = 1733 at thickening 1, 100 times less at 100
+    # the paper's table headers (cases/two_link_paper.toml): L1/h = 833.3 and LT/h = 1733 at
+    # thickening 1, 100 times less at 100
     np.testing.assert_allclose(data.slenderness[0], [833.3, 1733.0], rtol=2e-4)
     np.testing.assert_allclose(data.slenderness[1], data.slenderness[0] / 100, rtol=1e-12)
-    (t_eb, eb_inext) = theory_order_checks(data, None)
+    (t_eb, eb_inext) = theory_order_checks(data)
     assert t_eb.passed and eb_inext.passed
     assert t_eb.value == pytest.approx(1 / 1.02 - 1, rel=1e-12)
 
@@ -101,7 +96,7 @@ def test_theory_order_check_fails_when_timoshenko_is_not_lowest(closed_form_runn
     scale = {"timoshenko": 1.0, "euler-bernoulli": 1.0 - 1e-6, "inextensible": 1.5}
     run = closed_form_runner(lambda t: scale[t.theory] * np.arange(1.0, t.modes + 1))
     spec = TheoriesSpec(TWO_LINK, thickenings=(1.0,), postures=((45.0,),), modes=3)
-    t_eb, _ = theory_order_checks(theories_compared(spec, run=run), None)
+    t_eb, _ = theory_order_checks(theories_compared(spec, run=run))
     assert not t_eb.passed
     assert t_eb.value == pytest.approx(1e-6 / (1 - 1e-6), rel=1e-9)
 

@@ -151,7 +151,7 @@ def checks(data: PostureMapData) -> list[Check]:
     if not _mirrored(s):
         return []
     f = data.frequencies_hz
-    mirror = f[::-1, ::-1] if f.ndim == 4 else f[::-1]
+    mirror = f[tuple(slice(None, None, -1) for _ in s.axes)]
     with np.errstate(invalid="ignore", divide="ignore"):
         rel = np.abs(f - mirror) / np.abs(mirror)
     p = s.postures().reshape(*f.shape[:-1], -1)
