@@ -16,11 +16,11 @@ import io
 import math
 from collections.abc import Sequence
 
-import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.text import Text
+from matplotlib.ticker import FixedFormatter, FuncFormatter
 
 from flexmodes.model import Manipulator
 from flexmodes.results import ModalResult
@@ -76,17 +76,42 @@ def log_scales(ax, *, x: bool = False, y: bool = True, base_x: float = 10) -> No
         ax.set_yscale("log")
 
 
-def figure_png(fig: Figure, *, dpi: int = 100) -> bytes:
-    """The figure as PNG bytes, every text drawn as plain text (no mathtext).
+def _plain(text: str) -> str:
+    """``text`` with every ``$`` escaped, so that matplotlib never reads it as mathtext."""
+    return text.replace("$", r"\$")
 
-    Texts made so far are switched to plain text one by one, and the rendering runs with
-    mathtext off so that texts matplotlib makes while drawing (tick labels) are plain too.
+
+def _tick_labels(fig: Figure) -> set[int]:
+    ids = set()
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            for tick in (*axis.get_major_ticks(), *axis.get_minor_ticks()):
+                ids.update((id(tick.label1), id(tick.label2)))
+    return ids
+
+
+def figure_png(fig: Figure, *, dpi: int = 100) -> bytes:
+    """The figure as PNG bytes, every text given to it drawn as plain text (no mathtext).
+
+    Names are data: a title, label, legend entry or annotation is never parsed as mathtext,
+    and neither is a tick label set as fixed text (categorical ticks such as case names).
+    Tick labels that matplotlib's own formatters make (``10^-5`` on a log axis) keep their
+    mathtext.
     """
+    ticks = _tick_labels(fig)
     for text in fig.findobj(Text):
-        text.set_parse_math(False)
+        if id(text) not in ticks:
+            text.set_parse_math(False)
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            # tick labels given as text (set_ticklabels makes a fixed or function formatter)
+            major, minor = axis.get_major_formatter(), axis.get_minor_formatter()
+            if isinstance(major, FixedFormatter | FuncFormatter):
+                axis.set_major_formatter(FuncFormatter(lambda x, pos, f=major: _plain(f(x, pos))))
+            if isinstance(minor, FixedFormatter | FuncFormatter):
+                axis.set_minor_formatter(FuncFormatter(lambda x, pos, f=minor: _plain(f(x, pos))))
     buf = io.BytesIO()
-    with matplotlib.rc_context({"text.parse_math": False, "text.usetex": False}):
-        fig.savefig(buf, format="png", dpi=dpi)
+    fig.savefig(buf, format="png", dpi=dpi)
     return buf.getvalue()
 
 
