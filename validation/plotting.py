@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import io
 import math
+import re
 from collections.abc import Sequence
 
 import numpy as np
@@ -76,6 +77,9 @@ def log_scales(ax, *, x: bool = False, y: bool = True, base_x: float = 10) -> No
         ax.set_yscale("log")
 
 
+_CONTROL = re.compile(r"[\x00-\x09\x0b-\x1f\x7f-\x9f]")
+
+
 def _plain(text: str) -> str:
     """``text`` with every ``$`` escaped, so that matplotlib never reads it as mathtext."""
     return text.replace("$", r"\$")
@@ -102,6 +106,8 @@ def figure_png(fig: Figure, *, dpi: int = 100) -> bytes:
     for text in fig.findobj(Text):
         if id(text) not in ticks:
             text.set_parse_math(False)
+            # control characters of a name (escape sequences) have no glyph
+            text.set_text(_CONTROL.sub("?", str(text.get_text())))
     for ax in fig.axes:
         for axis in (ax.xaxis, ax.yaxis):
             # tick labels given as text (set_ticklabels makes a fixed or function formatter)
