@@ -14,6 +14,7 @@ import csv
 import json
 import math
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
@@ -159,6 +160,106 @@ def _figure_postures(arm: Manipulator, axes: list[np.ndarray], f: np.ndarray, pa
     path.write_bytes(plotting.figure_png(fig, dpi=110))
 
 
+@dataclass(frozen=True)
+class SweepOutput:
+    """What one sweep computed, ready to write.
+
+    Attributes
+    ----------
+    columns : list of str
+    rows : ndarray, shape (points, columns)
+    meta : dict
+        The JSON document's other keys.
+    prefix : Path
+        Where ``.csv`` and ``.json`` go.
+    draw : callable
+        ``draw(path)`` writes the figure.
+    """
+
+    columns: list[str]
+    rows: np.ndarray
+    meta: dict
+    prefix: Path
+    draw: Callable[[Path], None]
+
+
+def stiffness_sweep(
+    arm: Manipulator,
+    *,
+    joint: str,
+    stiffness: str,
+    posture: str | None,
+    theory: str,
+    modes: int,
+    out: str | None,
+    stem: str,
+) -> SweepOutput:
+    """``--joint I --stiffness LO:HI:N``: :func:`analytic.sweep_stiffness` on a log grid."""
+    import analytic
+
+    joints = _joints(joint, arm)
+    r = parse_range(stiffness, "--stiffness", positive=True, what="stiffnesses in N m/rad")
+    if posture is not None:
+        arm = arm.with_angles(_posture(posture, arm))
+    k = np.logspace(math.log10(r.low), math.log10(r.high), r.count)
+    f = analytic.sweep_stiffness(arm, k, joints=joints, theory=theory, modes=modes)
+    return SweepOutput(
+        columns=["k_T N m/rad", *(f"mode {m + 1} Hz" for m in range(modes))],
+        rows=np.column_stack([k, f]),
+        meta={
+            "schema": "flexmodes.sweep/1",
+            "case": arm.name,
+            "kind": "stiffness",
+            "joints": list(joints),
+            "angles_deg": list(arm.angles_deg),
+            "theory": theory,
+        },
+        prefix=Path(out or f"{stem}_joint{'_'.join(map(str, joints))}"),
+        draw=lambda path: _figure_stiffness(arm, k, f, joints, path),
+    )
+
+
+def posture_sweep(
+    arm: Manipulator, *, angles: str, theory: str, modes: int, out: str | None, stem: str
+) -> SweepOutput:
+    """``--angles LO:HI:N[,...]``: :func:`analytic.sweep` on a grid of postures."""
+    import analytic
+
+    specs = angles.split(",")
+    want = arm.n_links - 1
+    if want == 0 or len(specs) != want:
+        allowed = (
+            f"{want} range{'s' if want != 1 else ''} LO:HI:N, comma-separated, one per angle "
+            "theta_2 ... theta_n"
+            if want
+            else "nothing: a one-link arm has no angle"
+        )
+        raise CaseError("<command line>", "--angles", repr(angles), allowed)
+    ranges = [parse_range(s, "--angles", positive=False, what="angles in degrees") for s in specs]
+    if math.prod(r.count for r in ranges) > MAX_POINTS:
+        raise CaseError(
+            "<command line>", "--angles", repr(angles), f"at most {MAX_POINTS} postures in all"
+        )
+    axes = [np.linspace(r.low, r.high, r.count) for r in ranges]
+    grid = np.stack([g.reshape(-1) for g in np.meshgrid(*axes, indexing="ij")], axis=-1)
+    f = analytic.sweep(arm, grid, theory=theory, modes=modes)
+    return SweepOutput(
+        columns=[
+            *(f"theta_{i + 2} deg" for i in range(want)),
+            *(f"mode {m + 1} Hz" for m in range(modes)),
+        ],
+        rows=np.column_stack([grid, f]),
+        meta={
+            "schema": "flexmodes.sweep/1",
+            "case": arm.name,
+            "kind": "postures",
+            "theory": theory,
+        },
+        prefix=Path(out or f"{stem}_postures"),
+        draw=lambda path: _figure_postures(arm, axes, f, path),
+    )
+
+
 def sweep_command(
     *,
     case: str,
@@ -179,8 +280,6 @@ def sweep_command(
     flexmodes.errors.CaseError
         For a bad case file, range, joint, posture or option combination.
     """
-    import analytic
-
     stream = stream or sys.stderr
     arm = load_case(case)
     if isinstance(modes, bool) or modes < 1:
@@ -198,66 +297,26 @@ def sweep_command(
         if joint is None or stiffness is None:
             missing = "--joint" if joint is None else "--stiffness"
             raise CaseError("<command line>", missing, "nothing", "it too, for a stiffness sweep")
-        joints = _joints(joint, arm)
-        r = parse_range(stiffness, "--stiffness", positive=True, what="stiffnesses in N m/rad")
-        if posture is not None:
-            arm = arm.with_angles(_posture(posture, arm))
-        k = np.logspace(math.log10(r.low), math.log10(r.high), r.count)
-        f = analytic.sweep_stiffness(arm, k, joints=joints, theory=theory, modes=modes)
-        rows = np.column_stack([k, f])
-        columns = ["k_T N m/rad", *(f"mode {m + 1} Hz" for m in range(modes))]
-        meta = {
-            "schema": "flexmodes.sweep/1",
-            "case": arm.name,
-            "kind": "stiffness",
-            "joints": list(joints),
-            "angles_deg": list(arm.angles_deg),
-            "theory": theory,
-        }
-        prefix = Path(out or f"{stem}_joint{'_'.join(map(str, joints))}")
-        written = _write(prefix, columns, rows, meta)
-        if figure:
-            _figure_stiffness(arm, k, f, joints, Path(figure))
+        result = stiffness_sweep(
+            arm,
+            joint=joint,
+            stiffness=stiffness,
+            posture=posture,
+            theory=theory,
+            modes=modes,
+            out=out,
+            stem=stem,
+        )
     else:
         if posture is not None:
             raise CaseError("<command line>", "--posture", repr(posture), "nothing with --angles")
-        specs = angles.split(",")
-        want = arm.n_links - 1
-        if want == 0 or len(specs) != want:
-            raise CaseError(
-                "<command line>",
-                "--angles",
-                repr(angles),
-                f"{want} range{'s' if want != 1 else ''} LO:HI:N, comma-separated, one per "
-                "angle theta_2 ... theta_n"
-                if want
-                else "nothing: a one-link arm has no angle",
-            )
-        ranges = [
-            parse_range(s, "--angles", positive=False, what="angles in degrees") for s in specs
-        ]
-        axes = [np.linspace(r.low, r.high, r.count) for r in ranges]
-        if math.prod(r.count for r in ranges) > MAX_POINTS:
-            raise CaseError(
-                "<command line>", "--angles", repr(angles), f"at most {MAX_POINTS} postures in all"
-            )
-        grid = np.stack([g.reshape(-1) for g in np.meshgrid(*axes, indexing="ij")], axis=-1)
-        f = analytic.sweep(arm, grid, theory=theory, modes=modes)
-        rows = np.column_stack([grid, f])
-        columns = [
-            *(f"theta_{i + 2} deg" for i in range(want)),
-            *(f"mode {m + 1} Hz" for m in range(modes)),
-        ]
-        meta = {
-            "schema": "flexmodes.sweep/1",
-            "case": arm.name,
-            "kind": "postures",
-            "theory": theory,
-        }
-        prefix = Path(out or f"{stem}_postures")
-        written = _write(prefix, columns, rows, meta)
-        if figure:
-            _figure_postures(arm, axes, f, Path(figure))
-    names = ", ".join(str(p) for p in written + ([Path(figure)] if figure else []))
-    print(f"flexmodes: {len(rows)} points written to {names}", file=stream)
+        result = posture_sweep(arm, angles=angles, theory=theory, modes=modes, out=out, stem=stem)
+    written = _write(result.prefix, result.columns, result.rows, result.meta)
+    if figure:
+        result.draw(Path(figure))
+        written.append(Path(figure))
+    print(
+        f"flexmodes: {len(result.rows)} points written to {', '.join(map(str, written))}",
+        file=stream,
+    )
     return 0
