@@ -25,7 +25,7 @@ from matplotlib.ticker import FixedFormatter, FuncFormatter
 
 from flexmodes.model import Manipulator
 from flexmodes.results import ModalResult
-from validation.compare import mac_matrix
+from validation.compare import WEAK_MAC, mac_matrix
 
 #: One colour per mode (up to 10) and per thickening factor; tab10 is colour-blind tolerant
 #: enough and keeps neighbours distinct.
@@ -301,7 +301,8 @@ def plot_mode_shapes(
     if compare is not None:
         pairing = pair_modes(compare, result)
         for ia, ib, mac in zip(pairing.index_a, pairing.index_b, pairing.mac, strict=True):
-            partner[int(ib)] = (int(ia), float(mac))
+            if mac >= WEAK_MAC:  # a weaker match is no partner: its true one lies beyond
+                partner[int(ib)] = (int(ia), float(mac))
     lo = result.points.min(axis=0) - 1.3 * amp
     hi = result.points.max(axis=0) + 1.3 * amp
     span = hi - lo
@@ -326,7 +327,8 @@ def plot_mode_shapes(
             f_j = compare.frequencies_hz[j]
             title += f"\n{compare.theory} mode {j + 1}: {f_j:.5g} Hz, MAC {mac:.3f}"
         elif compare is not None:
-            title += f"\nno {compare.theory} partner among its first {compare.n_modes}"
+            n = compare.n_modes
+            title += f"\nno {compare.theory} partner (MAC >= {WEAK_MAC:g}) in its first {n}"
         ax.set_title(title, fontsize=8)
         ax.set_aspect("equal", adjustable="box")
         ax.set_xlim(lo[0], hi[0])
