@@ -127,7 +127,14 @@ def arm_document(
     return doc
 
 
-def _parse_posture(text: str, arm: Manipulator) -> list[float]:
+def parse_posture(text: str, arm: Manipulator, option: str = "--angles") -> list[float]:
+    """A posture of the command line: theta_2 ... theta_n of ``arm``, comma-separated degrees.
+
+    Raises
+    ------
+    flexmodes.errors.CaseError
+        Naming ``option``, what was found and what is allowed.
+    """
     want = arm.n_links - 1
     try:
         values = [float(p) for p in text.split(",") if p.strip()]
@@ -137,7 +144,7 @@ def _parse_posture(text: str, arm: Manipulator) -> list[float]:
         angles = "theta_2" if want == 1 else f"theta_2 ... theta_{want + 1}"
         raise CaseError(
             "<command line>",
-            "--angles",
+            option,
             repr(text),
             f"{want} finite angle{'s' if want != 1 else ''} in degrees ({angles}), "
             "comma-separated, e.g. " + ",".join(["45"] * want),
@@ -168,7 +175,7 @@ def arm_suite(
         raise CaseError("<command line>", "--modes", repr(modes), "an integer >= 1")
     if arm.n_links == 1 and angles:
         raise CaseError("<command line>", "--angles", repr(angles[0]), "nothing: one link")
-    postures = [_parse_posture(a, arm) for a in angles or ()]
+    postures = [parse_posture(a, arm) for a in angles or ()]
     doc = arm_document(
         str(path.resolve()),
         arm=arm,

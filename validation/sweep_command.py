@@ -24,6 +24,7 @@ import numpy as np
 from flexmodes.cases import load_case
 from flexmodes.errors import CaseError
 from flexmodes.model import Manipulator
+from validation.command import parse_posture
 
 #: Most points a sweep may have (a stiffness range, or every posture of a grid together).
 MAX_POINTS = 100_000
@@ -83,22 +84,6 @@ def _joints(text: str, arm: Manipulator) -> tuple[int, ...]:
     ):
         raise CaseError("<command line>", "--joint", repr(text), allowed)
     return joints
-
-
-def _posture(text: str, arm: Manipulator) -> list[float]:
-    want = arm.n_links - 1
-    try:
-        values = [float(p) for p in text.split(",") if p.strip()]
-    except ValueError:
-        values = []
-    if len(values) != want or not all(math.isfinite(v) for v in values):
-        raise CaseError(
-            "<command line>",
-            "--posture",
-            repr(text),
-            f"{want} finite angle{'s' if want != 1 else ''} in degrees, comma-separated",
-        )
-    return values
 
 
 def _write(prefix: Path, columns: list[str], rows: np.ndarray, meta: dict) -> list[Path]:
@@ -200,7 +185,7 @@ def stiffness_sweep(
     joints = _joints(joint, arm)
     r = parse_range(stiffness, "--stiffness", positive=True, what="stiffnesses in N m/rad")
     if posture is not None:
-        arm = arm.with_angles(_posture(posture, arm))
+        arm = arm.with_angles(parse_posture(posture, arm, "--posture"))
     k = np.logspace(math.log10(r.low), math.log10(r.high), r.count)
     f = analytic.sweep_stiffness(arm, k, joints=joints, theory=theory, modes=modes)
     return SweepOutput(

@@ -285,6 +285,13 @@ def make_variant(base: Manipulator, thickening: float, angles_deg: Sequence[floa
     )
 
 
+def slenderness(variants: Sequence[Variant], per_thickening: int) -> np.ndarray:
+    """(L1 / h, LT / h) of each thickening, shape (n_thickenings, 2), from variants listed
+    thickening-major with ``per_thickening`` postures each."""
+    first = variants[::per_thickening]
+    return np.array([[v.slenderness_first, v.slenderness_total] for v in first])
+
+
 def file_key(text: str) -> str:
     """``text`` as a safe file stem and HTML anchor (letters, digits, ``_ . -``)."""
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_") or "x"

@@ -35,6 +35,7 @@ from validation.studies.base import (
     frequencies,
     make_variant,
     postures_text,
+    slenderness,
 )
 from validation.tables import Table, cell
 
@@ -238,12 +239,7 @@ def joint_stiffness_sweep(spec: SweepSpec, *, run: Runner | None = None) -> Swee
     k_drop = np.where(
         status == 0, 10.0**x, np.where(status == -1, -np.inf, np.where(status == 1, np.inf, np.nan))
     )
-    slender = np.array(
-        [
-            [variants[it * np_].slenderness_first, variants[it * np_].slenderness_total]
-            for it in range(nt)
-        ]
-    )
+    slender = slenderness(variants, np_)
     return SweepData(
         spec=spec,
         k=k,

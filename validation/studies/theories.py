@@ -25,6 +25,7 @@ from validation.studies.base import (
     frequencies,
     make_variant,
     postures_text,
+    slenderness,
 )
 from validation.tables import Table, cell
 
@@ -112,12 +113,7 @@ def theories_compared(spec: TheoriesSpec, *, run: Runner | None = None) -> Theor
     outcomes = run(tasks)
     f = np.array([frequencies(o, spec.modes) for o in outcomes]).reshape(nt, np_, nth, spec.modes)
     delta = delta_percent(f, f[:, :, :1, :])
-    slender = np.array(
-        [
-            [variants[it * np_].slenderness_first, variants[it * np_].slenderness_total]
-            for it in range(nt)
-        ]
-    )
+    slender = slenderness(variants, np_)
     return TheoriesData(
         spec=spec,
         frequencies_hz=f,
