@@ -16,12 +16,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
-from flexmodes.cases import load_case
+from flexmodes.cases import read_case
 from flexmodes.errors import CaseError
 from flexmodes.model import THEORIES, Manipulator
+from flexmodes.text import printable
 from validation.folder import report_folder
 from validation.report import build_report, file_count, write_into
-from validation.runner import Progress, pool_runner, terminal_text
+from validation.runner import Progress, pool_runner
 from validation.suite import Suite, load_suite, parse_suite, run_suite
 
 DEFAULT_SUITE = "default"
@@ -168,7 +169,7 @@ def arm_suite(
         For a refused case file or option.
     """
     path = Path(case)
-    arm = load_case(path)
+    arm = read_case(path).manipulator  # its warnings come with the suite (the reader's)
     if theory not in THEORIES:
         raise CaseError("<command line>", "--theory", repr(theory), "one of " + ", ".join(THEORIES))
     if modes is not None and (isinstance(modes, bool) or modes < 1):
@@ -249,6 +250,8 @@ def report_command(
             case, angles=angles, modes=modes, theory=theory or "timoshenko", quick=quick
         )
         out = out or Path("reports") / Path(case).stem
+    for warning in spec.warnings:
+        print(printable(f"flexmodes: warning: {warning}"), file=stream)
     jobs = jobs or default_jobs()
     start = time.perf_counter()
     with report_folder(out) as target:
@@ -270,11 +273,11 @@ def report_command(
     for c in report.checks:
         if not c.passed:
             print(
-                terminal_text(f"flexmodes: FAIL {c.study}: {c.name} (worst {c.worst_case})"),
+                printable(f"flexmodes: FAIL {c.study}: {c.name} (worst {c.worst_case})"),
                 file=stream,
             )
     print(
-        terminal_text(
+        printable(
             f"flexmodes: report {spec.name!r} written in {time.perf_counter() - start:.1f} s: "
             f"{passed} of {len(report.checks)} cross-checks pass"
         ),

@@ -140,6 +140,8 @@ class Report:
         Every failed solve (may have no rows).
     provenance : Mapping
         Versions, git commit, date, run times, machine.
+    warnings : tuple of str
+        Plausibility warnings of the inputs (shown under the verdict).
     """
 
     title: str
@@ -150,6 +152,7 @@ class Report:
     sections: tuple[Section, ...]
     failures: Table
     provenance: Mapping[str, Any] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
 
     @property
     def passed(self) -> bool:
@@ -328,6 +331,7 @@ def build_report(
         sections=sections,
         failures=tables.failures_table(data.failures()),
         provenance=provenance(data, jobs=jobs),
+        warnings=data.suite.warnings,
     )
 
 

@@ -19,10 +19,10 @@ import ctypes
 import math
 import multiprocessing
 import os
-import re
 import signal
 import sys
 import time
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
@@ -35,6 +35,7 @@ from flexmodes.errors import SolverError
 from flexmodes.model import Manipulator
 from flexmodes.results import ModalResult
 from flexmodes.solvers import solve
+from flexmodes.text import printable
 
 
 @dataclass(frozen=True)
@@ -175,7 +176,11 @@ def run_task(task: Task) -> Outcome:
     """
     start = time.perf_counter()
     try:
-        return task.execute()
+        with warnings.catch_warnings():
+            # a solver's AccuracyWarning is also in its result (Accuracy.warnings), which the
+            # report shows; printed by a worker it would only tear the progress bar apart
+            warnings.simplefilter("ignore")
+            return task.execute()
     except SolverError as exc:
         return Failure(task, "solver", str(exc), time.perf_counter() - start)
     except Exception as exc:
@@ -251,14 +256,6 @@ def single_threaded_blas() -> Iterator[None]:
                 os.environ[n] = v
 
 
-_CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
-
-
-def terminal_text(text: str) -> str:
-    """``text`` without control characters (escape sequences, newlines), for a terminal."""
-    return _CONTROL.sub("?", text)
-
-
 class Progress:
     """Progress bars on standard error: one per stage, each with a fixed total.
 
@@ -289,7 +286,7 @@ class Progress:
 
         self._bar = tqdm(
             total=max(0, int(total)),
-            desc=terminal_text(label),
+            desc=printable(label),
             unit=unit,
             file=self.stream or sys.stderr,
             dynamic_ncols=True,

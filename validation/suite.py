@@ -47,6 +47,9 @@ class Suite:
         Study key -> specification, in registry order.
     titles : Mapping
         Study key -> section title asked for by the file (absent: the study's default).
+    warnings : tuple of str
+        The plausibility warnings of its case files (values outside the range of structural
+        materials and arms, see ``docs/CASE_FORMAT.md``).
     """
 
     name: str
@@ -54,6 +57,7 @@ class Suite:
     source: str
     specs: Mapping[str, Any] = field(default_factory=dict)
     titles: Mapping[str, str] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
 
     def studies(self) -> list[str]:
         """Keys of the declared studies, in registry order."""
@@ -156,7 +160,14 @@ def parse_suite(doc: Mapping[str, Any], *, source: str, folder: Path) -> Suite:
             specs[key], titles[key] = _parse_study(reader, study, doc, ctx)
     if not specs:
         raise reader.fail("", "no study table", "at least one of: " + ", ".join(registry()))
-    return Suite(name, description, source, specs, {k: v for k, v in titles.items() if v})
+    return Suite(
+        name,
+        description,
+        source,
+        specs,
+        {k: v for k, v in titles.items() if v},
+        tuple(dict.fromkeys(reader.warnings)),
+    )
 
 
 def suite_file(name_or_path: str | Path) -> Path:

@@ -323,9 +323,8 @@ def test_ctrl_c_stops_the_pool_cleanly_and_keeps_the_previous_report(previous, t
     r.Progress.step = step
     """
     stopped = _run(tmp_path, out, patch=patch, jobs=2)
-    # 130 once the command line maps Ctrl-C to it; an uncaught KeyboardInterrupt otherwise
-    assert stopped.returncode in (130, 1, -signal.SIGINT)
-    assert "SpawnProcess" not in stopped.stderr  # no worker printed a traceback
+    assert stopped.returncode == 130
+    assert stopped.stderr.strip() == "flexmodes: interrupted"  # one line, no traceback
     assert _no_orphans(stopped.sid) == []
     assert _tree(out) == before
     assert _folders(tmp_path) == ["rep"]

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from flexmodes.cases import load_case
+from flexmodes.cases import read_case
 from flexmodes.errors import CaseError
 from flexmodes.model import Manipulator
 from flexmodes.results import ModalResult
@@ -50,6 +50,8 @@ class StudyReader:
         self.source = source
         self.folder = folder
         self._cases: dict[Path, Manipulator] = {}
+        #: The plausibility warnings of the case files read (each once).
+        self.warnings: list[str] = []
 
     def fail(self, key: str, found: str, allowed: str) -> CaseError:
         """The refusal of ``key``."""
@@ -80,7 +82,9 @@ class StudyReader:
             path = (folder / value).resolve()
             if path.is_file():
                 if path not in self._cases:
-                    self._cases[path] = load_case(path)
+                    loaded = read_case(path)
+                    self._cases[path] = loaded.manipulator
+                    self.warnings.extend(str(w) for w in loaded.warnings)
                 return self._cases[path]
         raise self.fail(key, _shown(value), "a case file beside the study file or a bundled one")
 
