@@ -65,7 +65,7 @@ class ArmProfile:
 #: The full report, and the reduced one of ``--quick`` (fewer modes, meshes, sweep points and
 #: map postures; every section is still there).
 PROFILES = {
-    "full": ArmProfile("full", 10, (2, 4, 8, 16, 32, 64, 128), 4, 4, 37),
+    "full": ArmProfile("full", 10, (2, 4, 8, 16, 32, 64, 128, 256), 4, 4, 37),
     "quick": ArmProfile("quick", 6, (2, 4, 8, 16, 32), 2, 2, 13),
 }
 
