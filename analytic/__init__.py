@@ -79,6 +79,17 @@ def natural_modes(
     """The ``modes`` lowest natural frequencies and member coefficients, without shapes.
 
     See :func:`solve` for the parameters.
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> import analytic
+    >>> found = analytic.natural_modes(arm, theory="euler-bernoulli", modes=2)
+    >>> print(f"{found.omega[1] / found.omega[0]:.4f}")  # (beta_2 / beta_1)^2
+    6.2669
     """
     _check(theory, modes, method, rtol)
     with _one_blas_thread():
@@ -116,6 +127,23 @@ def sweep(
     (:func:`analytic.dynamic_stiffness.sweep_frequencies`); the paper method calls its
     ``natural_modes`` posture by posture. No shapes. Spread a large map over processes by
     splitting ``angles``.
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+
+    Two such links, the elbow at +-30 and 90 degrees; mirror postures have equal frequencies:
+
+    >>> import analytic
+    >>> two = Manipulator(name="two links", links=(link, link), joints=(Joint(), Joint()))
+    >>> f = analytic.sweep(two, [[30.0], [-30.0], [90.0]], modes=2)
+    >>> f.round(4)
+    array([[ 2.1597, 11.6983],
+           [ 2.1597, 11.6983],
+           [ 2.7934,  7.6058]])
     """
     _check(theory, modes, method, rtol)
     a = np.asarray(angles, dtype=float)
@@ -171,6 +199,25 @@ def solve(
         For an unknown theory or method, ``modes`` < 1 or ``rtol`` outside (0, 1e-2].
     flexmodes.errors.SolverError
         When a mode cannot be resolved.
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+
+    The clamped steel strip against the Euler-Bernoulli closed form:
+
+    >>> import math
+    >>> beta_1 = 1.8751040687  # first root of 1 + cos(b) cosh(b) = 0
+    >>> f_1 = beta_1**2 / (2 * math.pi * link.length**2) * math.sqrt(link.EI / link.rhoS)
+    >>> import analytic
+    >>> result = analytic.solve(arm, theory="euler-bernoulli", modes=2)
+    >>> print(f"{result.frequencies_hz[0]:.9f} Hz, closed form {f_1:.9f} Hz")
+    8.381902544 Hz, closed form 8.381902544 Hz
+    >>> result.shapes.shape  # (modes, 21 stations a link, x and y)
+    (2, 21, 2)
     """
     start = time.perf_counter()
     found = natural_modes(manipulator, theory=theory, modes=modes, method=method, rtol=rtol)

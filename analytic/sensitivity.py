@@ -110,6 +110,28 @@ def frequency_sensitivities(
     ------
     ValueError
         For an unknown key, or the stiffness of a rigid joint (it has none to vary).
+
+    Examples
+    --------
+    The derivative of each frequency with respect to the payload of a strip, against a
+    central difference of the exact solver:
+
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> strip = Rectangle(width=0.02, thickness=0.01)
+    >>> def arm(mass):
+    ...     link = Link(length=1.0, material=steel, section=strip, tip_mass=mass)
+    ...     return Manipulator(name="strip", links=(link,), joints=(Joint(),))
+    >>> import analytic
+    >>> from analytic.sensitivity import frequency_sensitivities
+    >>> s = frequency_sensitivities(arm(0.5), modes=2, parameters=["links[0].tip_mass"])
+    >>> s.keys, s.derivatives.shape  # Hz per kg, (modes, parameters)
+    (('links[0].tip_mass',), (2, 1))
+    >>> h = 1e-4
+    >>> fd = (analytic.solve(arm(0.5 + h), modes=2).frequencies_hz
+    ...       - analytic.solve(arm(0.5 - h), modes=2).frequencies_hz) / (2 * h)
+    >>> bool(abs(s.derivatives[:, 0] - fd).max() < 1e-6 * abs(fd).max())
+    True
     """
     params = [parse_key(k, manipulator) for k in parameters]
     for p in params:

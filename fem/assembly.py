@@ -409,6 +409,20 @@ def assemble(
     Returns
     -------
     FemModel
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> import numpy as np
+    >>> from fem import assemble
+    >>> model = assemble(arm, theory="euler-bernoulli", elements=4)
+    >>> model.n_dof, model.stiffness.shape, model.n_rigid
+    (16, (16, 16), 0)
+    >>> bool(abs(model.stiffness - model.stiffness.T).max() == 0)  # K is symmetric
+    True
     """
     check_theory(theory)
     ne = check_elements(elements)

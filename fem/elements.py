@@ -299,6 +299,18 @@ def element_matrices(
     Returns
     -------
     ElementMatrices
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> import numpy as np
+    >>> from fem import element_matrices
+    >>> em = element_matrices(link, np.array([0.25]), theory="euler-bernoulli")
+    >>> em.mass.shape, np.flatnonzero(em.used)  # no bending bubbles without shear
+    ((1, 10, 10), array([0, 1, 2, 3, 4, 5, 6]))
     """
     h = np.atleast_1d(np.asarray(h, float))
     phi = shear_parameter(link, h, theory)

@@ -35,6 +35,20 @@ def local_displacements(
     Returns
     -------
     u, v : ndarray, shape (m, n, P)
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> import numpy as np
+    >>> from fem import assemble, eigen, local_displacements
+    >>> model = assemble(arm, theory="euler-bernoulli", elements=4)
+    >>> modes = eigen(model, modes=1)
+    >>> u, v = local_displacements(model, modes.vectors, np.array([[0.0, 0.5, 1.0]]))
+    >>> print(f"{v[0, 0, 1] / v[0, 0, 2]:.4f}")  # mid-span over tip; closed form 0.3395
+    0.3395
     """
     x = np.asarray(x, float)
     m = vectors.shape[1]
@@ -66,6 +80,18 @@ def axial_energy_fraction(model: FemModel, vectors: np.ndarray) -> np.ndarray:
     Returns
     -------
     ndarray, shape (m,), values in [0, 1] or NaN
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> from fem import assemble, axial_energy_fraction, eigen
+    >>> model = assemble(arm, theory="timoshenko", elements=8)
+    >>> share = axial_energy_fraction(model, eigen(model, modes=8).vectors)
+    >>> print(" ".join(f"{s:.2f}" for s in share))  # the strip's first axial mode is its 8th
+    0.00 0.00 0.00 0.00 0.00 0.00 0.00 1.00
     """
     total, axial = (np.diag(e) for e in model.energy_matrices(vectors, parts=("total", "axial")))
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -105,6 +131,23 @@ def solve(
         For an unknown theory, ``elements`` < 1 or ``modes`` outside 1..N.
     SolverError
         When the eigen solve fails.
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> import math
+    >>> beta_1 = 1.8751040687  # first root of 1 + cos(b) cosh(b) = 0
+    >>> f_1 = beta_1**2 / (2 * math.pi * link.length**2) * math.sqrt(link.EI / link.rhoS)
+    >>> import fem
+    >>> for n in (2, 4, 8):  # the error falls as h^4: 16 times a halving
+    ...     f = fem.solve(arm, theory="euler-bernoulli", modes=1, elements=n).frequencies_hz[0]
+    ...     print(f"{n} elements: {f / f_1 - 1:.2e}")
+    2 elements: 4.83e-04
+    4 elements: 3.27e-05
+    8 elements: 2.08e-06
     """
     check_theory(theory)
     check_elements(elements)

@@ -157,6 +157,22 @@ def eigen(
     SolverError
         When ARPACK does not converge, the factorisation fails, or the rigid-body modes are not
         the ones expected (one per pin).
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> import numpy as np
+    >>> from fem import assemble, eigen
+    >>> model = assemble(arm, theory="euler-bernoulli", elements=16)
+    >>> sol = eigen(model, modes=2)
+    >>> print(np.round(np.sqrt(sol.eigenvalues) / (2 * np.pi), 4))  # Hz; exact 8.3819, 52.5285
+    [ 8.3819 52.5288]
+    >>> phi = sol.vectors
+    >>> bool(np.allclose(phi.T @ (model.mass @ phi), np.eye(2)))  # mass-normalised
+    True
     """
     m = check_modes(model, modes)
     if path not in EIGEN_PATHS:

@@ -343,6 +343,14 @@ def read_case(path: str | Path) -> LoadedCase:
     ------
     CaseError
         If the file cannot be read, is not valid TOML, or breaks the format.
+
+    Examples
+    --------
+    >>> from flexmodes import read_case
+    >>> from validation.bundled import case_path
+    >>> loaded = read_case(case_path("cantilever_slender"))
+    >>> loaded.manipulator.name, loaded.warnings
+    ('slender steel cantilever', ())
     """
     source = str(Path(path))
     return _checked(read_toml(path, kind="case file"), source)
@@ -365,12 +373,67 @@ def parse_case(doc: Mapping[str, Any], *, source: str = "<case>") -> Manipulator
     ------
     CaseError
         For any refusal of ``docs/CASE_FORMAT.md``.
+
+    Examples
+    --------
+    >>> import tomllib
+    >>> from flexmodes import parse_case
+    >>> doc = tomllib.loads('''
+    ... name = "pinned strip"
+    ... [[links]]
+    ... length = 0.5
+    ... material = { youngs_modulus = 70e9, poisson_ratio = 0.33, density = 2700.0 }
+    ... section = { shape = "circle", diameter = 0.01 }
+    ... [[joints]]
+    ... stiffness = 0.0
+    ... ''')
+    >>> parse_case(doc, source="my dict").joints[0].stiffness  # 0: a pin
+    0.0
     """
     return _issue(_checked(doc, source))
 
 
 def loads_case(text: str, *, source: str = "<string>") -> Manipulator:
-    """Parse a case from TOML text. See :func:`load_case`."""
+    """Parse a case from TOML text (the format of ``docs/CASE_FORMAT.md``).
+
+    Parameters
+    ----------
+    text : str
+        The case file's text.
+    source : str
+        Name used in error messages.
+
+    Returns
+    -------
+    Manipulator
+
+    Raises
+    ------
+    CaseError
+        For any refusal of ``docs/CASE_FORMAT.md``, naming ``source`` and the key.
+
+    See Also
+    --------
+    load_case : the same from a file.
+
+    Examples
+    --------
+    >>> from flexmodes import loads_case
+    >>> arm = loads_case('''
+    ... name = "steel strip"
+    ... [material]
+    ... youngs_modulus = 210e9
+    ... poisson_ratio = 0.3
+    ... density = 7800.0
+    ... [[links]]
+    ... length = 1.0
+    ... section = { shape = "rectangle", width = 0.02, thickness = 0.01 }
+    ... ''')
+    >>> arm.n_links, arm.joints[0].stiffness  # a joint left out is rigid
+    (1, None)
+    >>> print(f"E I = {arm.links[0].EI:.1f} N m^2, mass {arm.links[0].mass:.3f} kg")
+    E I = 350.0 N m^2, mass 1.560 kg
+    """
     return _issue(_checked(parse_toml(text, source=source, kind="case file"), source))
 
 
@@ -394,5 +457,15 @@ def load_case(path: str | Path) -> Manipulator:
     ------
     CaseError
         If the file cannot be read, is not valid TOML, or breaks the format.
+
+    Examples
+    --------
+    >>> from flexmodes import load_case
+    >>> from validation.bundled import case_path
+    >>> arm = load_case(case_path("two_link_paper"))
+    >>> arm.name, arm.n_links, arm.angles_deg
+    ('two-link arm (paper)', 2, (0.0, 45.0))
+    >>> arm.with_angles([90.0]).angles_deg  # a new posture is a new object
+    (0.0, 90.0)
     """
     return _issue(read_case(path))

@@ -400,6 +400,26 @@ def identify(
     CaseError
         ``--free`` naming the key: unknown, a rigid joint's stiffness, given twice, or one
         the frequencies cannot determine.
+
+    Examples
+    --------
+    The payload of a strip recovered from its first three frequencies (the exact ones, with a
+    stated scatter of 0.1 %):
+
+    >>> import numpy as np
+    >>> import analytic
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> from flexmodes.identify import Measured, identify
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> def arm(mass):
+    ...     link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01),
+    ...                 tip_mass=mass)
+    ...     return Manipulator(name="strip", links=(link,), joints=(Joint(),))
+    >>> f = analytic.solve(arm(0.4), modes=3).frequencies_hz
+    >>> measured = Measured(mode=np.array([1, 2, 3]), frequency_hz=f, std_hz=1e-3 * f)
+    >>> fit = identify(arm(1.0), measured, ["links[0].tip_mass"]).fitted[0]
+    >>> print(f"{fit.key} = {fit.value:.4f} kg, 95 % in [{fit.ci95[0]:.3f}, {fit.ci95[1]:.3f}]")
+    links[0].tip_mass = 0.4000 kg, 95 % in [0.397, 0.403]
     """
     from analytic.sensitivity import frequency_sensitivities
 

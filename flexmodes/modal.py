@@ -364,7 +364,48 @@ def exact_frequency_response(
 ) -> FrequencyResponse:
     """The exact receptances from the dynamic stiffness matrix (no modal truncation).
 
-    See :func:`analytic.frf.frequency_response`.
+    Parameters
+    ----------
+    manipulator : Manipulator
+    theory : {"timoshenko", "euler-bernoulli", "inextensible"}
+    inputs, outputs : sequence of channels
+        Of :mod:`flexmodes.channels` (forces, torques, base rotation; displacements,
+        accelerations, joint angles, strains).
+    omega : array_like, shape (f,)
+        Circular frequencies, rad/s.
+    loss_factor : float or sequence of float
+        Structural loss factor eta of every link, or one per link: complex moduli
+        E (1 + i eta), G (1 + i eta).
+
+    Returns
+    -------
+    FrequencyResponse
+        ``H`` of shape (f, outputs, inputs), complex, in the channels' units.
+
+    See Also
+    --------
+    analytic.frf.frequency_response : the computation.
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+
+    The static tip compliance of a cantilever is L^3 / (3 E I):
+
+    >>> from flexmodes.channels import PointForce, PointMotion
+    >>> from flexmodes.modal import exact_frequency_response
+    >>> tip = 2  # the point O_2: the free end of the one link
+    >>> frf = exact_frequency_response(
+    ...     arm, theory="euler-bernoulli", inputs=[PointForce(tip, "y")],
+    ...     outputs=[PointMotion(tip, "y")], omega=[1e-3],
+    ... )
+    >>> frf.H.shape  # (frequencies, outputs, inputs), complex, m/N here
+    (1, 1, 1)
+    >>> print(f"{frf.H[0, 0, 0].real * 3 * link.EI / link.length**3:.6f}")
+    1.000000
     """
     import analytic.frf
 
@@ -503,7 +544,37 @@ def modal_data(
 ) -> ModalData:
     """Complete mass-normalised modes of ``manipulator`` from ``solver``.
 
-    ``elements`` (fem, exudyn) as in :func:`flexmodes.solvers.solve`.
+    Parameters
+    ----------
+    manipulator : Manipulator
+    solver : {"analytic", "fem", "exudyn"}
+    theory : {"timoshenko", "euler-bernoulli", "inextensible"}
+    modes : int
+        The lowest ``modes`` modes, >= 1.
+    elements : int, optional
+        Elements per link (fem, exudyn) as in :func:`flexmodes.solvers.solve`.
+
+    Returns
+    -------
+    ModalData
+        Shapes, rotations, internal forces, modal masses and participation (see the class).
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+
+    Every mode of an Euler-Bernoulli cantilever scaled to a unit tip deflection has the modal
+    mass m / 4 (m the beam's mass):
+
+    >>> from flexmodes.modal import modal_data
+    >>> md = modal_data(arm, solver="analytic", theory="euler-bernoulli", modes=3)
+    >>> md.modal_mass / (link.mass / 4)
+    array([1., 1., 1.])
+    >>> md.bending_moment.shape  # (modes, links, stations), N m for mass-normalised shapes
+    (3, 1, 21)
     """
     check_theory(theory)
     mod = _solver_module(solver)
@@ -539,6 +610,22 @@ def modal_model(
         Add the quasi-static response of the modes left out (:data:`RESIDUAL_FRACTION`).
     elements : int, optional
         fem and exudyn mesh.
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> import numpy as np
+    >>> from flexmodes.channels import PointForce, PointMotion
+    >>> from flexmodes.modal import modal_model
+    >>> force, tip = [PointForce(2, "y")], [PointMotion(2, "y")]
+    >>> model = modal_model(arm, modes=3, inputs=force, outputs=tip, damping=0.01)
+    >>> print(np.round(model.omega / (2 * np.pi), 3))  # Hz (Timoshenko, the default theory)
+    [  8.381  52.5   146.889]
+    >>> model.frequency_response([0.0]).H.shape
+    (1, 1, 1)
     """
     check_theory(theory)
     inputs, outputs = tuple(inputs), tuple(outputs)

@@ -565,6 +565,26 @@ class Joint:
 class Manipulator:
     """A planar serial chain: links[i] is link i+1, joints[i] is joint i+1 (joints[0] the
     shoulder, tying link 1 to the ground).
+
+    Examples
+    --------
+    Two steel links, an elastic elbow at 45 degrees, a motor at the elbow and a payload:
+
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> strip = Rectangle(width=0.02, thickness=0.01)
+    >>> arm = Manipulator(
+    ...     name="two links",
+    ...     links=(
+    ...         Link(length=0.5, material=steel, section=strip, tip_mass=0.3, tip_inertia=1e-4),
+    ...         Link(length=0.4, material=steel, section=strip, tip_mass=0.1),
+    ...     ),
+    ...     joints=(Joint(), Joint(angle_deg=45.0, stiffness=500.0)),
+    ... )
+    >>> arm.n_links, arm.angles_deg
+    (2, (0.0, 45.0))
+    >>> arm.with_joint_stiffness(2, None).joints[1].stiffness is None  # now rigid
+    True
     """
 
     name: str
@@ -707,7 +727,33 @@ class Stations:
 
 
 def stations(manipulator: Manipulator, per_link: int = STATIONS_PER_LINK) -> Stations:
-    """Stations of ``manipulator``: ``per_link`` equally spaced points on each link."""
+    """Stations of ``manipulator``: ``per_link`` equally spaced points on each link.
+
+    Parameters
+    ----------
+    manipulator : Manipulator
+    per_link : int
+        Stations a link, both ends included (default :data:`STATIONS_PER_LINK`).
+
+    Returns
+    -------
+    Stations
+        ``x`` (n, per_link) local abscissae, m; ``points`` (n per_link, 2) global positions, m;
+        ``link`` the 1-based link of each point; ``absolute_angles`` of the links, rad.
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> from flexmodes import stations
+    >>> st = stations(arm, per_link=5)
+    >>> st.x
+    array([[0.  , 0.25, 0.5 , 0.75, 1.  ]])
+    >>> st.points.shape, st.link
+    ((5, 2), array([1, 1, 1, 1, 1]))
+    """
     lengths = np.array([link.length for link in manipulator.links])
     xi = np.linspace(0.0, 1.0, per_link)
     x = lengths[:, None] * xi[None, :]

@@ -354,6 +354,29 @@ def make_result(
     axial_energy_fraction : ndarray, shape (m,), optional
     details : Mapping, optional
     accuracy : Accuracy, optional
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+
+    A result built by hand: the first Euler-Bernoulli mode shape of the strip, sampled at the
+    stations (what a solver does with its own shapes):
+
+    >>> import numpy as np
+    >>> from flexmodes import make_result, stations
+    >>> x = stations(arm).x / link.length  # (1, 21)
+    >>> b = 1.8751040687
+    >>> s = (np.cosh(b) + np.cos(b)) / (np.sinh(b) + np.sin(b))
+    >>> v = np.cosh(b * x) - np.cos(b * x) - s * (np.sinh(b * x) - np.sin(b * x))
+    >>> result = make_result(
+    ...     arm, solver="analytic", theory="euler-bernoulli", frequencies_hz=[8.3819],
+    ...     u_local=np.zeros((1, 1, 21)), v_local=v[None], elapsed_s=0.0,
+    ... )
+    >>> result.shapes.shape, float(np.abs(result.shapes).max())  # normalised: largest 1
+    ((1, 21, 2), 1.0)
     """
     st = stations(manipulator)
     shapes = st.to_global(np.asarray(u_local, float), np.asarray(v_local, float))

@@ -102,6 +102,25 @@ def solve(
         When the solver cannot deliver, including a model it cannot factor (numpy's
         ``LinAlgError``, an overflow, or a ``ValueError`` raised inside the solver that is
         not an :class:`OptionError`).
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> import math
+    >>> beta_1 = 1.8751040687  # first root of 1 + cos(b) cosh(b) = 0
+    >>> f_1 = beta_1**2 / (2 * math.pi * link.length**2) * math.sqrt(link.EI / link.rhoS)
+    >>> from flexmodes.solvers import solve
+    >>> for name in ("analytic", "fem", "exudyn"):
+    ...     f = solve(arm, solver=name, theory="euler-bernoulli", modes=1).frequencies_hz[0]
+    ...     print(f"{name:8s} {f:.6f} Hz")
+    analytic 8.381903 Hz
+    fem      8.381903 Hz
+    exudyn   8.381913 Hz
+    >>> print(f"closed form {f_1:.6f} Hz")
+    closed form 8.381903 Hz
     """
     check_options(solver=solver, theory=theory, modes=modes, elements=elements, method=method)
     budget = default_budget() if memory_budget is None else check_memory_budget(memory_budget)

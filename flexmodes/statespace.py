@@ -107,7 +107,28 @@ class StateSpace:
 
 
 def state_space(model: ModalModel) -> StateSpace:
-    """The (A, B, C, D) model of a :class:`~flexmodes.modal.ModalModel` (see the module)."""
+    """The (A, B, C, D) model of a :class:`~flexmodes.modal.ModalModel` (see the module).
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> import numpy as np
+    >>> from flexmodes.channels import PointForce, PointMotion
+    >>> from flexmodes.modal import modal_model
+    >>> from flexmodes.statespace import state_space
+    >>> model = modal_model(
+    ...     arm, modes=2, inputs=[PointForce(2, "y")], outputs=[PointMotion(2, "y")], damping=0.02
+    ... )
+    >>> ss = state_space(model)
+    >>> ss.A.shape, ss.B.shape, ss.C.shape, ss.D.shape
+    ((4, 4), (4, 1), (1, 4), (1, 1))
+    >>> poles = np.linalg.eigvals(ss.A)
+    >>> print(np.round(np.sort(np.abs(poles))[::2] / (2 * np.pi), 3))  # |pole| = omega_j
+    [ 8.381 52.5  ]
+    """
     n = model.n_modes
     w, z = model.omega, model.damping
     a = np.zeros((2 * n, 2 * n))

@@ -80,6 +80,16 @@ def mac_vectors(phi_a: np.ndarray, phi_b: np.ndarray) -> np.ndarray:
     -------
     ndarray, shape (m_a, m_b)
         Values in [0, 1]; a zero vector has MAC 0 with everything.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from validation.compare import mac_vectors
+    >>> a = np.array([[1.0, 0.0], [1.0, 1.0]])
+    >>> b = np.array([[-2.0, 0.0], [0.0, 1.0]])  # scale and sign do not count
+    >>> mac_vectors(a, b)
+    array([[1. , 0. ],
+           [0.5, 0.5]])
     """
     phi_a = np.asarray(phi_a, dtype=float)
     phi_b = np.asarray(phi_b, dtype=float)
@@ -359,6 +369,22 @@ def pair_modes(
     Returns
     -------
     ModePairing
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> import analytic, fem
+    >>> from validation.compare import pair_modes
+    >>> pairs = pair_modes(fem.solve(arm, modes=4, elements=8), analytic.solve(arm, modes=4))
+    >>> pairs.index_a, pairs.index_b
+    (array([0, 1, 2, 3]), array([0, 1, 2, 3]))
+    >>> print(" ".join(f"{d:.4f} %" for d in pairs.delta_percent))  # 100 (f_fem - f) / f
+    0.0002 % 0.0080 % 0.0607 % 0.2231 %
+    >>> bool(pairs.mac.min() > 0.9999)
+    True
     """
     _check_same_stations(a, b)
     return pair_vectors(
