@@ -68,3 +68,4 @@ html_theme = "furo"
 html_title = f"flexmodes {release}"
 html_static_path: list[str] = []
 html_show_sourcelink = False
+html_copy_source = False  # the sources are in the repository
