@@ -300,8 +300,8 @@ def open_client(*, scheduler: str | None = None, workers: int | None = None) -> 
         cluster's own.
     workers : int, optional
         Worker processes of the LocalCluster (>= 1; default: the cores this process may use),
-        each with one thread, on the loopback interface, its HTTP endpoint on a free loopback port. Not with
-        ``scheduler``.
+        each with one thread, on the loopback interface (the scheduler's HTTP endpoint on a
+        free port). Not with ``scheduler``.
 
     Yields
     ------
