@@ -182,9 +182,12 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
 def _add_sweep(sub: argparse._SubParsersAction) -> None:
     w = sub.add_parser(
         "sweep",
-        help="exact frequencies over a joint-stiffness range or a posture grid, to CSV and JSON",
-        description="Either --joint I --stiffness LO:HI:N (N log-spaced k_T from LO to HI "
-        "N m/rad) or --angles LO:HI:N[,LO:HI:N...] (a grid of theta_2 ... theta_n in degrees).",
+        help="exact frequencies over a joint-stiffness range, a posture grid, a payload range "
+        "or their product, to CSV and JSON; on a dask cluster with --workers or --scheduler",
+        description="--joint I --stiffness LO:HI:N (N log-spaced k_T from LO to HI N m/rad), "
+        "--angles LO:HI:N[,LO:HI:N...] (a grid of theta_2 ... theta_n in degrees), --payload "
+        "LO:HI:N (the mass at the tip of the last link, kg), or several of them: their product "
+        "grid, also written as PREFIX.npz. See README, 'Distributed sweeps'.",
     )
     w.set_defaults(handler=_sweep)
     w.add_argument("case", help="a TOML case file (docs/CASE_FORMAT.md)")
@@ -192,12 +195,62 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:
     w.add_argument("--stiffness", default=None, metavar="LO:HI:N", help="k_T range, N m/rad")
     w.add_argument("--angles", default=None, metavar="LO:HI:N[,...]", help="posture grid, deg")
     w.add_argument(
-        "--posture", default=None, metavar="DEG[,DEG...]", help="posture of a stiffness sweep"
+        "--posture",
+        default=None,
+        metavar="DEG[,DEG...]",
+        help="posture of a stiffness or payload sweep",
     )
     w.add_argument("--theory", choices=THEORIES, default="timoshenko")
     w.add_argument("--modes", type=int, default=6, metavar="N", help="modes (default 6)")
     w.add_argument("--out", default=None, metavar="PREFIX", help="writes PREFIX.csv, PREFIX.json")
     w.add_argument("--figure", default=None, metavar="FILE.png", help="also draw a figure")
+    _add_sweep_distribution(w)
+
+
+def _add_sweep_distribution(w: argparse.ArgumentParser) -> None:
+    """The payload axis of a grid, and where the grid runs (dask.distributed)."""
+    w.add_argument(
+        "--payload",
+        default=None,
+        metavar="LO:HI:N",
+        help="payload range, kg: N linearly spaced masses at the tip of the last link (its "
+        "rotary inertia as in the case file)",
+    )
+    d = w.add_argument_group(
+        "distributed execution (needs the extra flexmodes[distributed])",
+        "The grid is cut into chunks computed by dask workers and gathered in grid order; a "
+        "failed chunk is submitted again, and one that fails every attempt leaves NaN in the "
+        'files written, marked "complete": false, with exit status 1.',
+    )
+    d.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="run on a local dask cluster of N worker processes (one thread each)",
+    )
+    d.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="tcp://HOST:PORT",
+        help="run on the workers of the running dask scheduler at this address",
+    )
+    d.add_argument(
+        "--chunk-size",
+        type=int,
+        default=None,
+        metavar="POINTS",
+        help="points a chunk, rounded to whole batches of 64 postures (default: about 4 chunks "
+        "a worker, at most 1024 points)",
+    )
+    d.add_argument(
+        "--retries",
+        type=int,
+        default=None,
+        metavar="N",
+        help="attempts after the first of a failed chunk (default 2)",
+    )
+    d.add_argument("--no-progress", action="store_true", help="no progress bar on standard error")
 
 
 def _add_cases(sub: argparse._SubParsersAction) -> None:
@@ -372,7 +425,7 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from validation.sweep_command import sweep_command
+    from validation.sweep_command import Execution, sweep_command
 
     return sweep_command(
         case=args.case,
@@ -380,10 +433,18 @@ def _sweep(args: argparse.Namespace) -> int:
         stiffness=args.stiffness,
         angles=args.angles,
         posture=args.posture,
+        payload=args.payload,
         theory=args.theory,
         modes=args.modes,
         out=args.out,
         figure=args.figure,
+        execution=Execution(
+            scheduler=args.scheduler,
+            workers=args.workers,
+            chunk_size=args.chunk_size,
+            retries=args.retries,
+            progress=not args.no_progress,
+        ),
     )
 
 

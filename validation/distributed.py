@@ -88,8 +88,8 @@ class GridResult:
     frequencies_hz : ndarray, shape (grid.points, grid.modes)
         Hz, point by point in C order; NaN at the points of :attr:`failures`.
     chunk_size : int
-        Points a chunk asked for (each chunk is a whole number of batches of
-        :func:`analytic.sweep`, :func:`validation.grid.chunks`).
+        Points of the largest chunk (a chunk is a whole number of the batches of
+        :func:`analytic.sweep`: :func:`validation.grid.chunks`).
     chunks : int
         Number of chunks.
     workers : int
@@ -249,7 +249,7 @@ def run_grid(
     return GridResult(
         grid=grid,
         frequencies_hz=out,
-        chunk_size=size,
+        chunk_size=max(c.size for c in todo),
         chunks=len(todo),
         workers=workers,
         retried=tuple(retried),
@@ -280,7 +280,7 @@ def run_serial(
     return GridResult(
         grid=grid,
         frequencies_hz=out,
-        chunk_size=size,
+        chunk_size=max(c.size for c in todo),
         chunks=len(todo),
         workers=1,
         retried=(),

@@ -5,7 +5,12 @@ and JSON (and a figure on request).
   joints with ``--joint 1,2``: the same stiffness at each), log-spaced from LO to HI N m/rad,
   by :func:`analytic.sweep_stiffness`;
 - ``flexmodes sweep CASE --angles LO:HI:N[,LO:HI:N...]``: a grid of theta_2 ... theta_n,
-  each axis linearly spaced in degrees, by :func:`analytic.sweep`.
+  each axis linearly spaced in degrees, by :func:`analytic.sweep`;
+- a grid, the product of a posture grid, a stiffness range and a payload range
+  (``--payload LO:HI:N``, the mass at the tip of the last link), or any sweep run on a
+  dask.distributed cluster (``--workers N``, ``--scheduler ADDRESS``): cut into chunks and
+  gathered in grid order by :mod:`validation.distributed` (:func:`grid_sweep`), written as
+  CSV, JSON and an ``.npz`` array with the grid's coordinates.
 """
 
 from __future__ import annotations
@@ -13,17 +18,20 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 import sys
 from collections.abc import Callable
-from dataclasses import dataclass
+from contextlib import ExitStack
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
 import numpy as np
 
 from flexmodes.cases import load_case
-from flexmodes.errors import CaseError
+from flexmodes.errors import CaseError, SolverError
 from flexmodes.model import Manipulator
+from flexmodes.text import plural
 from validation.command import parse_posture
 
 #: Most points a sweep may have (a stiffness range, or every posture of a grid together).
@@ -86,14 +94,26 @@ def _joints(text: str, arm: Manipulator) -> tuple[int, ...]:
     return joints
 
 
-def _write(prefix: Path, columns: list[str], rows: np.ndarray, meta: dict) -> list[Path]:
+def _json_rows(rows: np.ndarray) -> list:
+    """The rows as lists; NaN (the points of a failed chunk) as null."""
+    listed = rows.tolist()
+    if np.isnan(rows).any():
+        listed = [[None if v != v else v for v in row] for row in listed]
+    return listed
+
+
+def _write(
+    prefix: Path, columns: list[str], rows: np.ndarray, meta: dict, *, json_rows: bool = True
+) -> list[Path]:
     prefix.parent.mkdir(parents=True, exist_ok=True)
     csv_path, json_path = prefix.with_suffix(".csv"), prefix.with_suffix(".json")
     with open(csv_path, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(columns)
         w.writerows([[repr(float(v)) for v in row] for row in rows])
-    doc = {**meta, "columns": columns, "rows": rows.tolist()}
+    doc = {**meta, "columns": columns}
+    if json_rows:
+        doc["rows"] = _json_rows(rows)
     json_path.write_text(json.dumps(doc, indent=1, allow_nan=False), encoding="utf-8")
     return [csv_path, json_path]
 
@@ -157,15 +177,28 @@ class SweepOutput:
         The JSON document's other keys.
     prefix : Path
         Where ``.csv`` and ``.json`` go.
-    draw : callable
-        ``draw(path)`` writes the figure.
+    draw : callable or None
+        ``draw(path)`` writes the figure; None: this sweep has none.
+    json_rows : bool
+        Whether the JSON carries the rows too (not for a grid of more than
+        :data:`MAX_POINTS` points: they are in the CSV and the array).
+    extra : callable or None
+        ``extra(prefix)`` writes further files and returns their paths.
+    problem : str or None
+        Why the sweep is incomplete (written, then reported with exit status 1).
+    notes : list of str
+        Warnings to show, one line each (chunks that were retried).
     """
 
     columns: list[str]
     rows: np.ndarray
     meta: dict
     prefix: Path
-    draw: Callable[[Path], None]
+    draw: Callable[[Path], None] | None
+    json_rows: bool = True
+    extra: Callable[[Path], list[Path]] | None = None
+    problem: str | None = None
+    notes: list[str] = field(default_factory=list)
 
 
 def stiffness_sweep(
@@ -245,6 +278,328 @@ def posture_sweep(
     )
 
 
+#: Most points of a grid run on a cluster (:data:`validation.grid.MAX_GRID_POINTS`); one run
+#: in this process keeps to :data:`MAX_POINTS`.
+MAX_DISTRIBUTED_POINTS = 10_000_000
+
+#: A scheduler address: SCHEME://HOST:PORT with one of dask's network protocols.
+_ADDRESS = re.compile(r"(tcp|tls|ws|wss|ucx)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):[0-9]{1,5}")
+
+
+@dataclass(frozen=True)
+class Execution:
+    """Where ``flexmodes sweep`` runs a grid.
+
+    Attributes
+    ----------
+    scheduler : str or None
+        Address of a running dask scheduler.
+    workers : int or None
+        Worker processes of a LocalCluster on this machine.
+    chunk_size : int or None
+        Points a chunk (None: chosen from the grid and the workers).
+    retries : int or None
+        Attempts after the first of a failed chunk (None: the default).
+    progress : bool
+        A progress bar on standard error.
+    """
+
+    scheduler: str | None = None
+    workers: int | None = None
+    chunk_size: int | None = None
+    retries: int | None = None
+    progress: bool = True
+
+    @property
+    def distributed(self) -> bool:
+        """True when a dask cluster runs the grid."""
+        return self.scheduler is not None or self.workers is not None
+
+
+def check_execution(execution: Execution) -> None:
+    """Refuse options of the execution that cannot be honoured, one line each.
+
+    Raises
+    ------
+    flexmodes.errors.CaseError
+    """
+    e = execution
+    if e.scheduler is not None and e.workers is not None:
+        raise CaseError(
+            "<command line>",
+            "--workers",
+            f"--workers {e.workers} with --scheduler",
+            "one of them: --workers N starts a cluster on this machine, a scheduler's "
+            "workers are its own",
+        )
+    if e.scheduler is not None and not _ADDRESS.fullmatch(e.scheduler):
+        raise CaseError(
+            "<command line>",
+            "--scheduler",
+            repr(e.scheduler),
+            "a dask scheduler address SCHEME://HOST:PORT with SCHEME tcp, tls, ws, wss or "
+            "ucx, e.g. tcp://10.0.0.5:8786",
+        )
+    for option, value, low in (
+        ("--workers", e.workers, 1),
+        ("--chunk-size", e.chunk_size, 1),
+        ("--retries", e.retries, 0),
+    ):
+        if value is not None and (isinstance(value, bool) or value < low):
+            raise CaseError("<command line>", option, repr(value), f"an integer >= {low}")
+    if e.retries is not None and not e.distributed:
+        raise CaseError(
+            "<command line>",
+            "--retries",
+            repr(e.retries),
+            "--retries only with --workers N or --scheduler ADDRESS (a sweep run in this "
+            "process is not retried: the same error would repeat)",
+        )
+
+
+def _payload_range(text: str) -> Range:
+    allowed = (
+        f"LO:HI:N with masses in kg, 0 <= LO < HI, and N an integer in 2..{MAX_POINTS}, e.g. 0:20:5"
+    )
+    try:
+        r = parse_range(text, "--payload", positive=False, what="masses in kg")
+    except CaseError:
+        raise CaseError("<command line>", "--payload", repr(text), allowed) from None
+    if r.low < 0:
+        raise CaseError("<command line>", "--payload", repr(text), allowed)
+    return r
+
+
+def _posture_axes(angles: str, arm: Manipulator) -> list[np.ndarray]:
+    specs = angles.split(",")
+    want = arm.n_links - 1
+    if want == 0 or len(specs) != want:
+        allowed = (
+            f"{want} range{'s' if want != 1 else ''} LO:HI:N, comma-separated, one per angle "
+            "theta_2 ... theta_n"
+            if want
+            else "nothing: a one-link arm has no angle"
+        )
+        raise CaseError("<command line>", "--angles", repr(angles), allowed)
+    ranges = [parse_range(s, "--angles", positive=False, what="angles in degrees") for s in specs]
+    return [np.linspace(r.low, r.high, r.count) for r in ranges]
+
+
+def _failure_rows(records) -> list[dict]:
+    return [
+        {
+            "chunk": f.chunk.index,
+            "points": [f.chunk.start, f.chunk.stop - 1],
+            "attempts": f.attempts,
+            "error": f.error,
+        }
+        for f in records
+    ]
+
+
+def _run(grid, execution: Execution, stream: TextIO):
+    """Run ``grid`` as ``execution`` says; returns the GridResult and the place it ran."""
+    from validation.distributed import (
+        DEFAULT_RETRIES,
+        DistributedUnavailable,
+        open_client,
+        run_grid,
+        run_serial,
+        worker_threads,
+    )
+    from validation.runner import Progress
+
+    bar = Progress(enabled=execution.progress, stream=stream)
+    if not execution.distributed:
+        with bar.stage("sweep", grid.points, unit="point"):
+            result = run_serial(grid, chunk_size=execution.chunk_size, progress=bar.step)
+        return result, "this process"
+    where = execution.scheduler or f"a local cluster of {plural(execution.workers, 'worker')}"
+    option = "--scheduler" if execution.scheduler else "--workers"
+    with ExitStack() as stack:
+        try:
+            client = stack.enter_context(
+                open_client(scheduler=execution.scheduler, workers=execution.workers)
+            )
+        except DistributedUnavailable:
+            raise CaseError(
+                "<command line>",
+                option,
+                "dask.distributed not installed",
+                "--workers and --scheduler with the optional extra: "
+                "pip install 'flexmodes[distributed]'",
+            ) from None
+        except OSError as exc:
+            what = "reach the dask scheduler at" if execution.scheduler else "start"
+            raise SolverError("analytic", f"cannot {what} {where}: {exc}") from None
+        print(
+            f"flexmodes: {grid.points} points on {where} "
+            f"({plural(worker_threads(client), 'worker thread')})",
+            file=stream,
+        )
+        with bar.stage("sweep", grid.points, unit="point"):
+            result = run_grid(
+                grid,
+                client=client,
+                chunk_size=execution.chunk_size,
+                retries=DEFAULT_RETRIES if execution.retries is None else execution.retries,
+                progress=bar.step,
+            )
+    return result, where
+
+
+def grid_sweep(
+    arm: Manipulator,
+    *,
+    angles: str | None,
+    joint: str | None,
+    stiffness: str | None,
+    payload: str | None,
+    posture: str | None,
+    theory: str,
+    modes: int,
+    out: str | None,
+    stem: str,
+    figure: bool,
+    execution: Execution,
+    stream: TextIO,
+) -> SweepOutput:
+    """A grid of postures x joint stiffness x payload, chunk by chunk (see the module
+    docstring); on a dask cluster when ``execution`` says so.
+
+    The CSV has a row a point (coordinates, then frequencies), the JSON the grid's axes, how
+    it ran, and the chunks retried or failed; ``PREFIX.npz`` holds ``frequencies_hz`` of shape
+    (*shape, modes) and each axis's values under its name (``k_T``, ``payload``,
+    ``theta_2`` ...). A chunk that failed every attempt leaves NaN at its points (null in
+    the JSON), ``"complete": false``, and :attr:`SweepOutput.problem` set.
+    """
+    from validation.grid import SweepGrid
+
+    check_execution(execution)
+    joints = None
+    if joint is not None or stiffness is not None:
+        if joint is None or stiffness is None:
+            missing = "--joint" if joint is None else "--stiffness"
+            raise CaseError("<command line>", missing, "nothing", "it too, for a stiffness axis")
+        joints = _joints(joint, arm)
+    if angles is not None and posture is not None:
+        raise CaseError("<command line>", "--posture", repr(posture), "nothing with --angles")
+    if posture is not None:
+        arm = arm.with_angles(parse_posture(posture, arm, "--posture"))
+    axes = _posture_axes(angles, arm) if angles is not None else []
+    k = None
+    if stiffness is not None:
+        r = parse_range(stiffness, "--stiffness", positive=True, what="stiffnesses in N m/rad")
+        k = np.logspace(math.log10(r.low), math.log10(r.high), r.count)
+    m = None
+    if payload is not None:
+        r = _payload_range(payload)
+        m = np.linspace(r.low, r.high, r.count)
+    limit = MAX_DISTRIBUTED_POINTS if execution.distributed else MAX_POINTS
+    points = math.prod(len(a) for a in [*axes, *(x for x in (k, m) if x is not None)])
+    if points > limit:
+        where = "on a cluster" if execution.distributed else "in this process"
+        hint = "" if execution.distributed else " (more with --workers N or --scheduler)"
+        raise CaseError(
+            "<command line>",
+            "--angles" if angles is not None else ("--stiffness" if k is not None else "--payload"),
+            f"a grid of {points} points",
+            f"at most {limit} points {where}{hint}",
+        )
+    swept = [name for name, on in (("postures", axes), ("stiffness", k is not None)) if on]
+    if m is not None:
+        swept.append("payload")
+    kind = swept[0] if len(swept) == 1 else "grid"
+    if figure and kind in ("payload", "grid"):
+        raise CaseError(
+            "<command line>",
+            "--figure",
+            f"--figure with a {'grid' if kind == 'grid' else 'payload sweep'}",
+            "--figure for a stiffness sweep or a posture map alone",
+        )
+    grid = SweepGrid(
+        arm,
+        theory,
+        modes,
+        postures=tuple(tuple(a) for a in axes),
+        stiffness=None if k is None else tuple(k),
+        joints=joints or (1,),
+        payload=None if m is None else tuple(m),
+    )
+    result, where = _run(grid, execution, stream)
+    f = result.frequencies_hz
+    coords = grid.coordinates()
+    meta = {
+        "schema": "flexmodes.sweep/1",
+        "case": arm.name,
+        "kind": kind,
+        "theory": theory,
+        "dims": [a.name for a in grid.axes],
+        "shape": list(grid.shape),
+        "coords": {a.name: list(a.values) for a in grid.axes},
+        "complete": result.complete,
+        "failed_chunks": _failure_rows(result.failures),
+        "retried_chunks": _failure_rows(result.retried),
+        "execution": {
+            "where": where,
+            "worker_threads": result.workers,
+            "chunk_size": result.chunk_size,
+            "chunks": result.chunks,
+            "elapsed_s": result.elapsed_s,
+        },
+    }
+    if joints is not None:
+        meta["joints"] = list(joints)
+    if not axes:
+        meta["angles_deg"] = list(arm.angles_deg)
+    default = {
+        "postures": f"{stem}_postures",
+        "stiffness": f"{stem}_joint{'_'.join(map(str, joints or ()))}",
+    }.get(kind, f"{stem}_grid")
+    prefix = Path(out or default)
+
+    def extra(prefix: Path) -> list[Path]:
+        path = prefix.with_suffix(".npz")
+        np.savez(
+            path,
+            frequencies_hz=result.values(),
+            complete=np.array(result.complete),
+            **{a.name: np.asarray(a.values) for a in grid.axes},
+        )
+        return [path]
+
+    def draw(path: Path) -> None:
+        if kind == "postures":
+            _figure_postures(arm, axes, f, path)
+        else:
+            _figure_stiffness(arm, k, f, joints, path)
+
+    problem = None
+    if not result.complete:
+        first = result.failures[0]
+        problem = (
+            f"sweep incomplete: {plural(len(result.failures), 'chunk')} of {result.chunks} "
+            f"({result.missing_points} of {grid.points} points) failed every attempt; "
+            f"first: {first.describe()}; their points are NaN in the files written, marked "
+            '"complete": false'
+        )
+    notes = [
+        f"{r.describe()}; {'given up' if r in result.failures else 'submitted again'}"
+        for r in result.retried
+    ]
+    return SweepOutput(
+        columns=[a.column for a in grid.axes] + [f"mode {i + 1} Hz" for i in range(modes)],
+        rows=np.column_stack([coords, f]),
+        meta=meta,
+        prefix=prefix,
+        draw=draw if kind in ("postures", "stiffness") else None,
+        json_rows=grid.points <= MAX_POINTS,
+        extra=extra,
+        problem=problem,
+        notes=notes,
+    )
+
+
 def sweep_command(
     *,
     case: str,
@@ -252,33 +607,62 @@ def sweep_command(
     stiffness: str | None = None,
     angles: str | None = None,
     posture: str | None = None,
+    payload: str | None = None,
     theory: str = "timoshenko",
     modes: int = 6,
     out: str | None = None,
     figure: str | None = None,
+    execution: Execution | None = None,
     stream: TextIO | None = None,
 ) -> int:
     """Run one sweep and write its CSV and JSON (see the module docstring); exit status 0.
+
+    A stiffness sweep or a posture map alone runs as before in this process; a grid of
+    several kinds of axis, a payload axis, or a distributed ``execution`` goes through
+    :func:`grid_sweep`, which writes an ``.npz`` array too.
 
     Raises
     ------
     flexmodes.errors.CaseError
         For a bad case file, range, joint, posture or option combination.
+    flexmodes.errors.SolverError
+        When the scheduler cannot be reached, or when chunks of a grid failed every attempt
+        (after the partial result is written, marked ``"complete": false``).
     """
     stream = stream or sys.stderr
+    execution = execution or Execution()
     arm = load_case(case)
     if isinstance(modes, bool) or modes < 1:
         raise CaseError("<command line>", "--modes", repr(modes), "an integer >= 1")
     stiffness_mode = joint is not None or stiffness is not None
-    if stiffness_mode == (angles is not None):
+    if not (stiffness_mode or angles is not None or payload is not None):
         raise CaseError(
             "<command line>",
             "options",
-            "both or neither of a stiffness sweep and a posture sweep",
-            "either --joint I --stiffness LO:HI:N, or --angles LO:HI:N[,LO:HI:N...]",
+            "no axis to sweep",
+            "--joint I --stiffness LO:HI:N, --angles LO:HI:N[,LO:HI:N...], --payload LO:HI:N, "
+            "or several of them (a grid)",
         )
     stem = Path(case).stem
-    if stiffness_mode:
+    axes_kinds = sum((stiffness_mode, angles is not None, payload is not None))
+    if axes_kinds > 1 or payload is not None or execution.distributed:
+        result = grid_sweep(
+            arm,
+            angles=angles,
+            joint=joint,
+            stiffness=stiffness,
+            payload=payload,
+            posture=posture,
+            theory=theory,
+            modes=modes,
+            out=out,
+            stem=stem,
+            figure=bool(figure),
+            execution=execution,
+            stream=stream,
+        )
+    elif stiffness_mode:
+        check_execution(execution)
         if joint is None or stiffness is None:
             missing = "--joint" if joint is None else "--stiffness"
             raise CaseError("<command line>", missing, "nothing", "it too, for a stiffness sweep")
@@ -293,13 +677,22 @@ def sweep_command(
             stem=stem,
         )
     else:
+        check_execution(execution)
         if posture is not None:
             raise CaseError("<command line>", "--posture", repr(posture), "nothing with --angles")
         result = posture_sweep(arm, angles=angles, theory=theory, modes=modes, out=out, stem=stem)
-    written = _write(result.prefix, result.columns, result.rows, result.meta)
-    if figure:
+    for note in result.notes:
+        print(f"flexmodes: warning: {note}", file=stream)
+    written = _write(
+        result.prefix, result.columns, result.rows, result.meta, json_rows=result.json_rows
+    )
+    if result.extra is not None:
+        written += result.extra(result.prefix)
+    if figure and result.draw is not None:
         result.draw(Path(figure))
         written.append(Path(figure))
+    if result.problem is not None:
+        raise SolverError("analytic", f"{result.problem}: {', '.join(map(str, written))}")
     print(
         f"flexmodes: {len(result.rows)} points written to {', '.join(map(str, written))}",
         file=stream,

@@ -127,7 +127,7 @@ def test_flexmodes_sweep_writes_csv_json_and_a_figure(tmp_path, capsys):
         ["--stiffness", "1e2:1e3:10"],
         ["--angles", "0:nan:10"],
         ["--angles", "0:90:10,0:90:10"],
-        ["--angles", "0:90:10", "--joint", "1", "--stiffness", "1:2:3"],
+        ["--angles", "0:90:10", "--posture", "10"],
         [],
         ["--angles", "0:90:10", "--modes", "0"],
     ],
