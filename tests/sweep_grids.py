@@ -16,9 +16,10 @@ from validation.grid import SweepGrid
 THREE_LINK = load_case(case_path("three_link_industrial"))
 
 #: A grid whose arms have more postures (7 x 11 = 77) than one batch of ``analytic.sweep``
-#: (64), the folded postures +-180 deg among them, an elastic joint and a payload. With six
-#: modes, chunks cut every 12 (or 5) postures instead of every 64 changed the last bits of
-#: 85 (347) of its 1848 frequencies (up to 1e-13 relative): the bitwise tests can fail.
+#: (64), the folded postures +-180 deg among them, and an elastic elbow of two stiffnesses.
+#: With six modes, chunks cut every 12 (or 5) postures instead of every 64 changed the last
+#: bits of 168 (264) of its 924 frequencies (up to 1e-13 relative): the bitwise tests can
+#: fail.
 GRID = SweepGrid(
     THREE_LINK,
     "timoshenko",
@@ -26,7 +27,6 @@ GRID = SweepGrid(
     postures=(tuple(np.linspace(-180.0, 180.0, 7)), tuple(np.linspace(-180.0, 180.0, 11))),
     stiffness=(1e4, 1e6),
     joints=(2,),
-    payload=(0.0, 5.0),
 )
 
 

@@ -15,6 +15,7 @@ from validation.bundled import case_path
 from validation.distributed import run_serial
 from validation.grid import (
     MAX_GRID_POINTS,
+    Chunk,
     SweepGrid,
     chunks,
     default_chunk_size,
@@ -25,13 +26,25 @@ from validation.grid import (
 TWO_LINK = load_case(case_path("two_link_paper"))
 
 
+#: Every kind of axis: 3 stiffnesses of joints 2 and 3 together, 2 payloads, 4 x 5 postures.
+FULL = SweepGrid(
+    THREE_LINK,
+    "euler-bernoulli",
+    2,
+    postures=((0.0, 30.0, 60.0, 90.0), (-90.0, -45.0, 0.0, 45.0, 90.0)),
+    stiffness=(1e3, 1e5, 1e7),
+    joints=(2, 3),
+    payload=(0.0, 5.0),
+)
+
+
 def test_coordinates_are_the_product_of_the_axes_in_c_order():
-    coords = GRID.coordinates()
-    assert GRID.shape == (2, 2, 7, 11) and coords.shape == (GRID.points, 4)
-    mesh = np.meshgrid(*(np.asarray(a.values) for a in GRID.axes), indexing="ij")
+    coords = FULL.coordinates()
+    assert FULL.shape == (3, 2, 4, 5) and coords.shape == (FULL.points, 4)
+    mesh = np.meshgrid(*(np.asarray(a.values) for a in FULL.axes), indexing="ij")
     np.testing.assert_array_equal(coords, np.column_stack([m.ravel() for m in mesh]))
-    np.testing.assert_array_equal(GRID.coordinates(100, 120), coords[100:120])
-    assert [a.column for a in GRID.axes] == [
+    np.testing.assert_array_equal(FULL.coordinates(100, 120), coords[100:120])
+    assert [a.column for a in FULL.axes] == [
         "k_T N m/rad",
         "payload kg",
         "theta_2 deg",
@@ -40,12 +53,28 @@ def test_coordinates_are_the_product_of_the_axes_in_c_order():
 
 
 def test_the_arm_of_a_pair_has_its_stiffness_and_payload_and_nothing_else_changed():
-    arm = GRID.arm(3)  # stiffness 1e6, payload 5 kg (C order over the two axes)
-    assert arm.joints[1].stiffness == 1e6 and arm.links[-1].tip_mass == 5.0
-    assert arm.joints[0] == THREE_LINK.joints[0] and arm.joints[2] == THREE_LINK.joints[2]
+    arm = FULL.arm(3)  # stiffness 1e5, payload 5 kg (C order over the two axes)
+    assert arm.joints[1].stiffness == arm.joints[2].stiffness == 1e5
+    assert arm.links[-1].tip_mass == 5.0 and arm.joints[0] == THREE_LINK.joints[0]
+    assert [j.angle_deg for j in arm.joints] == [j.angle_deg for j in THREE_LINK.joints]
     assert arm.links[:-1] == THREE_LINK.links[:-1]
     assert arm.links[-1].tip_inertia == THREE_LINK.links[-1].tip_inertia
-    assert GRID.arm(1).joints[1].stiffness == 1e4 and GRID.arm(1).links[-1].tip_mass == 5.0
+    assert FULL.arm(4).joints[1].stiffness == 1e7 and FULL.arm(4).links[-1].tip_mass == 0.0
+
+
+def test_a_chunk_is_analytic_sweep_of_the_arm_of_each_pair_it_touches():
+    # points 15 .. 44: the last 5 postures of pair 0, all 20 of pair 1, the first 5 of pair 2
+    table = FULL.posture_table()
+    expected = np.vstack(
+        [
+            analytic.sweep(FULL.arm(0), table[15:], theory="euler-bernoulli", modes=2),
+            analytic.sweep(FULL.arm(1), table, theory="euler-bernoulli", modes=2),
+            analytic.sweep(FULL.arm(2), table[:5], theory="euler-bernoulli", modes=2),
+        ]
+    )
+    np.testing.assert_array_equal(evaluate_chunk(FULL, Chunk(0, 15, 45)), expected)
+    with pytest.raises(ValueError, match="outside"):
+        evaluate_chunk(FULL, Chunk(0, 110, 121))
 
 
 def test_without_posture_axes_every_point_is_in_the_arms_own_posture():
@@ -84,7 +113,7 @@ def test_a_chunked_serial_run_equals_the_serial_sweep_bitwise():
     result = run_serial(GRID, chunk_size=192)
     assert result.complete and result.chunks > 1
     np.testing.assert_array_equal(result.frequencies_hz, grid_reference())
-    assert result.values().shape == (2, 2, 7, 11, 6)
+    assert result.values().shape == (2, 7, 11, 6)
     assert posture_batch() is not None  # the exact solver still says its batch
 
 
