@@ -307,6 +307,7 @@ def summary_rows(results: dict[str, Any]) -> list[tuple[str, str, str, str]]:
                 _yes(p >= TARGETS["parallel_postures_per_s"]),
             )
         )
+    rows += distributed_rows(results.get("distributed"))
     pr = results.get("profile")
     if pr and "speed_up" in (pr.get("before_after") or {}):
         ba = pr["before_after"]
@@ -319,6 +320,53 @@ def summary_rows(results: dict[str, Any]) -> list[tuple[str, str, str, str]]:
                 "-",
             )
         )
+    return rows
+
+
+def distributed_rows(dd: dict[str, Any] | None) -> list[tuple[str, str, str, str]]:
+    """Summary rows of the dask section: throughput a cluster size, dask's cost a task."""
+    if not dd:
+        return []
+    if not dd.get("available"):
+        return [("posture map on dask.distributed", "not run: " + dd["reason"], "-", "-")]
+    t = dd["timings"]
+    rows = [
+        (
+            f"posture map ({dd['modes']} frequencies), in this process (before dask)",
+            f"{t['serial']['postures_per_s']['median']:.4g} postures/s",
+            "-",
+            "-",
+        )
+    ]
+    for name in t:
+        if name == "serial":
+            continue
+        up = dd["speed_up"][f"{name} over serial"]["median"]
+        rows.append(
+            (
+                f"posture map on dask, LocalCluster of {name} ({up:.2f}x in-process)",
+                f"{t[name]['postures_per_s']['median']:.4g} postures/s",
+                "(to report)",
+                "-",
+            )
+        )
+    rows.append(
+        (
+            "dask maps equal the serial map",
+            "bitwise" if dd["bitwise_equal"] else "NO: they differ",
+            "bitwise",
+            _yes(dd["bitwise_equal"]),
+        )
+    )
+    rows.append(
+        (
+            "dask: cost a task (batch) / a lone task / a chunk of run_grid",
+            f"{_ms(dd['task']['per_task_s'])} / {_ms(dd['task']['latency_s'])} / "
+            f"{_ms(dd['chunk']['per_chunk_s'])}",
+            "(to report)",
+            "-",
+        )
+    )
     return rows
 
 
@@ -576,6 +624,65 @@ def _sweeps_md(sw: dict[str, Any]) -> list[str]:
     return out
 
 
+def distributed_markdown(dd: dict[str, Any]) -> list[str]:
+    """The Markdown section of the dask benchmark (:mod:`benchmarks.dask_sweeps`)."""
+    out = ["## Posture map on dask.distributed", ""]
+    if not dd.get("available"):
+        return [*out, f"Not run: {dd['reason']}."]
+    a = dd["grid_deg"]
+    out += [
+        f"The posture map of the section before ({len(a)} x {len(a)} = {dd['postures']} "
+        f"postures, {dd['modes']} frequencies) by `validation.distributed.run_grid` on a "
+        f"LocalCluster (loopback, one thread a worker process) of each size, in chunks of "
+        f"{dd['chunk_size']} points ({dd['chunks']} chunks), interleaved round by round with "
+        "the same map in this process (`run_serial`, the reference). Clusters started and "
+        "warmed before timing (start-up: "
+        + ", ".join(f"{k} {_s(v)}" for k, v in dd["start_s"].items())
+        + "). Every map equals the serial one "
+        + ("bitwise." if dd["bitwise_equal"] else "**not** bitwise: a bug.")
+        + " On a 2-core machine shared with other jobs, a second worker gains only the core "
+        "the others leave free (their load is in the header).",
+        "",
+    ]
+    out += _table(
+        ["", "whole map, median [min - max]", "postures/s, median", "speed-up over serial"],
+        [
+            [
+                name,
+                _spread(t),
+                f"{t['postures_per_s']['median']:.4g}",
+                "1"
+                if name == "serial"
+                else f"{dd['speed_up'][f'{name} over serial']['median']:.2f}",
+            ]
+            for name, t in dd["timings"].items()
+        ],
+    )
+    task, chunk, note = dd["task"], dd["chunk"], dd["note"]
+    out += [
+        "",
+        "What dask costs (2-worker cluster): a no-op task "
+        f"{_ms(task['per_task_s'])} each in a batch (scheduler, transfer and bookkeeping, "
+        f"tasks kept queued), {_ms(task['latency_s'])} for one alone (round trip); "
+        f"`run_grid` {_ms(chunk['per_chunk_s'])} a chunk besides its solves ({chunk['chunks']} "
+        "chunks returning zeros at once).",
+        "",
+        "**On a cluster.** A worker's throughput is a core's "
+        f"({note['rate_per_core']:.4g} postures/s here) times solves / (solves + dask's cost a "
+        f"chunk): a chunk of {dd['chunk_size']} postures is {_s(note['chunk_solve_s'])} of "
+        f"solves against {_ms(chunk['per_chunk_s'])}, {100 * note['efficiency']:.1f} %; "
+        f"chunks of {note['chunk_for_99_percent']} postures keep dask at 1 %. The client and "
+        "scheduler serve one chunk at a time, so W workers scale linearly while W x the cost "
+        f"a chunk stays below a chunk's solves: up to about "
+        f"{note['workers_before_scheduler_bound']:.0f} workers at this chunk size, ten times "
+        "more with chunks ten times larger (the default is up to 1024 points). A faster "
+        "solver shortens the solves and needs larger chunks for the same share. The grid is "
+        "sent to each worker once; a task carries two integers, a result 8 bytes a "
+        "frequency.",
+    ]
+    return out
+
+
 def _profile_rows(prof: dict[str, Any]) -> list[str]:
     total = prof["total_s"]
     kernel, sparse = prof["kernel_s"], prof["sparse_s"]
@@ -704,6 +811,8 @@ def markdown(results: dict[str, Any]) -> str:
         out += [*_scaling_md(results["scaling"]), ""]
     if results.get("sweeps"):
         out += [*_sweeps_md(results["sweeps"]), ""]
+    if results.get("distributed"):
+        out += [*distributed_markdown(results["distributed"]), ""]
     if results.get("profile"):
         out += [*_profile_md(results["profile"]), ""]
     return "\n".join(out).rstrip() + "\n"

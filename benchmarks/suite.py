@@ -20,10 +20,10 @@ from typing import Any
 
 from threadpoolctl import threadpool_limits
 
-from benchmarks import profiling, scaling, sweeps, work_precision
+from benchmarks import dask_sweeps, profiling, scaling, sweeps, work_precision
 from benchmarks.workloads import ROOT
 
-SECTIONS: tuple[str, ...] = ("work_precision", "scaling", "sweeps", "profile")
+SECTIONS: tuple[str, ...] = ("work_precision", "scaling", "sweeps", "distributed", "profile")
 
 #: BLAS threads of every timed call in this process and in the children of the profile (the
 #: pool workers of the posture map have one each too). The exact solver limits itself to one;
@@ -48,6 +48,9 @@ class SuiteConfig:
     )
     scaling: scaling.ScalingConfig = field(default_factory=scaling.ScalingConfig)
     sweeps: sweeps.SweepConfig = field(default_factory=sweeps.SweepConfig)
+    distributed: dask_sweeps.DistributedConfig = field(
+        default_factory=dask_sweeps.DistributedConfig
+    )
     profile: profiling.ProfileConfig = field(default_factory=profiling.ProfileConfig)
     sections: tuple[str, ...] = SECTIONS
 
@@ -86,6 +89,12 @@ QUICK = SuiteConfig(
     ),
     sweeps=sweeps.SweepConfig(
         angles_deg=(-150.0, -100.0, -50.0, 0.0, 50.0, 100.0, 150.0), rounds=2
+    ),
+    distributed=dask_sweeps.DistributedConfig(
+        angles_deg=tuple(float(a) for a in range(-150, 151, 20)),
+        rounds=2,
+        empty_tasks=500,
+        empty_chunks=50,
     ),
     profile=profiling.ProfileConfig(rounds=1),
 )
@@ -239,6 +248,7 @@ def run(
         "work_precision": lambda: work_precision.measure(config.work_precision),
         "scaling": lambda: scaling.measure(config.scaling),
         "sweeps": lambda: sweeps.measure(config.sweeps),
+        "distributed": lambda: dask_sweeps.measure(config.distributed),
         "profile": lambda: profiling.measure(candidates(results), config.profile),
     }
     durations: dict[str, float] = {}

@@ -48,6 +48,9 @@ TINY = suite.SuiteConfig(
     ),
     sweeps=sweeps.SweepConfig(angles_deg=(0.0, 90.0), rounds=1, chunks_per_job=1),
     profile=profiling.ProfileConfig(rounds=1, top=5, warmup_elements=4),
+    # the dask section starts two clusters (about 10 s): its plumbing is tested apart, in
+    # tests/benchmarks/test_dask_sweeps.py
+    sections=tuple(s for s in suite.SECTIONS if s != "distributed"),
 )
 
 
