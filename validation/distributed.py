@@ -22,6 +22,7 @@ optional extra ``flexmodes[distributed]``.
 from __future__ import annotations
 
 import logging
+import signal
 import time
 import uuid
 from collections.abc import Callable, Iterator
@@ -335,6 +336,8 @@ def open_client(*, scheduler: str | None = None, workers: int | None = None) -> 
         n_workers=workers or default_jobs(),
         threads_per_worker=1,
         processes=True,
+        # each worker process runs dask_setup below: Ctrl-C is for this process alone
+        preload=["validation.distributed"],
         host="127.0.0.1",
         # any free loopback port: the scheduler always serves HTTP (8787 may be taken)
         dashboard_address="127.0.0.1:0",
@@ -348,6 +351,16 @@ def open_client(*, scheduler: str | None = None, workers: int | None = None) -> 
             client.close()
     finally:
         cluster.close()
+
+
+def dask_setup(worker: Any) -> None:
+    """Preload of the LocalCluster's worker processes: ignore SIGINT.
+
+    Ctrl-C reaches every process of the terminal's process group; the command handles it
+    (cancels the tasks, closes the cluster, exits 130) and the workers, ended with the
+    cluster, would otherwise each print a KeyboardInterrupt traceback.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def worker_threads(client: Any) -> int:
