@@ -237,12 +237,7 @@ def stiffness_sweep(
     )
 
 
-def posture_sweep(
-    arm: Manipulator, *, angles: str, theory: str, modes: int, out: str | None, stem: str
-) -> SweepOutput:
-    """``--angles LO:HI:N[,...]``: :func:`analytic.sweep` on a grid of postures."""
-    import analytic
-
+def _posture_axes(angles: str, arm: Manipulator) -> list[np.ndarray]:
     specs = angles.split(",")
     want = arm.n_links - 1
     if want == 0 or len(specs) != want:
@@ -254,11 +249,21 @@ def posture_sweep(
         )
         raise CaseError("<command line>", "--angles", repr(angles), allowed)
     ranges = [parse_range(s, "--angles", positive=False, what="angles in degrees") for s in specs]
-    if math.prod(r.count for r in ranges) > MAX_POINTS:
+    return [np.linspace(r.low, r.high, r.count) for r in ranges]
+
+
+def posture_sweep(
+    arm: Manipulator, *, angles: str, theory: str, modes: int, out: str | None, stem: str
+) -> SweepOutput:
+    """``--angles LO:HI:N[,...]``: :func:`analytic.sweep` on a grid of postures."""
+    import analytic
+
+    axes = _posture_axes(angles, arm)
+    want = arm.n_links - 1
+    if math.prod(len(a) for a in axes) > MAX_POINTS:
         raise CaseError(
             "<command line>", "--angles", repr(angles), f"at most {MAX_POINTS} postures in all"
         )
-    axes = [np.linspace(r.low, r.high, r.count) for r in ranges]
     grid = np.stack([g.reshape(-1) for g in np.meshgrid(*axes, indexing="ij")], axis=-1)
     f = analytic.sweep(arm, grid, theory=theory, modes=modes)
     return SweepOutput(
@@ -368,21 +373,6 @@ def _payload_range(text: str) -> Range:
     if r.low < 0:
         raise CaseError("<command line>", "--payload", repr(text), allowed)
     return r
-
-
-def _posture_axes(angles: str, arm: Manipulator) -> list[np.ndarray]:
-    specs = angles.split(",")
-    want = arm.n_links - 1
-    if want == 0 or len(specs) != want:
-        allowed = (
-            f"{want} range{'s' if want != 1 else ''} LO:HI:N, comma-separated, one per angle "
-            "theta_2 ... theta_n"
-            if want
-            else "nothing: a one-link arm has no angle"
-        )
-        raise CaseError("<command line>", "--angles", repr(angles), allowed)
-    ranges = [parse_range(s, "--angles", positive=False, what="angles in degrees") for s in specs]
-    return [np.linspace(r.low, r.high, r.count) for r in ranges]
 
 
 def _failure_rows(records) -> list[dict]:
