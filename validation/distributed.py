@@ -330,10 +330,30 @@ def open_client(*, scheduler: str | None = None, workers: int | None = None) -> 
         finally:
             client.close()
         return
+    import dask
+
     from validation.command import default_jobs
 
-    cluster = distributed.LocalCluster(
-        n_workers=workers or default_jobs(),
+    # dask's workers start with MALLOC_TRIM_THRESHOLD_=65536, which returns freed memory to
+    # the system at once: the solver's many small temporaries then cost twice the time
+    # (0.55 s against 1.0-1.2 s for 128 postures, measured in one process with and without
+    # it); None leaves glibc's own threshold
+    no_trim = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+    with dask.config.set(no_trim):
+        cluster = _local_cluster(distributed, workers or default_jobs())
+    try:
+        client = distributed.Client(cluster)
+        try:
+            yield client
+        finally:
+            client.close()
+    finally:
+        cluster.close()
+
+
+def _local_cluster(distributed: Any, workers: int) -> Any:
+    return distributed.LocalCluster(
+        n_workers=workers,
         threads_per_worker=1,
         processes=True,
         # each worker process runs dask_setup below: Ctrl-C is for this process alone
@@ -343,14 +363,6 @@ def open_client(*, scheduler: str | None = None, workers: int | None = None) -> 
         dashboard_address="127.0.0.1:0",
         silence_logs=logging.ERROR,
     )
-    try:
-        client = distributed.Client(cluster)
-        try:
-            yield client
-        finally:
-            client.close()
-    finally:
-        cluster.close()
 
 
 def dask_setup(worker: Any) -> None:

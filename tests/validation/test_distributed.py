@@ -14,6 +14,7 @@ import csv
 import functools
 import json
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -66,13 +67,19 @@ def _failing(marker: Path, index: int, *, always: bool):
     return evaluate
 
 
-def test_the_cluster_is_two_worker_processes_on_loopback(client):
+def test_the_cluster_is_two_one_thread_worker_processes_on_loopback(client):
     workers = client.scheduler_info()["workers"]
     assert len(workers) == 2 and vd.worker_threads(client) == 2
+    assert all(w["nthreads"] == 1 for w in workers.values())
     assert all(address.startswith("tcp://127.0.0.1:") for address in workers)
     assert client.scheduler.address.startswith("tcp://127.0.0.1:")
     pids = client.run(os.getpid)
     assert len(set(pids.values())) == 2 and os.getpid() not in pids.values()
+    # dask's default MALLOC_TRIM_THRESHOLD_=65536 doubles the solver's time: left unset
+    assert set(client.run(os.environ.get, "MALLOC_TRIM_THRESHOLD_").values()) == {None}
+    # Ctrl-C is the command's to handle (the workers would print tracebacks)
+    ignored = client.run(lambda: signal.getsignal(signal.SIGINT) == signal.SIG_IGN)
+    assert set(ignored.values()) == {True}
 
 
 def test_a_grid_on_the_cluster_equals_the_serial_sweep_bitwise(client):
