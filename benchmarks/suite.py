@@ -91,10 +91,11 @@ QUICK = SuiteConfig(
         angles_deg=(-150.0, -100.0, -50.0, 0.0, 50.0, 100.0, 150.0), rounds=2
     ),
     distributed=dask_sweeps.DistributedConfig(
-        angles_deg=tuple(float(a) for a in range(-150, 151, 20)),
-        rounds=2,
-        empty_tasks=500,
-        empty_chunks=50,
+        angles_deg=tuple(float(a) for a in range(-150, 151, 25)),
+        chunk_size=64,
+        rounds=1,
+        empty_tasks=200,
+        empty_chunks=20,
     ),
     profile=profiling.ProfileConfig(rounds=1),
 )

@@ -164,6 +164,16 @@ def test_a_posture_map_on_the_cluster_writes_the_serial_commands_csv(client, tmp
     assert doc["kind"] == "postures" and doc["execution"]["chunks"] == 2  # 64 + 36 postures
 
 
+def test_a_stiffness_sweep_on_the_cluster_writes_the_serial_commands_csv(client, tmp_path):
+    common = ["sweep", TWO_LINK_CASE, "--joint", "1,2", "--stiffness", "1e1:1e9:9"]
+    assert main([*common, "--out", str(tmp_path / "serial")]) == 0
+    remote = ["--scheduler", client.scheduler.address, "--no-progress"]
+    assert main([*common, "--out", str(tmp_path / "remote"), *remote]) == 0
+    assert (tmp_path / "remote.csv").read_bytes() == (tmp_path / "serial.csv").read_bytes()
+    doc = json.loads((tmp_path / "remote.json").read_text())
+    assert doc["kind"] == "stiffness" and doc["joints"] == [1, 2] and "angles_deg" in doc
+
+
 def test_an_incomplete_grid_is_written_marked_and_exits_1(client, tmp_path, monkeypatch, capsys):
     failing = _failing(tmp_path / "m", 1, always=True)
     monkeypatch.setattr(vd, "run_grid", functools.partial(vd.run_grid, evaluate=failing))
