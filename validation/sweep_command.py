@@ -110,7 +110,8 @@ def _write(
     with open(csv_path, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(columns)
-        w.writerows([[repr(float(v)) for v in row] for row in rows])
+        # a generator: a grid of millions of rows is never held as text in memory
+        w.writerows([repr(v) for v in row.tolist()] for row in rows)
     doc = {**meta, "columns": columns}
     if json_rows:
         doc["rows"] = _json_rows(rows)
