@@ -34,7 +34,6 @@ extensions = [
     "numpydoc_cache",  # numpydoc itself, faster (docs/site/_ext/numpydoc_cache.py)
     "sphinx.ext.autodoc",
     "sphinx.ext.autosummary",
-    "sphinx.ext.mathjax",
 ]
 
 root_doc = "index"
