@@ -169,6 +169,34 @@ class LinkMesh:
             out[:, slots[2]] += beta
         return out
 
+    def local_transpose(self, forces: np.ndarray, n_dof: int) -> np.ndarray:
+        """The transpose of :meth:`local_dofs`: local element forces to generalised forces on
+        the global DOFs (the relative DOFs' own and, through the frame, the DOFs of the
+        links before).
+
+        Parameters
+        ----------
+        forces : ndarray, shape (E, 10, m)
+            Forces on every element's local DOFs (N, N m), in the link's axes.
+        n_dof : int
+            N, the model's number of DOFs.
+
+        Returns
+        -------
+        ndarray, shape (N, m)
+        """
+        forces = np.asarray(forces, float)
+        out = np.zeros((n_dof, forces.shape[2]))
+        valid = self.dofs >= 0
+        np.add.at(out, self.dofs[valid], forces[valid])
+        rho = np.zeros((3, forces.shape[2]))
+        for slots, x in ((_NODE_A, self.starts), (_NODE_B, self.starts + self.h)):
+            rho[0] += forces[:, slots[0]].sum(axis=0)
+            rho[1] += forces[:, slots[1]].sum(axis=0)
+            rho[2] += forces[:, slots[2]].sum(axis=0) + x @ forces[:, slots[1]]
+        np.add.at(out, self.frame_dofs, self.frame.T @ rho)
+        return out
+
 
 def _gather(vectors: np.ndarray, dofs: np.ndarray) -> np.ndarray:
     """``vectors[dofs]``, shape (*dofs.shape, m), with zeros where a slot is -1 (not a DOF)."""
@@ -506,6 +534,20 @@ def assemble(
     Returns
     -------
     FemModel
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> import numpy as np
+    >>> from fem import assemble
+    >>> model = assemble(arm, theory="euler-bernoulli", elements=4)
+    >>> model.n_dof, model.stiffness.shape, model.n_rigid
+    (16, (16, 16), 0)
+    >>> bool(abs(model.stiffness - model.stiffness.T).max() == 0)  # K is symmetric
+    True
     """
     check_theory(theory)
     counts = check_elements(elements, manipulator.n_links)

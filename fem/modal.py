@@ -44,6 +44,9 @@ from flexmodes.results import Accuracy, ModalResult, make_result
 #: The relative frequency accuracy fem promises (see the module docstring).
 PROMISED_RTOL = 1e-6
 
+#: Elements a link of the modal models (fem.modal_data), which take an explicit mesh.
+DEFAULT_ELEMENTS = 192
+
 #: Backward error fem promises per eigenpair: the solve is backward stable (measured
 #: <= 1e-15 on the bundled cases and the random arms of tests/fem/test_fuzz_fem.py); more
 #: means an eigen solve that did not converge.
@@ -83,6 +86,20 @@ def local_displacements(
     Returns
     -------
     u, v : ndarray, shape (m, n, P)
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> import numpy as np
+    >>> from fem import assemble, eigen, local_displacements
+    >>> model = assemble(arm, theory="euler-bernoulli", elements=4)
+    >>> modes = eigen(model, modes=1)
+    >>> u, v = local_displacements(model, modes.vectors, np.array([[0.0, 0.5, 1.0]]))
+    >>> print(f"{v[0, 0, 1] / v[0, 0, 2]:.4f}")  # mid-span over tip; closed form 0.3395
+    0.3395
     """
     x = np.asarray(x, float)
     m = vectors.shape[1]
@@ -114,6 +131,18 @@ def axial_energy_fraction(model: FemModel, vectors: np.ndarray) -> np.ndarray:
     Returns
     -------
     ndarray, shape (m,), values in [0, 1] or NaN
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> from fem import assemble, axial_energy_fraction, eigen
+    >>> model = assemble(arm, theory="timoshenko", elements=8)
+    >>> share = axial_energy_fraction(model, eigen(model, modes=8).vectors)
+    >>> print(" ".join(f"{s:.2f}" for s in share))  # the strip's first axial mode is its 8th
+    0.00 0.00 0.00 0.00 0.00 0.00 0.00 1.00
     """
     total, axial = (np.diag(e) for e in model.energy_matrices(vectors, parts=("total", "axial")))
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -250,8 +279,9 @@ def solve(
     Raises
     ------
     ValueError
-        For an unknown theory, a bad ``elements`` or ``modes``, more modes than the model has
-        DOFs, or a model beyond :data:`MAX_DOF` DOFs.
+        For an unknown theory, a bad ``elements`` or ``modes``, or a model beyond
+        :data:`MAX_DOF` DOFs; :class:`~flexmodes.errors.OptionError` (a ValueError) for more
+        modes than the model has DOFs.
     SolverError
         When the eigen solve fails or a mode is beyond the hard limits (see the module
         docstring).
@@ -261,6 +291,23 @@ def solve(
     AccuracyWarning
         When a mode's estimated frequency error exceeds :data:`PROMISED_RTOL` or its backward
         error :data:`BACKWARD_RTOL`.
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> import math
+    >>> beta_1 = 1.8751040687  # first root of 1 + cos(b) cosh(b) = 0
+    >>> f_1 = beta_1**2 / (2 * math.pi * link.length**2) * math.sqrt(link.EI / link.rhoS)
+    >>> import fem
+    >>> for n in (2, 4, 8):  # the error falls as h^4: 16 times a halving
+    ...     f = fem.solve(arm, theory="euler-bernoulli", modes=1, elements=n).frequencies_hz[0]
+    ...     print(f"{n} elements: {f / f_1 - 1:.2e}")
+    2 elements: 4.83e-04
+    4 elements: 3.27e-05
+    8 elements: 2.08e-06
     """
     check_theory(theory)
     if isinstance(modes, bool) or not isinstance(modes, int | np.integer) or modes < 1:
@@ -339,9 +386,12 @@ def _check_size(
 class _Errors:
     """The per-mode error indicators of one solve."""
 
-    def __init__(self, frequency: np.ndarray, rounding: np.ndarray, coarse: bool) -> None:
+    def __init__(
+        self, frequency: np.ndarray, rounding: np.ndarray, law: np.ndarray, coarse: bool
+    ) -> None:
         self.frequency = frequency  # (m,) the estimate reported
         self.rounding = rounding  # (m,) the part attributed to rounding
+        self.law = law  # (m,) the error law's part (the discretisation error)
         self.coarse = coarse  # whether the coarse mesh was solved (rounding regime)
 
 
@@ -363,6 +413,7 @@ def _estimate(model: FemModel, sol: EigenSolution) -> _Errors:
     floor = ROUNDING_FLOOR * _EPS * max(e * e for e in model.elements)
     frequency = np.zeros(m)
     rounding = np.zeros(m)
+    law = np.zeros(m)
     if m > r:
         total, axial = model.link_energies(sol.vectors[:, r:])
         terms[:, r:] = link_error_terms(
@@ -376,7 +427,8 @@ def _estimate(model: FemModel, sol: EigenSolution) -> _Errors:
         bound = resolution(
             model.manipulator, theory=model.theory, elements=model.elements, omega=np.sqrt(lam[r:])
         )
-        frequency[r:] = np.maximum(terms[:, r:].sum(axis=0), bound.max(axis=0)) + floor
+        law[r:] = np.maximum(terms[:, r:].sum(axis=0), bound.max(axis=0))
+        frequency[r:] = law[r:] + floor
         rounding[r:] = floor
     coarse = False
     if m > r and max(model.elements) > 1:
@@ -396,7 +448,7 @@ def _estimate(model: FemModel, sol: EigenSolution) -> _Errors:
             unexplained[r:have] = np.abs(change - predicted)
         rounding[r:] = np.fmax(rounding[r:], unexplained[r:])
         frequency[r:] = np.where(np.isnan(unexplained[r:]), np.nan, frequency[r:] + unexplained[r:])
-    return _Errors(frequency=frequency, rounding=rounding, coarse=coarse)
+    return _Errors(frequency=frequency, rounding=rounding, law=law, coarse=coarse)
 
 
 def _refined(
@@ -447,7 +499,13 @@ def _accuracy_statement(
     over = ~unknown & (fe > PROMISED_RTOL)
     if np.any(over):
         worst = float(np.nanmax(fe[over]))
-        by_rounding = errors.coarse and np.all(errors.rounding[over] >= 0.5 * fe[over])
+        # rounding only where the mesh itself resolves the modes (at 2 elements a link the
+        # half mesh's change is unexplained because the law fails at 1, not by rounding)
+        by_rounding = (
+            errors.coarse
+            and np.all(errors.law[over] <= PROMISED_RTOL)
+            and np.all(errors.rounding[over] >= 0.5 * fe[over])
+        )
         if by_rounding:
             advice = (
                 "finer meshes lose accuracy to rounding here; use fewer elements (the default "

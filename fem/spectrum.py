@@ -37,7 +37,7 @@ import scipy.sparse.csgraph
 import scipy.sparse.linalg as spla
 
 from fem.assembly import FemModel
-from flexmodes.errors import SolverError
+from flexmodes.errors import OptionError, SolverError
 
 #: Models of at most this many DOFs are solved densely (faster than ARPACK at that size).
 DENSE_MAX_DOF = 256
@@ -97,13 +97,17 @@ class EigenSolution:
 
 
 def check_modes(model: FemModel, modes: int) -> int:
-    """Return ``modes`` if it is an integer in 1..N, else raise ``ValueError``."""
+    """Return ``modes`` if it is an integer in 1..N, else raise ``ValueError``
+    (:class:`~flexmodes.errors.OptionError` for more than N)."""
     if isinstance(modes, bool) or not isinstance(modes, int | np.integer) or modes < 1:
         raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
     if modes > model.n_dof:
-        raise ValueError(
-            f"modes must be at most {model.n_dof}, the number of DOFs of the model at "
-            f"elements={_mesh_text(model.elements)}; got {modes} (use more elements)"
+        # an impossible request for this model, not a solver failure (exit status 2)
+        raise OptionError(
+            "modes",
+            str(modes),
+            f"at most {model.n_dof}, the degrees of freedom of fem's model at "
+            f"{_mesh_text(model.elements)} elements a link (use more elements)",
         )
     return int(modes)
 
@@ -290,6 +294,22 @@ def eigen(
     SolverError
         When ARPACK does not converge, a factorisation fails, or the requested modes span
         more than inverting about 0 resolves (:data:`SPREAD_LIMIT`).
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> import numpy as np
+    >>> from fem import assemble, eigen
+    >>> model = assemble(arm, theory="euler-bernoulli", elements=16)
+    >>> sol = eigen(model, modes=2)
+    >>> print(np.round(np.sqrt(sol.eigenvalues) / (2 * np.pi), 4))  # Hz; exact 8.3819, 52.5285
+    [ 8.3819 52.5288]
+    >>> phi = sol.vectors
+    >>> bool(np.allclose(phi.T @ (model.mass @ phi), np.eye(2)))  # mass-normalised
+    True
     """
     m = check_modes(model, modes)
     if path not in EIGEN_PATHS:

@@ -11,7 +11,7 @@ import scipy.sparse.linalg as spla
 
 import fem
 from flexmodes.cases import load_case
-from flexmodes.errors import SolverError
+from flexmodes.errors import OptionError, SolverError
 from flexmodes.model import STATIONS_PER_LINK
 from flexmodes.solvers import solve as dispatch
 
@@ -75,7 +75,7 @@ def test_more_modes_than_the_model_has_are_refused(arm):
     model = fem.assemble(arm, theory="euler-bernoulli", elements=1)
     n = model.n_dof
     assert len(fem.eigen(model, modes=n).eigenvalues) == n
-    with pytest.raises(ValueError, match=f"modes must be at most {n}"):
+    with pytest.raises(OptionError, match=f"found {n + 1}; allowed: at most {n}, the degrees"):
         fem.solve(arm, theory="euler-bernoulli", modes=n + 1, elements=1)
     with pytest.raises(SolverError, match="cannot represent"):
         fem.solve(arm, theory="euler-bernoulli", modes=n, elements=1)

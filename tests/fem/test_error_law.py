@@ -28,7 +28,9 @@ RESOLVED = 1e-9
 
 
 def _cantilever(slenderness: float) -> Manipulator:
-    link = Link(length=1.0, material=STEEL, section=Rectangle(width=0.05, thickness=1 / slenderness))
+    link = Link(
+        length=1.0, material=STEEL, section=Rectangle(width=0.05, thickness=1 / slenderness)
+    )
     return Manipulator(name=f"cantilever L/h = {slenderness}", links=(link,), joints=(Joint(),))
 
 

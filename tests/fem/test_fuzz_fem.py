@@ -24,10 +24,10 @@ from __future__ import annotations
 import os
 import warnings
 
+import arm_strategies
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 
-import arm_strategies
 import fem
 from flexmodes.errors import AccuracyWarning, SolverError
 from flexmodes.solvers import solve as dispatch

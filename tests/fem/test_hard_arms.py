@@ -13,11 +13,11 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
+import named_arms
 import numpy as np
 import pytest
 
 import fem
-import named_arms
 from flexmodes.cases import load_case
 from flexmodes.errors import AccuracyWarning, SolverError
 from flexmodes.model import Manipulator
