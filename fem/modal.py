@@ -210,7 +210,8 @@ def memory_estimate(
 
 #: :func:`memory_estimate` against tracemalloc's peak: measured/estimated within
 #: [1 / MEMORY_FACTOR, MEMORY_FACTOR] on the requests of tests/fem/test_memory.py (it errs
-#: on the high side: 0.5 to 1.1 measured).
+#: on the high side: 0.5 to 0.8 measured, from 10 modes at the default mesh to 200 modes and
+#: 3000 elements a link).
 MEMORY_FACTOR = 2.5
 
 
