@@ -137,7 +137,18 @@ def default_mesh(
     manipulator: Manipulator, *, theory: str, modes: int, rtol: float
 ) -> tuple[int, ...]:
     """Elements on each link for ``modes`` modes to ``rtol`` relative (see the module
-    docstring): C (k_i h_i)^4 <= rtol / MESH_MARGIN at :func:`frequency_bound`."""
+    docstring): C (k_i h_i)^4 <= rtol / MESH_MARGIN at :func:`frequency_bound`.
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> from fem.mesh import default_mesh
+    >>> [default_mesh(arm, theory="euler-bernoulli", modes=m, rtol=1e-6) for m in (1, 20)]
+    [(46,), (417,)]
+    """
     omega = frequency_bound(manipulator, theory=theory, modes=modes)
     target = rtol / MESH_MARGIN
     return tuple(elements_for(link, omega, theory, target) for link in manipulator.links)

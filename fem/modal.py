@@ -191,6 +191,19 @@ def memory_estimate(
     ------
     ValueError
         For an unknown theory or a bad ``modes`` or ``elements``.
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> import fem
+    >>> for elements in (None, 10**6):  # the default mesh (46 elements), a million
+    ...     need = fem.memory_estimate(arm, theory="euler-bernoulli", modes=10, elements=elements)
+    ...     print(f"{need:.1e} B")
+    1.8e+06 B
+    7.4e+09 B
     """
     check_theory(theory)
     if isinstance(modes, bool) or not isinstance(modes, int | np.integer) or modes < 1:

@@ -12,6 +12,7 @@ reference's own noise).
 
 from __future__ import annotations
 
+import os
 import warnings
 from pathlib import Path
 
@@ -24,6 +25,10 @@ from flexmodes.errors import AccuracyWarning
 from flexmodes.solvers import solve as dispatch
 
 CASES = Path(__file__).resolve().parents[2] / "cases"
+
+#: 200 modes cost fem 70 to 155 s (17000 DOFs, ARPACK with 401 Lanczos vectors, twice for the
+#: half-mesh estimate): on demand only, with the fuzz test's long profile.
+LONG = os.environ.get("FLEXMODES_FUZZ_PROFILE", "") == "long"
 
 #: The accuracy fem promises.
 TARGET = fem.PROMISED_RTOL
@@ -64,7 +69,15 @@ def test_default_mesh_is_within_1e6_of_exact(man, theory):
     assert np.all(stated[seen] > error[seen] / UNDERESTIMATE), (stated, error)
 
 
-@pytest.mark.parametrize("modes", [50, 200])
+@pytest.mark.parametrize(
+    "modes",
+    [
+        50,
+        pytest.param(
+            200, marks=pytest.mark.skipif(not LONG, reason="FLEXMODES_FUZZ_PROFILE=long only")
+        ),
+    ],
+)
 def test_many_modes_still_meet_1e6(modes):
     """The mesh grows with the request: 50 and 200 modes of the two-link arm (the fixed 192
     elements a link of earlier releases gave 1.5e-5 at 50 modes)."""
