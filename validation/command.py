@@ -104,6 +104,7 @@ def arm_document(
         "model": {"case": case},
         "arm": {"case": case, "postures": postures, "theory": theory},
         "shapes": {"case": case, "postures": postures, "theory": theory},
+        "frequency_response": {"case": case, "posture": postures[0], "theory": theory},
         "joint_flexibility": {
             "case": case,
             "posture": postures[0],

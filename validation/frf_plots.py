@@ -1,4 +1,4 @@
-"""Frequency-response overlays for the report (not wired into the report yet).
+"""Frequency-response overlays for the report (the frequency-response study) and scripts.
 
 :func:`frf_overlay_data` is matplotlib-free: the magnitude and phase of one output/input pair
 of several :class:`~flexmodes.modal.FrequencyResponse` (exact, modal superpositions, a time
@@ -83,8 +83,23 @@ def frf_figure(
     input,
     poles_hz: Sequence[float] = (),
     zeros_hz: Sequence[float] = (),
+    log_frequency: bool = False,
 ) -> Figure:
-    """Magnitude and phase of one output/input pair of several responses, overlaid."""
+    """Magnitude and phase of one output/input pair of several responses, overlaid.
+
+    Parameters
+    ----------
+    responses : sequence of FrequencyResponse
+        The first is drawn solid, the others dashed and dotted.
+    labels : sequence of str
+        One per response.
+    output, input : channels of :mod:`flexmodes.channels`
+        The pair drawn.
+    poles_hz, zeros_hz : sequence of float
+        Natural frequencies (grey lines) and antiresonances (dotted), Hz.
+    log_frequency : bool
+        A logarithmic frequency axis (for grids spanning decades).
+    """
     curves = frf_overlay_data(responses, labels=labels, output=output, input=input)
     fig = Figure(figsize=(7.5, 5.5), layout="constrained")
     FigureCanvasAgg(fig)
@@ -101,6 +116,8 @@ def frf_figure(
     ax_mag.set_ylabel(f"|{output.label} / {input.label}| ({output.unit} / {input.unit})")
     ax_ph.set_ylabel("phase (deg)")
     ax_ph.set_xlabel("frequency (Hz)")
+    if log_frequency:
+        ax_ph.set_xscale("log")
     ax_mag.legend(fontsize=8)
     ax_mag.grid(True, which="both", lw=0.3)
     ax_ph.grid(True, lw=0.3)
