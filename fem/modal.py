@@ -19,9 +19,12 @@ limits it refuses (:class:`~flexmodes.errors.SolverError`). Each mode carries tw
 - ``backward_error``: ||K phi - lambda M phi||_1 / ((||K||_1 + |lambda| ||M||_1) ||phi||_1)
   of the eigenpair (:class:`fem.spectrum.EigenSolution`); a backward stable solve gives ~1e-16.
 
-Hard limits: an estimated frequency error of 1 or more (the error law reaches 1 at k h ~ 6.2,
-about one element per wavelength: the mesh cannot represent the mode at all, and the number
-is not an approximation of it), or a backward error above :data:`BACKWARD_LIMIT`.
+Hard limits: a backward error above :data:`BACKWARD_LIMIT` is refused; so is an estimated
+frequency error of 1 or more (the error law reaches 1 at k h ~ 6.2, about one element per
+wavelength: the mesh cannot represent the mode at all, and the number is not an approximation
+of it) on the default mesh. On an explicit mesh such modes are returned with a warning that
+says so: convergence studies ask for coarse meshes on purpose (2 elements a link) and the
+modes the mesh does resolve are still wanted.
 """
 
 from __future__ import annotations
@@ -483,7 +486,8 @@ def _accuracy_statement(
     limits."""
     fe, be = errors.frequency, sol.backward_errors
     numbers = np.arange(1, len(fe) + 1)
-    beyond = (fe >= ERROR_LIMIT) | (be > BACKWARD_LIMIT)
+    unrepresented = fe >= ERROR_LIMIT  # NaN compares False
+    beyond = (be > BACKWARD_LIMIT) | (unrepresented & (not explicit))
     if np.any(beyond):
         first = int(np.argmax(beyond))
         if be[first] > BACKWARD_LIMIT:
@@ -510,7 +514,15 @@ def _accuracy_statement(
             "no error estimate (the coarser comparison mesh has too few DOFs); use more "
             "elements or the exact solver (--solver analytic)",
         )
-    over = ~unknown & (fe > PROMISED_RTOL)
+    if np.any(unrepresented):
+        warn(
+            unrepresented,
+            f"estimated frequency error up to {float(fe[unrepresented].max()):.1e} reaches "
+            f"{ERROR_LIMIT:g}: the mesh cannot represent these modes and their frequencies "
+            "are no approximation of them; use more elements (or the default mesh) or the "
+            "exact solver (--solver analytic)",
+        )
+    over = ~unknown & ~unrepresented & (fe > PROMISED_RTOL)
     if np.any(over):
         worst = float(np.nanmax(fe[over]))
         # rounding only where the mesh itself resolves the modes (at 2 elements a link the

@@ -11,7 +11,7 @@ import scipy.sparse.linalg as spla
 
 import fem
 from flexmodes.cases import load_case
-from flexmodes.errors import OptionError, SolverError
+from flexmodes.errors import AccuracyWarning, OptionError, SolverError
 from flexmodes.model import STATIONS_PER_LINK
 from flexmodes.solvers import solve as dispatch
 
@@ -70,14 +70,14 @@ def test_bad_modes_are_refused(arm, modes):
 
 def test_more_modes_than_the_model_has_are_refused(arm):
     """All N modes of the model are computed (fem.eigen); fem.solve refuses N + 1 as an
-    impossible request, and N itself as inaccurate: the top of the spectrum of one element a
-    link is 159 % off (mode 10 here), beyond fem's hard limit."""
+    impossible request, and warns on N: the top of the spectrum of one element a link is
+    159 % off (mode 10 here), a mode the mesh cannot represent."""
     model = fem.assemble(arm, theory="euler-bernoulli", elements=1)
     n = model.n_dof
     assert len(fem.eigen(model, modes=n).eigenvalues) == n
     with pytest.raises(OptionError, match=f"found {n + 1}; allowed: at most {n}, the degrees"):
         fem.solve(arm, theory="euler-bernoulli", modes=n + 1, elements=1)
-    with pytest.raises(SolverError, match="cannot represent"):
+    with pytest.warns(AccuracyWarning, match="cannot represent"):
         fem.solve(arm, theory="euler-bernoulli", modes=n, elements=1)
 
 

@@ -121,13 +121,18 @@ def test_a_pinned_arm_at_512_elements_a_link(theory):
     assert _rel(res.frequencies_hz, _exact(arm, theory, 10)).max() < PROMISED
 
 
-def test_one_element_a_link_is_refused_where_it_cannot_represent_a_mode():
+def test_one_element_a_link_says_where_it_cannot_represent_a_mode():
     """Earlier ``--elements 1`` printed a mode 7 of 3239.7 Hz where the exact one is 36.2 Hz,
-    exit 0: its estimated error (the error law at k h ~ 10) is far beyond fem's hard limit."""
+    exit 0, silently: its estimated error (the error law at k h ~ 10) is beyond 1, and a
+    warning names it as a mode the mesh cannot represent (an explicit mesh: returned, not
+    refused; on the default mesh it would be refused)."""
     arm = load_case(CASES / "two_link_paper.toml")
-    with pytest.raises(SolverError, match="cannot represent") as info:
-        fem.solve(arm, theory="timoshenko", modes=10, elements=1)
-    assert info.value.mode is not None and info.value.mode <= 7
+    with pytest.warns(AccuracyWarning, match="cannot represent") as record:
+        res = fem.solve(arm, theory="timoshenko", modes=10, elements=1)
+    named = [w.message for w in record if "cannot represent" in str(w.message)]
+    assert named and min(named[0].modes) <= 7
+    assert not res.accuracy.met
+    assert np.all(res.accuracy.frequency_error[np.array(named[0].modes) - 1] >= 1.0)
 
 
 def test_an_explicit_mesh_too_coarse_for_the_modes_warns():

@@ -139,7 +139,7 @@ def test_dense_and_sparse_paths_agree(three_link, theory):
     dense = fem.eigen(model, modes=10, path="dense")
     sparse = fem.eigen(model, modes=10, path="sparse")
     assert _rel(sparse.eigenvalues, dense.eigenvalues) < ROUND_OFF
-    assert dense.shift == sparse.shift == 0.0  # K without the pins' twists is definite
+    assert dense.shift == sparse.shift < 0.0  # below the lowest eigenvalue
 
 
 @pytest.mark.parametrize("theory", THEORIES)
@@ -157,8 +157,7 @@ def test_shapes_are_continuous_at_the_joints(three_link, theory):
 def test_frequencies_fall_monotonically_under_refinement(three_link):
     """Nested conforming meshes: Rayleigh-Ritz upper bounds that decrease."""
     previous = None
-    # from 4: at 2 elements a link mode 10 is beyond the mesh (estimated error > 1), refused
-    for elements in (4, 8, 16, 32):
+    for elements in (2, 4, 8, 16):
         f = _f(three_link, "euler-bernoulli", elements=elements)
         if previous is not None:
             assert np.all(f <= previous * (1 + ROUND_OFF))
