@@ -1,10 +1,11 @@
 """The manipulator as an exudyn flexible multibody system, linearised about its posture.
 
-This is the only module of flexmodes that imports exudyn. :func:`build` turns a
-:class:`~flexmodes.model.Manipulator` into an exudyn ``MainSystem``; :func:`solve` linearises
-it (exudyn's ``ComputeLinearizedSystem``: mass matrix M, stiffness matrix K and the constraint
-Jacobian C at the reference configuration), eliminates the constraints exactly and sparsely,
-and computes the lowest natural frequencies and mode shapes with a shift-invert Lanczos solve.
+This is the only module of flexmodes that imports exudyn. :func:`build` describes a
+:class:`~flexmodes.model.Manipulator` as exudyn items (``ExudynModel.mbs`` assembles them into
+one exudyn ``MainSystem``); :func:`linearise` has exudyn linearise them (mass matrix M,
+stiffness matrix K and the constraint Jacobian C at the reference configuration);
+:func:`eigen` solves the constrained eigenproblem in coordinates relative to each link's
+rigid motion, and :func:`solve` adds the mode shapes and a statement of their accuracy.
 
 Links
 -----
@@ -36,48 +37,80 @@ distal end of link i is an ``ObjectRigidBody2D`` on the end node (Timoshenko) or
 tied rigid body (Euler-Bernoulli), so it stays on the side of link i. Gravity is off; no
 load, no damping; exudyn writes no files and prints nothing.
 
+Linearisation
+-------------
+exudyn's ``ComputeLinearizedSystem`` returns dense N x N matrices (and its solver keeps dense
+copies), so one linearisation of the whole system needs several times 8 N^2 bytes: 9 GB for
+200 links. :func:`linearise` therefore has exudyn linearise *pieces* of the model: runs of at
+most SEGMENT_ELEMENTS consecutive elements of one link, and the items of each joint (ties,
+springs, bodies; a cable that a joint's rotation marker reads is copied in with no mass and no
+stiffness). Every exudyn item contributes to M, K and C through its own coordinates only, so
+the pieces, scattered into sparse matrices by node, add up to the linearisation of the whole
+system (tests/fem/test_exudyn_model.py checks this against ``ComputeLinearizedSystem``), in
+memory linear in the model's size; the stiffness of each link is kept apart.
+
 Eigen solution
 --------------
-Every constraint of these models ties a few coordinates linearly at the reference (one node's
-translation to another's, one cross-section's rotation to another's) and is built with one
-designated *dependent* coordinate. With C_d the columns of the constraint Jacobian at those
-coordinates and C_i the rest, q_d = -C_d^{-1} C_i q_i, so the null-space basis
-T = [I; -C_d^{-1} C_i] (rows permuted) is sparse and exact. The reduced problem
-T^T K T x = omega^2 T^T M T x is solved by ``scipy.sparse.linalg.eigsh`` in shift-invert mode
-with a shift below zero (a pin gives an exact zero eigenvalue), and the modes are refined by a
-Rayleigh-Ritz step with the projections formed in extended precision.
+The constraints are satisfied exactly by the coordinates z the eigenproblem is solved in
+(:func:`relative_coordinates`): for each link, the rotation psi_i of its joint when the joint
+is elastic or a pin, and its *elastic* coordinates, the motion of its nodes relative to the
+rigid motion of its base cross-section (the rigid motion of link i is that of the end of link
+i - 1 turned by psi_i). The absolute coordinates are q = B z, B sparse. Each link's strain
+energy is then its exudyn stiffness acting on its elastic coordinates only (K_i R_i = 0 for
+the rigid motions R_i of a stress-free link is used exactly, instead of through the
+cancellation of large entries whose rounding, eps |K_i|, a stiff link's rigid motion would
+multiply), and a joint spring acts on its psi_i alone. This is what keeps the eigenproblem
+well conditioned when links differ in E I by 1e10, carry bodies through stiff, light links,
+or hang on springs from 1e-6 to 1e18 N m/rad: in absolute coordinates such arms were off by
+up to 380 % (the first 8 frequencies of a steel strip carrying a body on a link 1e10 times
+stiffer). The reduced stiffness K_z is block diagonal and positive definite except for an
+exactly zero row and column per pin; those rigid-body modes are returned exactly (0 Hz, one
+per pin: the mechanism's mobility) and the elastic ones solve K_z x = lambda S x with S the
+mass matrix condensed on the pins' psi (a rank-n_pins update), by shift-invert Lanczos at
+sigma = 0 (``scipy.sparse.linalg.eigsh``, the factorisation of K_z being one of independent
+link blocks) or, for small models, a dense solve of the inverted pencil.
 
 Accuracy
 --------
-Both elements converge as h^4 in frequency. Their stiffness matrices are in absolute nodal
-coordinates, so a nearly rigid mode's small strain energy is the difference of large terms:
-the rounding of exudyn's K entries (not of the solve) then limits the accuracy of such a mode,
-and it grows with the mesh (roughly like its square for the geometrically exact beam, whose
-shear stiffness k G S / h is the largest entry). :class:`Modes` estimates it per mode
-(``details["frequency_noise"]``, independent roundings of one ulp per entry): 1e-9 for the
-three-link arm but 1e-6 to 2e-6 for the first mode of the slender two-link paper arm
-(L/h = 833) with 50 to 70 Timoshenko elements a link. It is an underestimate (exudyn forms
-some entries from larger intermediates): the measured error of that mode against the exact
-solution scatters with the mesh up to 5 times it, to 6e-6 at 50 to 70 elements a link and
-1.1e-5 at 112.
+Both elements converge as h^4 in frequency (tests/fem/test_exudyn_closed_forms.py). Every
+mode carries (:class:`~flexmodes.results.Accuracy`):
+
+- its normwise backward error ||K_z z - lambda M_z z|| / ((||K_z|| + |lambda| ||M_z||) ||z||)
+  (Frobenius matrix norms, Euclidean vector norms) on the pencil solved, a few 1e-16 for a
+  converged solve;
+- an estimate of its relative frequency error: the same model on a second mesh (half the
+  elements a link, or twice them when the given mesh is too coarse to halve), extrapolated at
+  the order 4, plus the rounding noise of exudyn's K entries (:class:`Modes`).
+
+When an estimate exceeds what exudyn promises (PROMISED_RTOL, 1e-5; BACKWARD_ERROR_WARN for
+the backward error), :func:`solve` warns with an :class:`~flexmodes.errors.AccuracyWarning`
+naming the modes, the estimate and what to do; above the hard limits (REFUSE_RTOL,
+BACKWARD_ERROR_REFUSE) it refuses with a :class:`~flexmodes.errors.SolverError`.
 
 Default mesh
 ------------
 One fixed mesh cannot serve every case: the slender cantilever's tenth mode needs some 130
-quadratic elements, while the two-link arm's first mode loses accuracy to rounding with every
-element added. Without ``elements``, :func:`solve` therefore meshes each link for the case
-(:func:`default_mesh`): a coarse pre-solve (16 elements a link) gives the highest requested
-frequency omega_m, and link i gets N_i = ceil(C k_i L_i) + 2 elements, k_i its largest
-wavenumber at omega_m, within [8, 200]. The factor C (MESH_FACTOR) holds the truncation error
-of every requested mode near 4e-6; the first 10 frequencies of every bundled case are then
-within 1e-5 of the exact solver (largest measured 3.4e-6 Timoshenko, 3.7e-6 Euler-Bernoulli).
+quadratic elements, a three-link arm's first ten modes a tenth of that. Without ``elements``,
+:func:`solve` therefore meshes each link for the case (:func:`default_mesh`): a coarse
+pre-solve (16 elements a link, more for many modes) gives the highest requested frequency
+omega_m, and link i gets N_i = ceil(C k_i L_i) + 2 elements, k_i its largest wavenumber at
+omega_m, within [MIN_ELEMENTS, MAX_ELEMENTS]. The factor C (MESH_FACTOR) holds the truncation
+error of every requested mode near 4e-6, so that 10, 50 or 200 modes meet 1e-5.
+
+Memory
+------
+:func:`memory_estimate` gives the peak bytes of a request before anything is allocated (the
+pieces, the sparse matrices and their factorisation, the Lanczos basis and the modes).
 """
 
 from __future__ import annotations
 
+import copy
+import functools
 import math
 import time
-from collections.abc import Sequence
+import warnings
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import exudyn as exu
@@ -99,9 +132,9 @@ from exudyn.itemInterface import (
     ObjectRigidBody2D,
 )
 
-from flexmodes.errors import SolverError
+from flexmodes.errors import AccuracyWarning, SolverError
 from flexmodes.model import STATIONS_PER_LINK, Manipulator, check_theory, stations
-from flexmodes.results import ModalResult, make_result
+from flexmodes.results import Accuracy, ModalResult, make_result
 
 SOLVER = "exudyn"
 
@@ -116,19 +149,18 @@ SOLVER = "exudyn"
 #: wavenumber in a link is k (h the element length): measured c = 2.1e-3 for the quadratic
 #: geometrically exact beam and 7e-4 for the cubic cable, alike on the slender cantilever's
 #: tenth mode and the two-link arm's. C = (c / 4e-6)^(1/4), rounded: a truncation error of
-#: about 4e-6 leaves room below the target without adding more of the rounding noise that
-#: grows with the mesh (module docstring, "Accuracy").
+#: about 4e-6 leaves room below the target.
 MESH_FACTOR: dict[str, float] = {"timoshenko": 4.8, "euler-bernoulli": 3.6}
 #: Elements added to every link: keeps links that carry little motion from being meshed by a
 #: handful of elements whose shapes (and c (k h)^4 behaviour) are not yet asymptotic.
 MESH_MARGIN = 2
 #: Bounds of the default mesh per link. Below 8 elements a link's mode shapes at its 21
-#: stations would come from a few polynomial pieces; above 200 exudyn's dense linearised
-#: matrices (3 links: 3.6e3 coordinates, 0.1 GB each) and the geometrically exact beam's
-#: rounding noise (module docstring) grow for little gain: a mode that would need more is
-#: reported in ``details["mesh_capped"]``.
+#: stations would come from a few polynomial pieces. The upper bound keeps one link's model
+#: within some 24,000 coordinates (Timoshenko), a few hundred MB with the Lanczos basis of a
+#: few hundred modes (:func:`memory_estimate`); a mode that would need more is reported in
+#: ``details["mesh_capped"]`` and by its error estimate.
 MIN_ELEMENTS = 8
-MAX_ELEMENTS = 200
+MAX_ELEMENTS = 4000
 #: Elements a link of the coarse pre-solve that estimates the highest requested frequency
 #: (at least ``modes / n_links``, so that many modes get a finer pre-solve; refined to
 #: k L / PRESOLVE_RESOLUTION elements a link where a link's k L exceeds PRESOLVE_RESOLUTION
@@ -136,32 +168,255 @@ MAX_ELEMENTS = 200
 PRESOLVE_ELEMENTS = 16
 PRESOLVE_RESOLUTION = 2.0
 
+#: What exudyn promises: every frequency within this relative error of the converged one,
+#: at the default mesh (and checked at any mesh: a given mesh that does not reach it warns).
+PROMISED_RTOL = 1e-5
+#: Frequency convergence order of both elements (tests/fem/test_exudyn_closed_forms.py,
+#: fitted slopes 3.87 to 4.05), at which the second mesh's difference is extrapolated.
+ORDER = 4.0
+#: Above this estimated relative frequency error the answer is refused: the frequency is not
+#: known to within its own size (with the second mesh twice as fine, the two meshes'
+#: frequencies differ by a factor of about 2 or more), a number no use can be made of; below
+#: it a mesh study still learns the order of magnitude (validation's convergence studies run
+#: exudyn from 2 elements a link).
+REFUSE_RTOL = 1.0
+#: The rounding noise of exudyn's stiffness entries (:class:`Modes`, independent roundings of
+#: one ulp) underestimates the error it causes: exudyn forms entries from larger
+#: intermediates. Measured (error / noise) up to 3.3 on the slender Timoshenko two-link arm
+#: (L/h = 833) at 50 to 400 elements a link, where that error grows as N^1.5 and reaches
+#: 6e-6 at 400; the estimate counts it NOISE_FACTOR times.
+NOISE_FACTOR = 4.0
+#: A converged eigen solve leaves backward errors of a few eps times sqrt(n) (measured at most
+#: 1e-14 on the fuzzed arms); above BACKWARD_ERROR_WARN a pair is not a converged eigenpair of
+#: the model, above BACKWARD_ERROR_REFUSE (sqrt(eps)) not one at all.
+BACKWARD_ERROR_WARN = 1e-10
+BACKWARD_ERROR_REFUSE = 1.5e-8
+
+#: Elements of one link that exudyn linearises at a time (:func:`linearise`): its dense
+#: matrices for 64 quadratic elements (387 coordinates) take 1.2 MB each, and building the
+#: items costs more than linearising them from there on (measured 55 us and 22 us an element).
+SEGMENT_ELEMENTS = 64
+
 #: Element names by theory, as reported in ``details``.
 ELEMENT_TYPES: dict[str, str] = {
     "timoshenko": "ObjectBeamGeometricallyExact2D (3 nodes, quadratic)",
     "euler-bernoulli": "ObjectANCFCable2D (cubic Hermite)",
 }
 
-#: A constraint whose Jacobian, after elimination, leaves more than this relative residual
-#: ||C T|| / ||C|| is not exact; elimination of single coordinates gives rounding only.
-_NULLSPACE_TOL = 1e-12
+#: The relative coordinates satisfy the constraints exactly; exudyn's Jacobian of a cable's
+#: rotation constraint carries the rounding of the Hermite slope at the element's end, about
+#: eps / h on the position coordinates against 1 on the slopes (measured |C B| = 5.7 eps N
+#: |C| |B| at N = 1429 elements a link). Accepted: |C B| <= this times eps N |C| |B|.
+_CONSTRAINT_TOL = 64.0
+#: Reduced problems up to this size are solved dense (eigh of the inverted pencil, about 10 ms
+#: at 300); larger ones by shift-invert Lanczos.
+_DENSE_SIZE = 60
+#: Seed of the Lanczos start vector: the same request gives the same bits.
+_LANCZOS_SEED = 20240601
 
-#: A pin's zero eigenvalue comes out as the rounding of exudyn's K, accepted as exactly zero
-#: up to this multiple of the norm-wise bound eps ||K||_1 ||q||^2 of the M-normalised mode q
-#: (the entry-wise eps |q|^T |K| |q| is not a bound: exudyn forms small entries from large
-#: intermediates, e.g. the cable's bending entries with rounding-level axial strain times
-#: E S / h, and the pinned elbow of the two-link arm at theta_2 = 0 or 90 deg then comes out
-#: at up to 8e3 times it). Measured |lambda| <= 0.09 of the norm-wise bound over pinned
-#: shoulders, elbows and wrists of the bundled arms at 2 to 128 elements, both theories;
-#: the bound is at most 3.1e-3 of the lowest elastic eigenvalue there.
-_ZERO_EIGENVALUE_TOL = 1.0
+#: ODE2 coordinates per node type and algebraic equations per object type.
+_NODE_COORDINATES: dict[type, int] = {NodeRigidBody2D: 3, NodePoint2DSlope1: 4, NodePointGround: 0}
+_OBJECT_EQUATIONS: dict[type, int] = {ObjectConnectorCoordinate: 1}
+#: The item fields that refer to other items, by item type: (field, kind of the item).
+_REFERENCES: dict[type, tuple[tuple[str, str], ...]] = {
+    MarkerNodeCoordinate: (("nodeNumber", "node"),),
+    MarkerBodiesRelativeRotationCoordinate: (("bodyNumbers", "object"),),
+    ObjectBeamGeometricallyExact2D: (("nodeNumbers", "node"),),
+    ObjectANCFCable2D: (("nodeNumbers", "node"),),
+    ObjectRigidBody2D: (("nodeNumber", "node"),),
+    ObjectConnectorCoordinate: (("markerNumbers", "marker"),),
+    ObjectConnectorCoordinateSpringDamper: (("markerNumbers", "marker"),),
+}
+#: Fields set to zero in a *ghost*: a body a piece needs only for a marker to read it.
+_INERT_FIELDS = (
+    "massPerLength",
+    "crossSectionInertia",
+    "bendingStiffness",
+    "axialStiffness",
+    "shearStiffness",
+    "mass",
+    "inertia",
+)
 
-#: Shift of the shift-invert solve, (rad/s)^2: below every eigenvalue (K is positive
-#: semi-definite; a pin gives 0), so K - sigma M is positive definite, and no larger than the
-#: lowest elastic eigenvalue of the bundled arms (the softest, the two-link paper arm, has
-#: 1.8), so that the wanted eigenvalues 1 / (omega^2 - sigma) of the inverted operator stay
-#: well separated; a softer arm only makes Lanczos take more steps.
-_SHIFT = -1.0
+
+# --------------------------------------------------------------------------------------------
+# The items of a model
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class Items:
+    """The exudyn items of one model, in the order they were added.
+
+    exudyn numbers nodes, markers and objects by kind in that order, so item ``k`` of a kind
+    is number ``k`` in the assembled system, and every reference points to an earlier item.
+
+    Attributes
+    ----------
+    nodes, markers, objects : tuple
+        exudyn item-interface objects (``NodeRigidBody2D(...)`` etc.).
+    order : tuple of (str, int)
+        ``("node" | "marker" | "object", number)`` in the order of addition.
+    groups : tuple of (str, int)
+        For each object, ``("link", i)`` for the elements of link i (0-based),
+        ``("joint", i)`` for the ties, springs and bodies at joint i (i = n for the body at
+        the free end), ``("ground", 0)`` for the ground.
+    """
+
+    nodes: tuple
+    markers: tuple
+    objects: tuple
+    order: tuple[tuple[str, int], ...]
+    groups: tuple[tuple[str, int], ...]
+
+    def references(self, kind: str, number: int) -> dict[str, list[int]]:
+        """The items one item refers to, by kind: ``{"node": [...], "marker": [...], ...}``."""
+        item = self._of(kind)[number]
+        out: dict[str, list[int]] = {"node": [], "marker": [], "object": []}
+        for name, target in _REFERENCES.get(type(item), ()):
+            value = getattr(item, name)
+            out[target] += [int(v) for v in value] if isinstance(value, list) else [int(value)]
+        return out
+
+    def _of(self, kind: str) -> tuple:
+        return {"node": self.nodes, "marker": self.markers, "object": self.objects}[kind]
+
+    @functools.cached_property
+    def node_coordinates(self) -> np.ndarray:
+        """ODE2 index of each node's first coordinate (-1 for the ground), shape (n_nodes,)."""
+        sizes = np.array([_NODE_COORDINATES[type(n)] for n in self.nodes], dtype=int)
+        start = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        return np.where(sizes > 0, start, -1)
+
+    @functools.cached_property
+    def n_coordinates(self) -> int:
+        """Number of ODE2 coordinates."""
+        return int(sum(_NODE_COORDINATES[type(n)] for n in self.nodes))
+
+    @functools.cached_property
+    def object_equations(self) -> np.ndarray:
+        """Index of each object's algebraic equation (-1 for none), shape (n_objects,)."""
+        sizes = np.array([_OBJECT_EQUATIONS.get(type(o), 0) for o in self.objects], dtype=int)
+        start = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        return np.where(sizes > 0, start, -1)
+
+    @functools.cached_property
+    def n_constraints(self) -> int:
+        """Number of algebraic equations (all holonomic, linear at the reference)."""
+        return int(sum(_OBJECT_EQUATIONS.get(type(o), 0) for o in self.objects))
+
+
+class _Recorder:
+    """Stands in for ``exudyn.MainSystem`` while a model is built: keeps the items and the
+    group each object belongs to, and numbers them as exudyn would."""
+
+    def __init__(self) -> None:
+        self.nodes: list = []
+        self.markers: list = []
+        self.objects: list = []
+        self.order: list[tuple[str, int]] = []
+        self.groups: list[tuple[str, int]] = []
+        self.group: tuple[str, int] = ("ground", 0)
+
+    def _add(self, kind: str, store: list, item: object) -> int:
+        store.append(item)
+        self.order.append((kind, len(store) - 1))
+        return len(store) - 1
+
+    def AddNode(self, item: object) -> int:
+        return self._add("node", self.nodes, item)
+
+    def AddMarker(self, item: object) -> int:
+        return self._add("marker", self.markers, item)
+
+    def AddObject(self, item: object) -> int:
+        self.groups.append(self.group)
+        return self._add("object", self.objects, item)
+
+    def GetObjectParameter(self, number: int, name: str) -> object:
+        return getattr(self.objects[number], name)
+
+    def items(self) -> Items:
+        return Items(
+            nodes=tuple(self.nodes),
+            markers=tuple(self.markers),
+            objects=tuple(self.objects),
+            order=tuple(self.order),
+            groups=tuple(self.groups),
+        )
+
+
+@dataclass(frozen=True)
+class _Piece:
+    """An assembled exudyn system holding some of a model's items."""
+
+    system_container: exu.SystemContainer
+    mbs: exu.MainSystem
+    nodes: dict[int, int]
+    objects: dict[int, int]
+
+
+def _instantiate(items: Items, objects: Iterable[int] | None = None) -> _Piece:
+    """An exudyn system of ``objects`` (all items for None), with what they refer to.
+
+    The nodes and markers the objects refer to come along; a body that only a marker refers
+    to comes as a *ghost*, with zero mass and stiffness, so that a piece's mass and stiffness
+    are those of ``objects`` alone.
+    """
+    if objects is None:
+        keep = {"node": set(range(len(items.nodes))), "marker": set(range(len(items.markers)))}
+        keep["object"] = set(range(len(items.objects)))
+        ghosts: set[int] = set()
+    else:
+        chosen = set(objects)
+        keep = {"node": set(), "marker": set(), "object": set(chosen)}
+        for o in chosen:
+            for kind, numbers in items.references("object", o).items():
+                keep[kind].update(numbers)
+        ghosts = set()
+        for m in keep["marker"]:
+            refs = items.references("marker", m)
+            keep["node"].update(refs["node"])
+            ghosts.update(set(refs["object"]) - chosen)
+        for o in ghosts:
+            keep["object"].add(o)
+            keep["node"].update(items.references("object", o)["node"])
+    sc = exu.SystemContainer()
+    mbs = sc.AddSystem()
+    local: dict[str, dict[int, int]] = {"node": {}, "marker": {}, "object": {}}
+    add = {"node": mbs.AddNode, "marker": mbs.AddMarker, "object": mbs.AddObject}
+    for kind, number in items.order:
+        if number not in keep[kind]:
+            continue
+        item = items._of(kind)[number]
+        fields = _REFERENCES.get(type(item), ())
+        if objects is not None and (fields or (kind == "object" and number in ghosts)):
+            item = copy.copy(item)
+            for name, target in fields:
+                value = getattr(item, name)
+                mapped = local[target]
+                setattr(
+                    item,
+                    name,
+                    [mapped[int(v)] for v in value]
+                    if isinstance(value, list)
+                    else mapped[int(value)],
+                )
+            if kind == "object" and number in ghosts:
+                for name in _INERT_FIELDS:
+                    if hasattr(item, name):
+                        setattr(item, name, 0.0)
+        local[kind][number] = int(add[kind](item))
+    try:
+        mbs.Assemble()
+    except (RuntimeError, ValueError) as exc:  # exudyn's own checks of items and parameters
+        raise SolverError(SOLVER, f"exudyn refused the model: {exc}") from None
+    return _Piece(system_container=sc, mbs=mbs, nodes=local["node"], objects=local["object"])
+
+
+# --------------------------------------------------------------------------------------------
+# The model
+# --------------------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True, eq=False)
@@ -176,17 +431,12 @@ class ExudynModel:
     elements : tuple of int
         Elements of each link, shape (n_links,).
     element_type : str
-    system_container : exudyn.SystemContainer
-        Keeps the system alive; ``mbs`` belongs to it.
-    mbs : exudyn.MainSystem
-        Assembled.
+    items : Items
+        The exudyn items; :attr:`mbs` assembles them into one system.
     n_coordinates : int
         Number of ODE2 coordinates.
     n_constraints : int
         Number of algebraic equations (all holonomic, linear at the reference).
-    dependent : ndarray of int, shape (n_constraints,)
-        ODE2 index of the coordinate eliminated by each algebraic equation, in the order of
-        the equations (the columns of exudyn's constraint Jacobian).
     link_nodes : tuple of ndarray of int
         For each link, the ODE2 index of the first coordinate of each of its beam nodes, in
         order along the link, shape (nodes_per_link,).
@@ -194,6 +444,10 @@ class ExudynModel:
         For each link, the exudyn object numbers of its beam elements, in order.
     link_node_x : tuple of ndarray
         Local abscissa of those nodes, m.
+    joint_bodies : ndarray of int, shape (b, 3)
+        Euler-Bernoulli: the rigid bodies tied to a cable's cross-section, one row each:
+        ODE2 index of the body's node, the 0-based link, and 0 (tied at the link's start)
+        or 1 (at its end). Empty for Timoshenko, whose bodies sit on beam nodes.
     translation_indices : ndarray of int, shape (N, 2)
         ODE2 indices of the global x and y displacement of every node that has coordinates
         (beam nodes and joint-body nodes): a rigid translation moves exactly these.
@@ -208,18 +462,32 @@ class ExudynModel:
     theory: str
     elements: tuple[int, ...]
     element_type: str
-    system_container: exu.SystemContainer
-    mbs: exu.MainSystem
+    items: Items
     n_coordinates: int
     n_constraints: int
-    dependent: np.ndarray
     link_nodes: tuple[np.ndarray, ...]
     link_elements: tuple[np.ndarray, ...]
     link_node_x: tuple[np.ndarray, ...]
+    joint_bodies: np.ndarray
     translation_indices: np.ndarray
     station_u: sp.csr_matrix
     station_v: sp.csr_matrix
     tip_index: np.ndarray
+
+    @functools.cached_property
+    def _assembled(self) -> _Piece:
+        return _instantiate(self.items)
+
+    @property
+    def mbs(self) -> exu.MainSystem:
+        """The whole model as one assembled exudyn system (built on first use; the solve
+        itself works on pieces, :func:`linearise`)."""
+        return self._assembled.mbs
+
+    @property
+    def system_container(self) -> exu.SystemContainer:
+        """The container that keeps :attr:`mbs` alive."""
+        return self._assembled.system_container
 
 
 @dataclass(frozen=True, eq=False)
@@ -229,14 +497,21 @@ class LinearisedSystem:
     Attributes
     ----------
     mass, stiffness : scipy.sparse.csr_matrix, shape (N, N)
-        Symmetric, in the model's ODE2 coordinates (kg, N/m and their rotational kin).
+        Symmetric, in the model's ODE2 coordinates (kg, N/m and their rotational kin);
+        ``stiffness`` is the sum of the links' and the joints'.
     constraints : scipy.sparse.csr_matrix, shape (n_constraints, N)
         The constraint Jacobian, one row per algebraic equation.
+    link_stiffness : tuple of scipy.sparse.csr_matrix, shape (N, N)
+        The stiffness of each link's elements alone.
+    joint_stiffness : scipy.sparse.csr_matrix, shape (N, N)
+        The stiffness of the joint springs alone.
     """
 
     mass: sp.csr_matrix
     stiffness: sp.csr_matrix
     constraints: sp.csr_matrix
+    link_stiffness: tuple[sp.csr_matrix, ...]
+    joint_stiffness: sp.csr_matrix
 
 
 # --------------------------------------------------------------------------------------------
@@ -293,7 +568,7 @@ def _check_theory(theory: str) -> None:
 def build(
     manipulator: Manipulator, *, theory: str = "timoshenko", elements: int | Sequence[int]
 ) -> ExudynModel:
-    """The exudyn model of ``manipulator`` in its posture, assembled.
+    """The exudyn model of ``manipulator`` in its posture.
 
     Parameters
     ----------
@@ -318,9 +593,9 @@ def build(
 
 
 class _Builder:
-    """Adds the items of one model to ``mbs`` and keeps the bookkeeping (for _build only)."""
+    """Adds the items of one model to a recorder and keeps the bookkeeping (for _build)."""
 
-    def __init__(self, mbs: exu.MainSystem, manipulator: Manipulator, parts: _Parts) -> None:
+    def __init__(self, mbs: _Recorder, manipulator: Manipulator, parts: _Parts) -> None:
         self.mbs = mbs
         self.manipulator = manipulator
         self.parts = parts
@@ -329,12 +604,20 @@ class _Builder:
             MarkerNodeCoordinate(nodeNumber=self.ground_node, coordinate=0)
         )
         self.ground_object = mbs.AddObject(ObjectGround())
-        # (constraint object, node, local coordinate eliminated) of every algebraic equation
-        self.eliminations: list[tuple[int, int, int]] = []
         self.moving_nodes: list[int] = []
         self.link_nodes: list[list[int]] = []
         self.link_elements: list[list[int]] = []
         self.link_x: list[np.ndarray] = []
+        # (node, link, 0 at the link's start / 1 at its end) of the cables' joint bodies
+        self.joint_bodies: list[tuple[int, int, int]] = []
+
+    def at_link(self, index: int) -> None:
+        """Objects added from here on are the elements of link ``index`` (0-based)."""
+        self.mbs.group = ("link", index)
+
+    def at_joint(self, index: int) -> None:
+        """Objects added from here on belong to joint ``index`` (0-based; n: the free end)."""
+        self.mbs.group = ("joint", index)
 
     def node(self, item: NodeRigidBody2D | NodePoint2DSlope1) -> int:
         n = self.mbs.AddNode(item)
@@ -345,11 +628,10 @@ class _Builder:
         return self.mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=node, coordinate=coordinate))
 
     def tie(self, node_b: int, coordinate_b: int, node_a: int | None, coordinate_a: int) -> None:
-        """q_b = q_a (q_b = 0 for ``node_a`` None), an exact constraint; q_b is eliminated."""
+        """q_b = q_a (q_b = 0 for ``node_a`` None), an exact constraint."""
         mb = self.coordinate_marker(node_b, coordinate_b)
         ma = self.ground_marker if node_a is None else self.coordinate_marker(node_a, coordinate_a)
-        obj = self.mbs.AddObject(ObjectConnectorCoordinate(markerNumbers=[mb, ma]))
-        self.eliminations.append((obj, node_b, coordinate_b))
+        self.mbs.AddObject(ObjectConnectorCoordinate(markerNumbers=[mb, ma]))
 
     def spring(self, marker_a: int, marker_b: int, stiffness: float) -> None:
         """A torsional spring k (q_b - q_a)^2 / 2 between two coordinate markers."""
@@ -359,13 +641,9 @@ class _Builder:
             )
         )
 
-    def hold(self, marker: int, node_b: int, coordinate_b: int) -> None:
-        """Hold a relative-rotation marker at zero, an exact constraint eliminating the
-        coordinate ``coordinate_b`` of ``node_b``."""
-        obj = self.mbs.AddObject(
-            ObjectConnectorCoordinate(markerNumbers=[marker, self.ground_marker])
-        )
-        self.eliminations.append((obj, node_b, coordinate_b))
+    def hold(self, marker: int) -> None:
+        """Hold a relative-rotation marker at zero, an exact constraint."""
+        self.mbs.AddObject(ObjectConnectorCoordinate(markerNumbers=[marker, self.ground_marker]))
 
     def joint_stiffness(self, index: int) -> float | None:
         """k_T of joint ``index`` (0-based), None for rigid; 0 when springs are switched off."""
@@ -387,15 +665,6 @@ class _Builder:
         )
 
 
-def _slope_dependent(phi: float) -> int:
-    """The slope coordinate (2 = x, 3 = y) that carries most of the rotation at angle phi.
-
-    The linearised rotation of an ANCF cross-section is -sin(phi) d(r'_x) + cos(phi) d(r'_y);
-    eliminating the component with the larger coefficient keeps C_d well conditioned.
-    """
-    return 3 if abs(math.cos(phi)) >= abs(math.sin(phi)) else 2
-
-
 def _node_points(manipulator: Manipulator, index: int, per_link: int) -> np.ndarray:
     """Reference positions of ``per_link`` equally spaced nodes on link ``index``, m."""
     phi = float(manipulator.absolute_angles[index])
@@ -415,7 +684,7 @@ def _lengths(points: np.ndarray, step: int) -> np.ndarray:
 
 
 def _build_timoshenko(b: _Builder, elements: tuple[int, ...]) -> None:
-    mbs, manipulator, parts = b.mbs, b.manipulator, b.parts
+    manipulator, parts = b.manipulator, b.parts
     end_node: int | None = None
     end_point = np.zeros(2)
     for i, link in enumerate(manipulator.links):
@@ -431,6 +700,7 @@ def _build_timoshenko(b: _Builder, elements: tuple[int, ...]) -> None:
             for j, p in enumerate(points)
         ]
         first, k_joint = nodes[0], b.joint_stiffness(i)
+        b.at_joint(i)
         if i == 0:
             b.tie(first, 0, None, 0)
             b.tie(first, 1, None, 1)
@@ -443,8 +713,9 @@ def _build_timoshenko(b: _Builder, elements: tuple[int, ...]) -> None:
             b.tie(first, 1, end_node, 1)
             if k_joint is not None and k_joint > 0.0:
                 b.spring(b.coordinate_marker(end_node, 2), b.coordinate_marker(first, 2), k_joint)
+        b.at_link(i)
         beams = [
-            mbs.AddObject(
+            b.mbs.AddObject(
                 ObjectBeamGeometricallyExact2D(
                     nodeNumbers=nodes[2 * e : 2 * e + 3],
                     length=float(h),
@@ -459,7 +730,8 @@ def _build_timoshenko(b: _Builder, elements: tuple[int, ...]) -> None:
             for e, h in enumerate(_lengths(points, 2))
         ]
         if link.tip_mass > 0.0 or link.tip_inertia > 0.0:
-            mbs.AddObject(
+            b.at_joint(i + 1)
+            b.mbs.AddObject(
                 ObjectRigidBody2D(
                     nodeNumber=nodes[-1], mass=link.tip_mass, inertia=link.tip_inertia
                 )
@@ -471,19 +743,22 @@ def _build_timoshenko(b: _Builder, elements: tuple[int, ...]) -> None:
 
 
 def _joint_body(
-    b: _Builder, point: np.ndarray, phi: float, cable: int, x: float, mass: float, inertia: float
+    b: _Builder, link: int, at_end: bool, point: np.ndarray, cable: int, mass: float, inertia: float
 ) -> int:
     """A rigid body (``NodeRigidBody2D`` + ``ObjectRigidBody2D``) tied to a cable's
-    cross-section at local ``x`` in position and rotation (3 exact constraints); returns its
-    node. Carries a joint body, or is massless and only hands the cross-section's rotation to
-    a spring as a plain coordinate."""
+    cross-section (its start, or its end) in position and rotation (3 exact constraints);
+    returns its node. Carries a joint body, or is massless and only hands the cross-section's
+    rotation to a spring as a plain coordinate."""
+    phi = float(b.manipulator.absolute_angles[link])
     node = b.node(NodeRigidBody2D(referenceCoordinates=[point[0], point[1], phi]))
     body = b.mbs.AddObject(ObjectRigidBody2D(nodeNumber=node, mass=mass, inertia=inertia))
     cable_nodes = b.mbs.GetObjectParameter(cable, "nodeNumbers")
-    cable_node = int(cable_nodes[0] if x == 0.0 else cable_nodes[1])
+    cable_node = int(cable_nodes[1] if at_end else cable_nodes[0])
+    x = float(b.mbs.GetObjectParameter(cable, "length")) if at_end else 0.0
     b.tie(node, 0, cable_node, 0)
     b.tie(node, 1, cable_node, 1)
-    b.hold(b.relative_rotation(cable, x, body, 0.0), node, 2)
+    b.hold(b.relative_rotation(cable, x, body, 0.0))
+    b.joint_bodies.append((node, link, int(at_end)))
     return node
 
 
@@ -493,7 +768,7 @@ def _build_ancf(b: _Builder, elements: tuple[int, ...]) -> None:
     rigid bodies tied to the cross-sections (a spring on the relative-rotation marker itself
     would get a numerically differentiated stiffness, 1e-7 k in error, which a stiff joint
     turns into frequency errors of 1e-4)."""
-    mbs, manipulator, parts = b.mbs, b.manipulator, b.parts
+    manipulator, parts = b.manipulator, b.parts
     n = manipulator.n_links
     end_body: int | None = None
     for i, link in enumerate(manipulator.links):
@@ -503,8 +778,9 @@ def _build_ancf(b: _Builder, elements: tuple[int, ...]) -> None:
         # the reference slope is the unit tangent: any other length is an axial prestrain
         nodes = [b.node(NodePoint2DSlope1(referenceCoordinates=[p[0], p[1], c, s])) for p in points]
         lengths = _lengths(points, 1)
+        b.at_link(i)
         cables = [
-            mbs.AddObject(
+            b.mbs.AddObject(
                 ObjectANCFCable2D(
                     nodeNumbers=[nodes[e], nodes[e + 1]],
                     length=float(h),
@@ -517,6 +793,7 @@ def _build_ancf(b: _Builder, elements: tuple[int, ...]) -> None:
         ]
         first = nodes[0]
         k_joint = b.joint_stiffness(i)
+        b.at_joint(i)
         if i == 0:
             b.tie(first, 0, None, 0)
             b.tie(first, 1, None, 1)
@@ -528,13 +805,13 @@ def _build_ancf(b: _Builder, elements: tuple[int, ...]) -> None:
                 marker = b.relative_rotation(b.ground_object, 0.0, cables[0], phi)
             else:
                 end_cable = b.link_elements[-1][-1]
-                end_x = float(mbs.GetObjectParameter(end_cable, "length"))
+                end_x = float(b.mbs.GetObjectParameter(end_cable, "length"))
                 marker = b.relative_rotation(
                     end_cable, end_x, cables[0], manipulator.joints[i].angle
                 )
-            b.hold(marker, first, _slope_dependent(phi))
+            b.hold(marker)
         else:
-            start_body = _joint_body(b, points[0], phi, cables[0], 0.0, 0.0, 0.0)
+            start_body = _joint_body(b, i, False, points[0], cables[0], 0.0, 0.0)
             if k_joint > 0.0:
                 before = b.ground_marker if i == 0 else b.coordinate_marker(end_body, 2)
                 b.spring(before, b.coordinate_marker(start_body, 2), k_joint)
@@ -543,8 +820,9 @@ def _build_ancf(b: _Builder, elements: tuple[int, ...]) -> None:
         next_elastic = i + 1 < n and not manipulator.joints[i + 1].is_rigid
         end_body = None
         if link.tip_mass > 0.0 or link.tip_inertia > 0.0 or next_elastic:
+            b.at_joint(i + 1)
             end_body = _joint_body(
-                b, points[-1], phi, cables[-1], float(lengths[-1]), link.tip_mass, link.tip_inertia
+                b, i, True, points[-1], cables[-1], link.tip_mass, link.tip_inertia
             )
         b.link_nodes.append(nodes)
         b.link_elements.append(cables)
@@ -564,43 +842,30 @@ def _build(
                     f"link {i} has a custom section without a shear coefficient, which the "
                     "Timoshenko theory needs (give shear_coefficient in the section or link)",
                 )
-    sc = exu.SystemContainer()
-    mbs = sc.AddSystem()
-    b = _Builder(mbs, manipulator, parts)
-    try:
-        (_build_timoshenko if theory == "timoshenko" else _build_ancf)(b, elements)
-        mbs.Assemble()
-    except (RuntimeError, ValueError) as exc:  # exudyn's own checks of items and parameters
-        raise SolverError(SOLVER, f"exudyn refused the model: {exc}") from None
-
-    ode2 = {n: int(mbs.GetNodeODE2Index(n)) for n in b.moving_nodes}
-    n_coordinates = int(mbs.systemData.ODE2Size())
-    n_constraints = int(mbs.systemData.AEsize())
-    if n_constraints != len(b.eliminations):  # pragma: no cover - a builder bug
-        raise SolverError(
-            SOLVER,
-            f"the model has {n_constraints} algebraic equations but {len(b.eliminations)} "
-            "were built with a dependent coordinate",
-        )
-    rows = [mbs.systemData.GetObjectLTGAE(obj)[0] for obj, _, _ in b.eliminations]
-    dependent = np.empty(n_constraints, dtype=int)
-    dependent[rows] = [ode2[node] + c for _, node, c in b.eliminations]
+    recorder = _Recorder()
+    b = _Builder(recorder, manipulator, parts)
+    (_build_timoshenko if theory == "timoshenko" else _build_ancf)(b, elements)
+    items = recorder.items()
+    ode2 = items.node_coordinates
+    n_coordinates = items.n_coordinates
     link_index = tuple(np.array([ode2[n] for n in nodes], dtype=int) for nodes in b.link_nodes)
     su, sv = _station_maps(manipulator, theory, link_index, n_coordinates)
     last = link_index[-1][-1]
+    bodies = np.array(
+        [[ode2[node], link, end] for node, link, end in b.joint_bodies], dtype=int
+    ).reshape(-1, 3)
     return ExudynModel(
         manipulator=manipulator,
         theory=theory,
         elements=elements,
         element_type=ELEMENT_TYPES[theory],
-        system_container=sc,
-        mbs=mbs,
+        items=items,
         n_coordinates=n_coordinates,
-        n_constraints=n_constraints,
-        dependent=dependent,
+        n_constraints=items.n_constraints,
         link_nodes=link_index,
         link_elements=tuple(np.array(e, dtype=int) for e in b.link_elements),
         link_node_x=tuple(b.link_x),
+        joint_bodies=bodies,
         translation_indices=np.array([[ode2[n], ode2[n] + 1] for n in b.moving_nodes]),
         station_u=su,
         station_v=sv,
@@ -714,7 +979,7 @@ def element_displacement(
 
 
 # --------------------------------------------------------------------------------------------
-# Linearisation, constraint elimination, eigen solution
+# Linearisation
 # --------------------------------------------------------------------------------------------
 
 
@@ -740,79 +1005,247 @@ def simulation_settings() -> exu.SimulationSettings:
     return settings
 
 
+def _pieces(items: Items, *, joints: bool = True) -> list[tuple[tuple[str, int], list[int]]]:
+    """The objects exudyn linearises together: runs of at most SEGMENT_ELEMENTS elements of
+    one link, and (``joints``) the items of each joint; each with its group."""
+    by_group: dict[tuple[str, int], list[int]] = {}
+    for number, group in enumerate(items.groups):
+        by_group.setdefault(group, []).append(number)
+    out = []
+    for group, objects in by_group.items():
+        if group[0] == "link":
+            out += [
+                (group, objects[k : k + SEGMENT_ELEMENTS])
+                for k in range(0, len(objects), SEGMENT_ELEMENTS)
+            ]
+        elif group[0] == "joint" and joints:
+            out.append((group, objects))
+    return out
+
+
+def _linearise_items(items: Items, *, joints: bool = True) -> dict[str, object]:
+    """Sparse M, K (per link and of the joints) and C^T of ``items`` from its pieces."""
+    n = items.n_coordinates
+    settings = simulation_settings()
+    triplets: dict[object, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+
+    def keep(key: object, rows: np.ndarray, cols: np.ndarray, values: np.ndarray) -> None:
+        triplets.setdefault(key, []).append((rows, cols, values))
+
+    for group, objects in _pieces(items, joints=joints):
+        piece = _instantiate(items, objects)
+        mbs = piece.mbs
+        size = int(mbs.systemData.ODE2Size())
+        to_global = np.empty(size, dtype=int)
+        for node, local in piece.nodes.items():
+            count = _NODE_COORDINATES[type(items.nodes[node])]
+            if count:
+                start = int(mbs.GetNodeODE2Index(local))
+                to_global[start : start + count] = items.node_coordinates[node] + np.arange(count)
+        out = mbs.ComputeLinearizedSystem(
+            settings, projectIntoConstraintNullspace=False, returnConstraintJacobian=True
+        )
+        for key, matrix in (("mass", out[0]), (group if group[0] == "link" else "joints", out[1])):
+            r, c = np.nonzero(matrix)
+            keep(key, to_global[r], to_global[c], matrix[r, c])
+        equations = [
+            (o, items.object_equations[o]) for o in objects if items.object_equations[o] >= 0
+        ]
+        if equations:
+            jacobian = np.asarray(out[3])
+            local_rows = np.array(
+                [mbs.systemData.GetObjectLTGAE(piece.objects[o])[0] for o, _ in equations]
+            )
+            global_rows = np.array([g for _, g in equations])
+            r, c = np.nonzero(jacobian[:, local_rows].T)
+            keep("constraints", global_rows[r], to_global[c], jacobian[:, local_rows].T[r, c])
+
+    def assembled(key: object, shape: tuple[int, int]) -> sp.csr_matrix:
+        parts = triplets.get(key, [])
+        if not parts:
+            return sp.csr_matrix(shape)
+        rows, cols, values = (np.concatenate(v) for v in zip(*parts, strict=True))
+        matrix = sp.csr_matrix((values, (rows, cols)), shape=shape)
+        if shape[0] == shape[1]:  # exudyn's matrices are symmetric to rounding
+            matrix = sp.csr_matrix(0.5 * (matrix + matrix.T))
+        return matrix
+
+    n_links = sum(1 for group in set(items.groups) if group[0] == "link")
+    return {
+        "mass": assembled("mass", (n, n)),
+        "links": tuple(assembled(("link", i), (n, n)) for i in range(n_links)),
+        "joints": assembled("joints", (n, n)),
+        "constraints": assembled("constraints", (items.n_constraints, n)),
+    }
+
+
 def linearise(model: ExudynModel) -> LinearisedSystem:
     """M, K and the constraint Jacobian of ``model`` at its reference configuration.
 
     exudyn's ``ComputeLinearizedSystem`` (M and K of the ODE2 equations, and C from the
-    algebraic equations, with no projection); exudyn returns dense arrays, which are
-    symmetrised where rounding leaves them unsymmetric and stored sparse.
+    algebraic equations, with no projection) on the pieces of the model (module docstring,
+    "Linearisation"), scattered into sparse matrices.
 
     Returns
     -------
     LinearisedSystem
     """
-    m, k, _damping, c = model.mbs.ComputeLinearizedSystem(
-        simulation_settings(), projectIntoConstraintNullspace=False, returnConstraintJacobian=True
-    )
-    if model.n_constraints == 0:  # pragma: no cover - every manipulator is tied to ground
-        c = np.zeros((model.n_coordinates, 0))
-    mass = sp.csr_matrix(0.5 * (m + m.T))
-    stiffness = sp.csr_matrix(0.5 * (k + k.T))
+    parts = _linearise_items(model.items)
+    links, joints = parts["links"], parts["joints"]
     return LinearisedSystem(
-        mass=mass, stiffness=stiffness, constraints=sp.csr_matrix(np.asarray(c).T)
+        mass=parts["mass"],
+        stiffness=sp.csr_matrix(sum(links, joints)),
+        constraints=parts["constraints"],
+        link_stiffness=links,
+        joint_stiffness=joints,
     )
 
 
-def nullspace_basis(constraints: sp.spmatrix, dependent: np.ndarray) -> sp.csr_matrix:
-    """Sparse basis T of the null space of ``constraints`` by elimination.
+# --------------------------------------------------------------------------------------------
+# Coordinates relative to each link's rigid motion
+# --------------------------------------------------------------------------------------------
 
-    Parameters
+
+@dataclass(frozen=True, eq=False)
+class RelativeCoordinates:
+    """Coordinates z in which the constraints hold exactly: q = B z (module docstring).
+
+    For each link i in turn: its joint's rotation psi_i (elastic joints and pins only), then
+    its elastic coordinates: Timoshenko, the 3 coordinates of each beam node but the first,
+    less the rigid motion of the link's base cross-section; Euler-Bernoulli, the stretch of
+    the first node's slope, then the 4 coordinates of each further node, less that motion.
+
+    Attributes
     ----------
-    constraints : sparse matrix, shape (m, N)
-        Constraint Jacobian C^T, one row per equation.
-    dependent : ndarray of int, shape (m,)
-        The coordinate each equation eliminates (distinct; C_d = C^T[:, dependent] must be
-        nonsingular).
-
-    Returns
-    -------
-    scipy.sparse.csr_matrix, shape (N, N - m)
-        q = T q_i for the independent coordinates q_i (all but ``dependent``, ascending):
-        identity on those, -C_d^{-1} C_i on the dependent ones.
-
-    Raises
-    ------
-    SolverError
-        If the elimination is not exact (C T is not zero to rounding).
+    basis : scipy.sparse.csr_matrix, shape (N, n_z)
+        B; every constraint holds for every column (C B = 0 to rounding).
+    elastic : tuple of scipy.sparse.csr_matrix, shape (N, n_z)
+        For each link, S_i: its nodes' coordinates from its elastic coordinates alone (the
+        rest of B on those nodes is a rigid motion, on which the link's stiffness vanishes).
+    joint : ndarray of int, shape (n_links,)
+        Index in z of psi_i, -1 for a rigid joint.
+    pins : ndarray of int
+        Indices in z of the pins' psi: no stiffness acts on them.
     """
-    ct = sp.csc_matrix(constraints)
-    n = ct.shape[1]
-    independent = np.setdiff1d(np.arange(n), dependent)
-    if len(np.unique(dependent)) != len(dependent):
-        raise SolverError(SOLVER, "two constraints eliminate the same coordinate")
-    c_d = sp.csc_matrix(ct[:, dependent])
-    c_i = sp.csc_matrix(ct[:, independent])
-    if c_d.shape[0] == 0:
-        return sp.identity(n, format="csr")
-    solved = sp.csr_matrix(spla.spsolve(c_d, c_i))
-    if solved.shape != c_i.shape:  # spsolve returns a vector for one column
-        solved = sp.csr_matrix(solved.reshape(c_i.shape))
-    n_i = len(independent)
-    eye = sp.identity(n_i, format="csr")
-    permute = sp.csr_matrix(
-        (np.ones(n), (np.concatenate([independent, dependent]), np.arange(n))), shape=(n, n)
+
+    basis: sp.csr_matrix
+    elastic: tuple[sp.csr_matrix, ...]
+    joint: np.ndarray
+    pins: np.ndarray
+
+    @property
+    def size(self) -> int:
+        """n_z, the number of degrees of freedom of the constrained model."""
+        return int(self.basis.shape[1])
+
+
+def _elastic_sizes(manipulator: Manipulator, theory: str, elements: tuple[int, ...]) -> np.ndarray:
+    """Elastic coordinates of each link (:class:`RelativeCoordinates`), shape (n_links,)."""
+    counts = np.asarray(elements, dtype=int)
+    return 6 * counts if theory == "timoshenko" else 4 * counts + 1
+
+
+def reduced_size(manipulator: Manipulator, *, theory: str, elements: int | Sequence[int]) -> int:
+    """Degrees of freedom of the exudyn model of ``manipulator`` (the most modes it has).
+
+    One per elastic joint or pin, plus the elastic coordinates of every link (Timoshenko: 6
+    an element; Euler-Bernoulli: 4 an element and 1).
+    """
+    counts = _link_elements(elements, manipulator.n_links)
+    joints = sum(1 for joint in manipulator.joints if not joint.is_rigid)
+    return int(_elastic_sizes(manipulator, theory, counts).sum()) + joints
+
+
+def relative_coordinates(model: ExudynModel) -> RelativeCoordinates:
+    """The basis B of the constrained model's coordinates (:class:`RelativeCoordinates`).
+
+    The base frame F_i of link i (translation U and rotation Theta of its first
+    cross-section, each a row over z) is that of the end of link i - 1, turned by psi_i; a
+    node at offset (dx, dy) from the link's origin moves by U + Theta (-dy, dx) (and turns by
+    Theta: its rotation, or its slope by Theta (-sin phi, cos phi)), plus its elastic
+    coordinates. A frame is kept as a dense 3 x k block over the k columns of z it depends
+    on; one product per link, no loop over elements.
+    """
+    man = model.manipulator
+    timoshenko = model.theory == "timoshenko"
+    per = 3 if timoshenko else 4
+    sizes = _elastic_sizes(man, model.theory, model.elements)
+    rigid_joint = np.array([j.is_rigid for j in man.joints])
+    # z: psi_i (elastic joints and pins), then the elastic coordinates of link i
+    widths = sizes + ~rigid_joint
+    starts = np.concatenate([[0], np.cumsum(widths)[:-1]]) + ~rigid_joint
+    joint = np.where(rigid_joint, -1, starts - 1)
+    n_z = int(widths.sum())
+    rows_out: list[np.ndarray] = []
+    cols_out: list[np.ndarray] = []
+    vals_out: list[np.ndarray] = []
+    elastic: list[sp.csr_matrix] = []
+
+    def put(rows: np.ndarray, cols: np.ndarray, block: np.ndarray) -> None:
+        """Rows ``rows`` of B are ``block`` (len(rows) x len(cols)) on columns ``cols``."""
+        rows_out.append(np.repeat(rows, len(cols)))
+        cols_out.append(np.tile(cols, len(rows)))
+        vals_out.append(block.ravel())
+
+    frame_cols = np.zeros(0, dtype=int)
+    frame = np.zeros((3, 0))
+    for i in range(man.n_links):
+        if joint[i] >= 0:  # turned by psi_i
+            frame_cols = np.append(frame_cols, joint[i])
+            frame = np.hstack([frame, [[0.0], [0.0], [1.0]]])
+        nodes, x = model.link_nodes[i], model.link_node_x[i]
+        phi = float(man.absolute_angles[i])
+        c, s = math.cos(phi), math.sin(phi)
+        dx, dy = x * c, x * s
+        rigid = np.zeros((per * len(nodes), 3))
+        rigid[0::per, 0] = 1.0
+        rigid[1::per, 1] = 1.0
+        rigid[0::per, 2] = -dy
+        rigid[1::per, 2] = dx
+        if timoshenko:
+            rigid[2::per, 2] = 1.0
+        else:
+            rigid[2::per, 2] = -s
+            rigid[3::per, 2] = c
+        rows = (nodes[:, None] + np.arange(per)).ravel()
+        own = starts[i] + np.arange(int(sizes[i]))
+        if timoshenko:
+            e_rows, e_cols, e_vals = rows[per:], own, np.ones(len(own))
+        else:  # the first node's slope stretches along (c, s)
+            e_rows = np.concatenate([rows[2:4], rows[per:]])
+            e_cols = np.concatenate([[own[0], own[0]], own[1:]])
+            e_vals = np.concatenate([[c, s], np.ones(len(own) - 1)])
+        elastic.append(sp.csr_matrix((e_vals, (e_rows, e_cols)), shape=(model.n_coordinates, n_z)))
+        rows_out.append(e_rows)
+        cols_out.append(e_cols)
+        vals_out.append(e_vals)
+        shared = timoshenko and i > 0 and man.joints[i].is_rigid  # placed as link i-1's end
+        first = per if shared else 0
+        put(rows[first:], frame_cols, rigid[first:] @ frame)
+        # the frame of the end cross-section: its node's translation, and the rotation of
+        # the frame plus the end node's own (Euler-Bernoulli: of its slope, -s d_x + c d_y)
+        transport = np.array([[1.0, 0.0, -dy[-1]], [0.0, 1.0, dx[-1]], [0.0, 0.0, 1.0]])
+        end = own[-per:]
+        turn = np.eye(3) if timoshenko else np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, -s, c]])
+        end_cols = np.concatenate([frame_cols, end])
+        end_frame = np.hstack([transport @ frame, turn])
+        for body, link, at_end in model.joint_bodies:
+            if link == i:
+                cols, block = (end_cols, end_frame) if at_end else (frame_cols, frame)
+                put(body + np.arange(3), cols, block)
+        frame_cols, frame = end_cols, end_frame
+    basis = sp.csr_matrix(
+        (np.concatenate(vals_out), (np.concatenate(rows_out), np.concatenate(cols_out))),
+        shape=(model.n_coordinates, n_z),
     )
-    t = sp.csr_matrix(permute @ sp.vstack([eye, -solved], format="csr"))
-    t.eliminate_zeros()
-    residual = abs(ct @ t).max() if t.nnz else 0.0
-    scale = abs(ct).max()
-    if not residual <= _NULLSPACE_TOL * scale:
-        raise SolverError(
-            SOLVER,
-            f"the constraint elimination is not exact: |C T| = {residual:.3e} against "
-            f"|C| = {scale:.3e}",
-        )
-    return t
+    basis.eliminate_zeros()
+    pins = np.array([joint[i] for i, j in enumerate(man.joints) if j.is_pin], dtype=int)
+    return RelativeCoordinates(basis=basis, elastic=tuple(elastic), joint=joint, pins=pins)
+
+
+# --------------------------------------------------------------------------------------------
+# The eigen solution
+# --------------------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True, eq=False)
@@ -823,33 +1256,33 @@ class Modes:
     ----------
     eigenvalues : ndarray, shape (m,)
         omega^2, (rad/s)^2, ascending; the rigid-body modes of pins exactly 0.
-    vectors : ndarray, shape (N, m)
-        Mode shapes in the model's ODE2 coordinates, M-orthonormal, satisfying C^T q = 0.
+    coordinates : ndarray, shape (n_z, m)
+        The modes in the relative coordinates z, M_z-orthonormal.
+    relative : RelativeCoordinates
+        The coordinates z (B maps them to exudyn's).
+    stiffness, mass : scipy.sparse.csc_matrix, shape (n_z, n_z)
+        The pencil solved: K_z (each link's stiffness on its elastic coordinates, the joint
+        springs on their psi) and M_z = B^T M B.
     residuals : ndarray, shape (m,)
-        ||T^T (K q - omega^2 M q)|| / (||T^T K q|| + omega^2 ||T^T M q||) of each mode.
+        Normwise backward error of each pair, ||K_z z - lambda M_z z|| /
+        ((||K_z||_F + |lambda| ||M_z||_F) ||z||); 0 for the rigid-body modes.
     rounding : ndarray, shape (m,)
-        eps |q|^T |K| |q|, (rad/s)^2: the largest first-order change of each eigenvalue if
-        every entry of exudyn's K were off by one rounding of itself (entries that exudyn forms
-        from larger intermediates can be off by more).
+        eps |z|^T |K_z| |z|, (rad/s)^2: the largest first-order change of each eigenvalue if
+        every entry of exudyn's stiffness were off by one rounding of itself.
     noise : ndarray, shape (m,)
-        eps sqrt(sum_ij (K_ij q_i q_j)^2), (rad/s)^2: the same for independent roundings (an
-        estimate; it matches the scatter of omega^2 between neighbouring meshes within a few
-        times). It is large for the nearly rigid first modes of very slender arms, whose small
-        strain energy is the difference of large terms: 1.4e-5 omega_1^2 for the two-link
-        paper arm (L/h = 833) with 112 Timoshenko elements a link, growing like the square of
-        the mesh.
-    basis : scipy.sparse.csr_matrix, shape (N, N - n_constraints)
-        The null-space basis T used.
+        eps sqrt(sum_ij (K_z,ij z_i z_j)^2), (rad/s)^2: the same for independent roundings.
     method : str
         How the eigenproblem was solved.
     """
 
     eigenvalues: np.ndarray
-    vectors: np.ndarray
+    coordinates: np.ndarray
+    relative: RelativeCoordinates
+    stiffness: sp.csc_matrix
+    mass: sp.csc_matrix
     residuals: np.ndarray
     rounding: np.ndarray
     noise: np.ndarray
-    basis: sp.csr_matrix
     method: str
 
     @property
@@ -857,45 +1290,90 @@ class Modes:
         """Natural frequencies sqrt(omega^2) / (2 pi), Hz, shape (m,)."""
         return np.sqrt(self.eigenvalues) / (2.0 * math.pi)
 
+    @functools.cached_property
+    def vectors(self) -> np.ndarray:
+        """Mode shapes in the model's ODE2 coordinates, M-orthonormal, satisfying the
+        constraints, shape (N, m)."""
+        return np.asarray(self.relative.basis @ self.coordinates)
+
+    @property
+    def basis(self) -> sp.csr_matrix:
+        """B, the null-space basis of the constraints used, shape (N, n_z)."""
+        return self.relative.basis
+
     @property
     def reduced_size(self) -> int:
-        """Number of unknowns of the reduced problem, N - n_constraints."""
-        return int(self.basis.shape[1])
+        """Number of unknowns of the reduced problem, n_z = N - n_constraints."""
+        return self.relative.size
+
+    @property
+    def n_rigid(self) -> int:
+        """Number of rigid-body modes returned (one per pin, at most the modes asked)."""
+        return int(np.count_nonzero(self.eigenvalues == 0.0))
 
 
-def _rayleigh_ritz(lin: LinearisedSystem, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rayleigh-Ritz refinement of the modes ``q`` (full coordinates, shape (N, m)).
+def _reduced_pencil(
+    model: ExudynModel, lin: LinearisedSystem, relative: RelativeCoordinates
+) -> tuple[sp.csc_matrix, sp.csc_matrix]:
+    """K_z = sum_i S_i^T K_i S_i + B^T K_joints B and M_z = B^T M B, symmetric."""
+    b = relative.basis
+    k_z = sum(
+        (s.T @ k @ s for s, k in zip(relative.elastic, lin.link_stiffness, strict=True)),
+        sp.csr_matrix(b.T @ lin.joint_stiffness @ b),
+    )
+    m_z = b.T @ lin.mass @ b
+    return sp.csc_matrix(0.5 * (k_z + k_z.T)), sp.csc_matrix(0.5 * (m_z + m_z.T))
 
-    The Ritz values of the shift-invert Lanczos solve carry the rounding of the sparse LU of
-    K - sigma M, whose condition number for slender links is 1e12 and more (a slender arm's
-    first mode is a nearly rigid motion whose small strain energy is the difference of large
-    terms), about 1e-5 relative on the lowest eigenvalue. The Rayleigh quotients of the
-    computed vectors are accurate to the square of their error; forming Q^T K Q and Q^T M Q
-    in extended precision (``numpy.longdouble``, 80-bit on x86) keeps the cancellation out,
-    so the eigenvalues are then as accurate as exudyn's K and M themselves (measured scatter
-    1e-7 to 1e-6 on the two-link arm at 32 to 128 elements, against 1e-6 to 4e-5 before).
 
-    Returns
-    -------
-    values : ndarray, shape (m,)
-        Eigenvalues of the projected pencil, ascending, (rad/s)^2.
-    vectors : ndarray, shape (N, m)
-        The rotated, M-orthonormal modes.
-    """
-    ql = q.astype(np.longdouble)
-    k_small = np.asarray(ql.T @ (lin.stiffness.astype(np.longdouble) @ ql), dtype=float)
-    m_small = np.asarray(ql.T @ (lin.mass.astype(np.longdouble) @ ql), dtype=float)
-    values, rotation = scipy.linalg.eigh(0.5 * (k_small + k_small.T), 0.5 * (m_small + m_small.T))
-    return values, q @ rotation
+def _check_constraints(
+    model: ExudynModel, lin: LinearisedSystem, relative: RelativeCoordinates
+) -> None:
+    c, b = lin.constraints, relative.basis
+    if c.shape[0] == 0:  # pragma: no cover - every manipulator is tied to ground
+        return
+    residual = abs(c @ b).max()
+    scale = abs(c).max() * abs(b).max() * np.finfo(float).eps * max(model.elements)
+    if not residual <= _CONSTRAINT_TOL * scale:  # pragma: no cover - a builder bug
+        raise SolverError(
+            SOLVER,
+            f"the relative coordinates break a constraint: |C B| = {residual:.3e} against "
+            f"|C| |B| = {scale:.3e}",
+        )
+
+
+def _elastic_eigen(
+    k_ee: sp.csc_matrix, m_ee: sp.csc_matrix, w: np.ndarray, count: int
+) -> tuple[np.ndarray, np.ndarray, str]:
+    """The ``count`` lowest pairs of K x = lambda S x, S = M - W W^T (M condensed on the
+    pins), K symmetric positive definite; x S-orthonormal."""
+    n = k_ee.shape[0]
+    if n <= _DENSE_SIZE or count >= n - 1:
+        s_dense = m_ee.toarray() - w @ w.T
+        # the inverted pencil S x = mu K x: K's Cholesky factor is that of independent link
+        # blocks, accurate however the blocks differ in scale; the largest mu = 1 / lambda
+        mu, x = scipy.linalg.eigh(s_dense, k_ee.toarray(), subset_by_index=[n - count, n - 1])
+        mu, x = mu[::-1], x[:, ::-1]
+        return 1.0 / mu, x / np.sqrt(mu), "scipy.linalg.eigh of the inverted pencil (dense)"
+    lu = spla.splu(k_ee, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0)
+    inverse = spla.LinearOperator((n, n), matvec=lu.solve, dtype=float)
+    condensed = spla.LinearOperator((n, n), matvec=lambda v: m_ee @ v - w @ (w.T @ v), dtype=float)
+    start = np.random.default_rng(_LANCZOS_SEED).standard_normal(n)
+    try:
+        values, x = spla.eigsh(
+            k_ee, k=count, M=condensed, sigma=0.0, which="LM", OPinv=inverse, v0=start
+        )
+    except (spla.ArpackError, RuntimeError) as exc:
+        raise SolverError(SOLVER, f"the shift-invert Lanczos solve failed: {exc}") from None
+    order = np.argsort(values)
+    return values[order], x[:, order], "scipy.sparse.linalg.eigsh (shift-invert, sigma = 0)"
 
 
 def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
     """The ``modes`` lowest modes of the linearised ``model`` under its constraints.
 
-    The constraints are eliminated exactly (:func:`nullspace_basis`); the reduced pencil
-    T^T K T, T^T M T is solved by shift-invert ``eigsh`` below zero, and the modes refined by
-    a Rayleigh-Ritz step in extended precision. The rigid-body eigenvalues of the pins
-    (``manipulator.n_pins`` of them) are set to exactly 0 once checked to be rounding.
+    In the relative coordinates (:func:`relative_coordinates`): the rigid-body modes of the
+    pins exactly (0, one per pin), the elastic ones from the pencil condensed on the pins
+    (module docstring, "Eigen solution").
 
     Parameters
     ----------
@@ -911,87 +1389,88 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
 
     Raises
     ------
+    ValueError
+        If the model has fewer degrees of freedom than ``modes``.
     SolverError
-        If the model has fewer degrees of freedom than ``modes``, a pin's eigenvalue is not
-        zero to rounding, an elastic eigenvalue is not positive, or ARPACK fails.
+        If an elastic eigenvalue is not positive, or ARPACK fails.
     """
-    n_pins = model.manipulator.n_pins
-    t = nullspace_basis(lin.constraints, model.dependent)
-    k_r = sp.csc_matrix(t.T @ lin.stiffness @ t)
-    m_r = sp.csc_matrix(t.T @ lin.mass @ t)
-    k_r = sp.csc_matrix(0.5 * (k_r + k_r.T))
-    m_r = sp.csc_matrix(0.5 * (m_r + m_r.T))
-    size = k_r.shape[0]
+    relative = relative_coordinates(model)
+    _check_constraints(model, lin, relative)
+    k_z, m_z = _reduced_pencil(model, lin, relative)
+    size = relative.size
     if modes > size:
-        raise SolverError(
-            SOLVER,
-            f"{modes} modes asked but the model has only {size} degrees of freedom; "
-            "use more elements",
+        raise ValueError(
+            f"modes must be at most {size} for this mesh (the exudyn model's degrees of "
+            f"freedom); got {modes}: use more elements"
         )
-    if modes >= size - 1:
-        # ARPACK needs k < N - 1; so few unknowns are no work for a dense solve
-        _, x = scipy.linalg.eigh(k_r.toarray(), m_r.toarray(), subset_by_index=[0, modes - 1])
-        method = "scipy.linalg.eigh (dense)"
-    else:
-        try:
-            _, x = spla.eigsh(k_r, k=modes, M=m_r, sigma=_SHIFT, which="LM")
-        except (spla.ArpackError, RuntimeError) as exc:
-            raise SolverError(SOLVER, f"the shift-invert Lanczos solve failed: {exc}") from None
-        method = f"scipy.sparse.linalg.eigsh (shift-invert, sigma = {_SHIFT} (rad/s)^2)"
-    values, q = _rayleigh_ritz(lin, np.asarray(t @ x))
-    # residual ||K q - lambda M q|| / (||K q|| + |lambda| ||M q||) of each mode, in the
-    # null space of the constraints (T^T applied)
-    kq = t.T @ (lin.stiffness @ q)
-    mq = t.T @ (lin.mass @ q)
-    num = np.linalg.norm(kq - mq * values, axis=0)
-    den = np.linalg.norm(kq, axis=0) + np.abs(values) * np.linalg.norm(mq, axis=0)
-    residuals = num / np.where(den > 0, den, 1.0)
-    # first-order effect on each eigenvalue of a rounding of every entry of K by eps: worst
-    # case and independent roundings
-    eps = np.finfo(float).eps
-    absq = np.abs(q)
-    rounding = eps * np.einsum("ij,ij->j", absq, abs(lin.stiffness) @ absq)
-    normwise = eps * abs(lin.stiffness).sum(axis=0).max() * np.einsum("ij,ij->j", q, q)
-    k2 = lin.stiffness.multiply(lin.stiffness)
-    noise = eps * np.sqrt(np.einsum("ij,ij->j", q**2, np.asarray(k2 @ q**2)))
-    if n_pins:
-        scale = _ZERO_EIGENVALUE_TOL * normwise[:n_pins]
-        if np.any(np.abs(values[:n_pins]) > scale):
+    pins = relative.pins
+    elastic = np.setdiff1d(np.arange(size), pins)
+    n_rigid = min(len(pins), modes)
+    # rigid-body modes: the pins' psi, M-orthonormalised (Cholesky of M_PP)
+    m_pp = m_z[pins][:, pins].toarray()
+    chol = scipy.linalg.cholesky(m_pp, lower=True) if len(pins) else np.zeros((0, 0))
+    m_pe = m_z[pins][:, elastic].toarray()
+    # S = M_EE - W W^T, W = (L^-1 M_PE)^T: the mass seen by elastic motions M-orthogonal to
+    # the rigid ones, x_P = -M_PP^-1 M_PE x_E
+    w = (
+        scipy.linalg.solve_triangular(chol, m_pe, lower=True).T
+        if len(pins)
+        else np.zeros((len(elastic), 0))
+    )
+    z = np.zeros((size, modes))
+    values = np.zeros(modes)
+    if n_rigid:
+        rigid = scipy.linalg.solve_triangular(chol.T, np.eye(len(pins)), lower=False)
+        z[pins, :n_rigid] = rigid[:, :n_rigid]
+    count = modes - n_rigid
+    method = "rigid-body modes of the pins only"
+    if count:
+        k_ee = sp.csc_matrix(k_z[elastic][:, elastic])
+        m_ee = sp.csc_matrix(m_z[elastic][:, elastic])
+        lam, x, method = _elastic_eigen(k_ee, m_ee, w, count)
+        bad = np.flatnonzero(~(lam > 0.0))
+        if len(bad):
             raise SolverError(
                 SOLVER,
-                f"the {n_pins} rigid-body eigenvalue(s) of the pinned joint(s) are not zero "
-                f"to rounding: {values[:n_pins]} (rad/s)^2 against a rounding bound of "
-                f"{scale} (rad/s)^2",
-                mode=1,
+                f"non-positive eigenvalue {lam[bad[0]]:.3e} (rad/s)^2 of an elastic mode: the "
+                "model is unstable or under-constrained",
+                mode=int(n_rigid + bad[0] + 1),
             )
-        values[:n_pins] = 0.0
-    bad = np.flatnonzero(values[n_pins:] <= 0.0)
-    if len(bad):
-        raise SolverError(
-            SOLVER,
-            f"non-positive eigenvalue {values[n_pins + bad[0]]:.3e} (rad/s)^2 of an elastic "
-            "mode: the model is unstable or under-constrained",
-            mode=int(n_pins + bad[0] + 1),
-        )
+        values[n_rigid:] = lam
+        z[elastic, n_rigid:] = x
+        if len(pins):
+            z[pins, n_rigid:] = -scipy.linalg.solve_triangular(chol.T, w.T @ x, lower=False)
+    kz, mz = np.asarray(k_z @ z), np.asarray(m_z @ z)
+    norm_k = spla.norm(k_z)
+    norm_m = spla.norm(m_z)
+    residual = np.linalg.norm(kz - mz * values, axis=0)
+    scale = (norm_k + np.abs(values) * norm_m) * np.linalg.norm(z, axis=0)
+    residuals = residual / np.where(scale > 0, scale, 1.0)
+    eps = np.finfo(float).eps
+    absz = np.abs(z)
+    rounding = eps * np.einsum("ij,ij->j", absz, np.asarray(abs(k_z) @ absz))
+    noise = eps * np.sqrt(np.einsum("ij,ij->j", z**2, np.asarray(k_z.multiply(k_z) @ z**2)))
     return Modes(
         eigenvalues=values,
-        vectors=q,
+        coordinates=z,
+        relative=relative,
+        stiffness=k_z,
+        mass=m_z,
         residuals=residuals,
         rounding=rounding,
         noise=noise,
-        basis=t,
-        method=method + ", Rayleigh-Ritz refined in extended precision",
+        method=method + ", in coordinates relative to each link's rigid motion",
     )
 
 
 def axial_energy_fraction(model: ExudynModel, lin: LinearisedSystem, found: Modes) -> np.ndarray:
-    """Axial share of each mode's strain energy, phi^T K_axial phi / phi^T K phi.
+    """Axial share of each mode's strain energy, z^T K_axial,z z / z^T K_z z.
 
     K_axial is the stiffness of a second exudyn model built like ``model`` (the same items
     in the same order, so the same coordinates) with bending and shear stiffness and joint
-    springs set to zero. At the unstressed straight reference the strain energy of both
-    element types is the sum of an axial, a shear and a bending part with no coupling, so the
-    quotient is the axial share.
+    springs set to zero, on the same relative coordinates. At the unstressed straight
+    reference the strain energy of both element types is the sum of an axial, a shear and a
+    bending part with no coupling, so the quotient is the axial share.
 
     Returns
     -------
@@ -1001,10 +1480,11 @@ def axial_energy_fraction(model: ExudynModel, lin: LinearisedSystem, found: Mode
     axial = _build(
         model.manipulator, theory=model.theory, elements=model.elements, parts=_AXIAL_ONLY
     )
-    k_axial = linearise(axial).stiffness
-    q = found.vectors
-    num = np.einsum("ij,ij->j", q, np.asarray(k_axial @ q))
-    den = np.einsum("ij,ij->j", q, np.asarray(lin.stiffness @ q))
+    links = _linearise_items(axial.items, joints=False)["links"]
+    z = found.coordinates
+    k_axial = sum(s.T @ k @ s for s, k in zip(found.relative.elastic, links, strict=True))
+    num = np.einsum("ij,ij->j", z, np.asarray(k_axial @ z))
+    den = np.einsum("ij,ij->j", z, np.asarray(found.stiffness @ z))
     fraction = np.clip(num / np.where(den > 0, den, 1.0), 0.0, 1.0)
     fraction[found.eigenvalues == 0.0] = np.nan
     return fraction
@@ -1021,7 +1501,7 @@ def link_wavenumbers(manipulator: Manipulator, *, theory: str, omega: float) -> 
     The larger of the bending and the axial wavenumber: Euler-Bernoulli
     alpha = (omega^2 rho S / (E I))^(1/4); Timoshenko lambda_2, the root of the oscillating
     pair, lambda_2^2 = (omega^2 rho I (1 + a) + sqrt(D)) / (2 E I), a = E / (k G),
-    D = omega^4 rho^2 I^2 (1 - a)^2 + 4 omega^2 rho S E I (shared/FORMULATION.md; real at
+    D = omega^4 rho^2 I^2 (1 - a)^2 + 4 omega^2 rho S E I (docs/FORMULATION.md; real at
     every frequency, below and above the cut-off); axial omega / c, c = sqrt(E / rho).
 
     Parameters
@@ -1079,6 +1559,21 @@ class Mesh:
     elapsed_s: float
 
 
+def _check_modes(modes: object) -> None:
+    if isinstance(modes, bool) or not isinstance(modes, int | np.integer) or modes < 1:
+        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
+
+
+def _check_possible(manipulator: Manipulator, theory: str, modes: int) -> None:
+    """Refuse (ValueError) more modes than the model at MAX_ELEMENTS a link has."""
+    most = reduced_size(manipulator, theory=theory, elements=MAX_ELEMENTS)
+    if modes > most:
+        raise ValueError(
+            f"modes must be at most {most} for this arm with exudyn (the degrees of freedom "
+            f"of its model at {MAX_ELEMENTS} elements a link); got {modes}"
+        )
+
+
 def default_mesh(manipulator: Manipulator, *, theory: str = "timoshenko", modes: int = 10) -> Mesh:
     """The elements of each link that :func:`solve` uses when ``elements`` is not given.
 
@@ -1106,9 +1601,9 @@ def default_mesh(manipulator: Manipulator, *, theory: str = "timoshenko", modes:
     SolverError, ValueError
         As :func:`solve`.
     """
-    if isinstance(modes, bool) or not isinstance(modes, int) or modes < 1:
-        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
+    _check_modes(modes)
     _check_theory(theory)
+    _check_possible(manipulator, theory, modes)
     start = time.perf_counter()
     lengths = np.array([link.length for link in manipulator.links])
     coarse = max(PRESOLVE_ELEMENTS, math.ceil(modes / manipulator.n_links))
@@ -1133,6 +1628,295 @@ def default_mesh(manipulator: Manipulator, *, theory: str = "timoshenko", modes:
     )
 
 
+# --------------------------------------------------------------------------------------------
+# The accuracy statement
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ErrorEstimate:
+    """Estimated relative frequency error of each mode of one solve (:func:`estimate_error`).
+
+    Attributes
+    ----------
+    frequency_error : ndarray, shape (m,)
+        ``discretisation + rounding``; 0 for the rigid-body modes; NaN where the second
+        mesh could not be solved.
+    discretisation : ndarray, shape (m,)
+        |omega - omega'| / omega over (r^4 - 1) (second mesh coarser by r) or times
+        r^4 / (r^4 - 1) (finer by r), omega' of the second mesh paired by order.
+    rounding : ndarray, shape (m,)
+        Rounding noise of exudyn's stiffness entries, noise(omega^2) / (2 omega^2)
+        (:class:`Modes`).
+    elements : tuple of int
+        Elements a link of the second mesh.
+    ratio : float
+        r: the smallest ratio of the two meshes' element counts on any link (>= 2).
+    coarser : bool
+        Whether the second mesh is the coarser one.
+    elapsed_s : float
+        Time of the second solve, s.
+    """
+
+    frequency_error: np.ndarray
+    discretisation: np.ndarray
+    rounding: np.ndarray
+    elements: tuple[int, ...]
+    ratio: float
+    coarser: bool
+    elapsed_s: float
+
+
+def _second_mesh(
+    manipulator: Manipulator, theory: str, elements: tuple[int, ...], omega: float, modes: int
+) -> tuple[tuple[int, ...], float, bool]:
+    """The mesh an error estimate compares with: half the elements a link where the mesh
+    resolves the highest mode ``omega`` as the default mesh does (N_i >= C k_i L_i, so that
+    half of it is still in the range of h^4 convergence) and the half mesh has ``modes``
+    degrees of freedom; twice the elements otherwise (a coarse mesh's own error is estimated
+    more reliably from a finer one than from a coarser one)."""
+    lengths = np.array([link.length for link in manipulator.links])
+    kl = link_wavenumbers(manipulator, theory=theory, omega=omega) * lengths
+    resolved = bool(np.all(np.asarray(elements) >= MESH_FACTOR[theory] * kl))
+    half = tuple(max(n // 2, 1) for n in elements)
+    if (
+        resolved
+        and min(elements) >= 4
+        and reduced_size(manipulator, theory=theory, elements=half) >= modes
+    ):
+        return half, min(n / h for n, h in zip(elements, half, strict=True)), True
+    return tuple(2 * n for n in elements), 2.0, False
+
+
+def estimate_error(
+    manipulator: Manipulator, *, theory: str, elements: Sequence[int], found: Modes
+) -> ErrorEstimate:
+    """Estimated relative frequency error of the modes ``found`` on the mesh ``elements``.
+
+    The same model on a second mesh (:func:`_second_mesh`: half, or twice, the elements of
+    every link), its frequencies paired with ``found``'s by order, the difference
+    extrapolated at the order ORDER (Richardson) and taken relative to the finer mesh's
+    frequency; plus NOISE_FACTOR times the rounding noise of the stiffness. Conservative where
+    links are refined by different ratios (r is the smallest).
+    """
+    start = time.perf_counter()
+    counts = _link_elements(elements, manipulator.n_links)
+    modes = len(found.eigenvalues)
+    lam = found.eigenvalues
+    other, ratio, coarser = _second_mesh(
+        manipulator, theory, counts, float(np.sqrt(lam[-1])), modes
+    )
+    elastic = lam > 0.0
+    omega = np.sqrt(lam)
+    gain = ratio**ORDER
+    try:
+        model = build(manipulator, theory=theory, elements=other)
+        omega_2 = np.sqrt(eigen(model, linearise(model), modes=modes).eigenvalues)
+        finer = omega if coarser else omega_2
+        diff = np.abs(omega_2 - omega) / np.where(elastic & (finer > 0), finer, 1.0)
+        discretisation = np.where(elastic, diff * (1.0 if coarser else gain) / (gain - 1.0), 0.0)
+    except (SolverError, ValueError):
+        discretisation = np.where(elastic, np.nan, 0.0)
+    rounding = np.where(elastic, 0.5 * found.noise / np.where(elastic, lam, 1.0), 0.0)
+    return ErrorEstimate(
+        frequency_error=discretisation + NOISE_FACTOR * rounding,
+        discretisation=discretisation,
+        rounding=rounding,
+        elements=other,
+        ratio=float(ratio),
+        coarser=coarser,
+        elapsed_s=time.perf_counter() - start,
+    )
+
+
+def _modes_text(modes: np.ndarray) -> str:
+    first, last = int(modes[0]) + 1, int(modes[-1]) + 1
+    if len(modes) == 1:
+        return f"mode {first}"
+    return f"modes {first}-{last}" if len(modes) == last - first + 1 else f"{len(modes)} modes"
+
+
+@dataclass(frozen=True, eq=False)
+class _Band:
+    """Modes ``first`` .. of one solve on one mesh, with everything the result needs."""
+
+    first: int
+    elements: tuple[int, ...]
+    model: ExudynModel
+    found: Modes
+    estimate: ErrorEstimate
+    u: np.ndarray
+    v: np.ndarray
+    fraction: np.ndarray
+    times: dict[str, float]
+
+    def take(self, first: int) -> _Band:
+        """The same band from mode ``first`` (0-based, of the whole request) on."""
+        k = first - self.first
+        return _Band(
+            first=first,
+            elements=self.elements,
+            model=self.model,
+            found=self.found,
+            estimate=self.estimate,
+            u=self.u[k:],
+            v=self.v[k:],
+            fraction=self.fraction[k:],
+            times=self.times,
+        )
+
+    def column(self, values: np.ndarray) -> np.ndarray:
+        """Per-mode ``values`` of the solve, from this band's first mode on."""
+        return np.asarray(values)[len(self.found.eigenvalues) - len(self.u) :]
+
+
+def _solve_band(
+    manipulator: Manipulator, theory: str, modes: int, counts: tuple[int, ...]
+) -> _Band:
+    """The ``modes`` lowest modes on the mesh ``counts``, their error estimate and shapes."""
+    t0 = time.perf_counter()
+    model = build(manipulator, theory=theory, elements=counts)
+    t1 = time.perf_counter()
+    lin = linearise(model)
+    t2 = time.perf_counter()
+    found = eigen(model, lin, modes=modes)
+    t3 = time.perf_counter()
+    estimate = estimate_error(manipulator, theory=theory, elements=counts, found=found)
+    t4 = time.perf_counter()
+    b = found.relative.basis
+    shape = (modes, manipulator.n_links, STATIONS_PER_LINK)
+    u = np.asarray((model.station_u @ b) @ found.coordinates).T.reshape(shape)
+    v = np.asarray((model.station_v @ b) @ found.coordinates).T.reshape(shape)
+    t5 = time.perf_counter()
+    fraction = axial_energy_fraction(model, lin, found)
+    t6 = time.perf_counter()
+    return _Band(
+        first=0,
+        elements=counts,
+        model=model,
+        found=found,
+        estimate=estimate,
+        u=u,
+        v=v,
+        fraction=fraction,
+        times={
+            "build": t1 - t0,
+            "linearise": t2 - t1,
+            "solve": t3 - t2 + t5 - t4,
+            "estimate": t4 - t3,
+            "axial_energy": t6 - t5,
+        },
+    )
+
+
+def _noisy_prefix(band: _Band) -> int:
+    """Number of lowest modes whose rounding noise takes more than half the promise, when
+    the modes above them are clear of it (then worth a coarser mesh of their own)."""
+    noisy = np.flatnonzero(NOISE_FACTOR * band.estimate.rounding > 0.5 * PROMISED_RTOL)
+    count = int(noisy[-1]) + 1 if len(noisy) else 0
+    return count if 0 < count < len(band.u) else 0
+
+
+def _accuracy(
+    frequency_error: np.ndarray,
+    rounding_dominates: np.ndarray,
+    backward: np.ndarray,
+    *,
+    second: str,
+    elements: tuple[int, ...],
+    capped: bool,
+) -> Accuracy:
+    """The accuracy statement of a solve; warns (AccuracyWarning) where it exceeds the
+    promise and refuses (SolverError) above the hard limits."""
+    fe = frequency_error
+    worst = int(np.nanargmax(fe)) if np.any(np.isfinite(fe)) else 0
+    needed = math.ceil(
+        max(elements) * max(fe[worst] / (0.4 * PROMISED_RTOL), 1.0) ** (1.0 / ORDER) * 1.2
+    )
+    if rounding_dominates[worst]:
+        advice = (
+            "the rounding of exudyn's stiffness dominates and grows with the mesh: use fewer "
+            "elements a link, or the exact solver (--solver analytic)"
+        )
+    elif capped:
+        advice = (
+            f"the default mesh is capped at {MAX_ELEMENTS} elements a link: ask for fewer "
+            "modes, or use the exact solver (--solver analytic)"
+        )
+    elif needed > MAX_ELEMENTS:
+        advice = "use the exact solver (--solver analytic)"
+    else:
+        advice = (
+            f"use more elements (about {needed} a link) or the exact solver (--solver analytic)"
+        )
+    refused = np.flatnonzero(fe > REFUSE_RTOL)
+    if len(refused):
+        k = int(refused[np.argmax(fe[refused])])
+        raise SolverError(
+            SOLVER,
+            f"estimated frequency error {fe[k]:.1e} is above {REFUSE_RTOL:g}: the frequency "
+            f"is not known to within its own size ({_modes_text(refused)}); {advice}",
+            mode=k + 1,
+        )
+    broken = np.flatnonzero(backward > BACKWARD_ERROR_REFUSE)
+    if len(broken):
+        k = int(broken[np.argmax(backward[broken])])
+        raise SolverError(
+            SOLVER,
+            f"backward error {backward[k]:.1e} of the eigen solution is above "
+            f"{BACKWARD_ERROR_REFUSE:.1e}: it is not an eigenpair of the model "
+            f"({_modes_text(broken)}); use the exact solver (--solver analytic)",
+            mode=k + 1,
+        )
+    reasons: list[tuple[str, np.ndarray]] = []
+    over = np.flatnonzero(fe > PROMISED_RTOL)
+    if len(over):
+        reasons.append(
+            (
+                f"estimated frequency error up to {fe[over].max():.1e} (from a second mesh "
+                f"of {second}, extrapolated at order {ORDER:g}, and the rounding noise) "
+                f"exceeds the promised {PROMISED_RTOL:.0e}; {advice}",
+                over,
+            )
+        )
+    unknown = np.flatnonzero(np.isnan(fe))
+    if len(unknown):
+        reasons.append(
+            (
+                f"no error estimate: the second mesh ({second}) could not be solved; "
+                "compare with the exact solver (--solver analytic)",
+                unknown,
+            )
+        )
+    loose = np.flatnonzero(backward > BACKWARD_ERROR_WARN)
+    if len(loose):
+        reasons.append(
+            (
+                f"backward error up to {backward[loose].max():.1e} of the eigen solution "
+                f"exceeds {BACKWARD_ERROR_WARN:.0e}: not a converged eigenpair; compare "
+                "with the exact solver (--solver analytic)",
+                loose,
+            )
+        )
+    texts = []
+    for reason, modes in reasons:
+        warning = AccuracyWarning(SOLVER, reason, tuple(int(m) + 1 for m in modes))
+        warnings.warn(warning, stacklevel=3)
+        texts.append(str(warning))
+    return Accuracy(
+        promised=PROMISED_RTOL, frequency_error=fe, backward_error=backward, warnings=tuple(texts)
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# Solving
+# --------------------------------------------------------------------------------------------
+
+#: The default mesh re-solves the lowest modes on a coarser mesh of their own at most this
+#: many times (each band's noisy modes are a prefix of it; in practice one band suffices).
+MAX_BANDS = 4
+
+
 def solve(
     manipulator: Manipulator,
     *,
@@ -1152,32 +1936,46 @@ def solve(
     elements : int or sequence of int, optional
         Elements on every link (an integer) or on each link (``n_links`` integers), >= 1.
         The default, None, chooses them per link from the case (:func:`default_mesh`, aimed
-        at frequencies within 1e-5 of converged).
+        at frequencies within 1e-5 of converged). Where the mesh the highest mode needs
+        would give the lowest ones more rounding noise than half that (slender Timoshenko
+        links asked for many modes), the lowest modes come from a mesh of their own
+        (``details["bands"]``).
 
     Returns
     -------
     ModalResult
         ``solver="exudyn"``; frequencies in Hz (a pin's rigid-body mode exactly 0.0), mode
-        shapes at the common stations, the axial strain-energy share of each mode, and in
-        ``details`` the mesh (``"elements"``: per link; ``"mesh"``: ``"adaptive"`` for the
-        default, with the pre-solve's findings under ``"mesh_*"``, or ``"given"``), the
-        model's sizes, timings (s), per-mode residuals and estimated rounding noise.
+        shapes at the common stations, the axial strain-energy share of each mode, the
+        accuracy statement (``accuracy``: promised 1e-5, each mode's estimated error and
+        backward error, module docstring "Accuracy"), and in ``details`` the mesh
+        (``"elements"``: per link; ``"mesh"``: ``"adaptive"`` for the default, with the
+        pre-solve's findings under ``"mesh_*"``, or ``"given"``), the second mesh of the
+        error estimate (``"error_estimate"``), the model's sizes, timings (s), per-mode
+        backward errors (``"residuals"``) and estimated rounding noise.
+
+    Warns
+    -----
+    AccuracyWarning
+        When an estimated frequency error exceeds 1e-5 or a backward error 1e-10 (the same
+        text is in ``accuracy.warnings``).
 
     Raises
     ------
     SolverError
-        For ``theory="inextensible"``, too few degrees of freedom for ``modes``, or a failed
-        eigen solution.
+        For ``theory="inextensible"``, an estimated frequency error above 1 or a backward
+        error above 1.5e-8 (the result means nothing), or a failed eigen solution.
     ValueError
-        For an unknown theory, or a bad ``modes`` or ``elements``.
+        For an unknown theory, a bad ``modes`` or ``elements``, or more modes than the
+        model (at ``elements``, or at MAX_ELEMENTS a link) has.
     """
-    if isinstance(modes, bool) or not isinstance(modes, int) or modes < 1:
-        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
+    _check_modes(modes)
+    _check_theory(theory)
     start = time.perf_counter()
     mesh_details: dict[str, object]
+    mesh: Mesh | None = None
     if elements is None:
         mesh = default_mesh(manipulator, theory=theory, modes=modes)
-        elements = mesh.elements
+        counts = mesh.elements
         mesh_details = {
             "mesh": "adaptive",
             "mesh_rule": (
@@ -1191,22 +1989,47 @@ def solve(
             "mesh_presolve_elements": mesh.presolve_elements,
             "mesh_presolve_omega": mesh.omega,
             "mesh_capped": mesh.capped,
-            "time_mesh_s": mesh.elapsed_s,
         }
     else:
+        counts = _link_elements(elements, manipulator.n_links)
+        size = reduced_size(manipulator, theory=theory, elements=counts)
+        if modes > size:
+            raise ValueError(
+                f"modes must be at most {size} with elements {list(counts)} (the exudyn "
+                f"model's degrees of freedom); got {modes}: use more elements"
+            )
         mesh_details = {"mesh": "given"}
-    t_mesh = time.perf_counter()
-    model = build(manipulator, theory=theory, elements=elements)
-    t_build = time.perf_counter()
-    lin = linearise(model)
-    t_lin = time.perf_counter()
-    eig = eigen(model, lin, modes=modes)
-    q = eig.vectors
-    u = np.asarray(model.station_u @ q).T.reshape(modes, manipulator.n_links, STATIONS_PER_LINK)
-    v = np.asarray(model.station_v @ q).T.reshape(modes, manipulator.n_links, STATIONS_PER_LINK)
-    t_solve = time.perf_counter()
-    fraction = axial_energy_fraction(model, lin, eig)
-    t_axial = time.perf_counter()
+    bands = [_solve_band(manipulator, theory, modes, counts)]
+    while mesh is not None and len(bands) < MAX_BANDS and (low := _noisy_prefix(bands[0])):
+        coarser = default_mesh(manipulator, theory=theory, modes=low).elements
+        if sum(coarser) >= sum(bands[0].elements):
+            break
+        bands = [_solve_band(manipulator, theory, low, coarser), bands[0].take(low), *bands[1:]]
+    found = bands[-1].found
+
+    def joined(values) -> np.ndarray:
+        return np.concatenate([band.column(values(band)) for band in bands])
+
+    eigenvalues = joined(lambda b: b.found.eigenvalues)
+    estimate = bands[-1].estimate
+    frequency_error = joined(lambda b: b.estimate.frequency_error)
+    rounding = joined(lambda b: NOISE_FACTOR * b.estimate.rounding)
+    discretisation = joined(lambda b: b.estimate.discretisation)
+    backward = joined(lambda b: b.found.residuals)
+    accuracy = _accuracy(
+        frequency_error,
+        rounding > discretisation,
+        backward,
+        second=f"{'half' if estimate.coarser else 'twice'} the elements a link",
+        elements=bands[-1].elements,
+        capped=bool(mesh is not None and mesh.capped),
+    )
+    order = np.argsort(eigenvalues, kind="stable")  # bands meet at near-equal frequencies
+    noise = joined(lambda b: b.found.noise)
+    times = {key: sum(band.times[key] for band in bands) for key in bands[-1].times}
+    if mesh is not None:
+        times["mesh"] = mesh.elapsed_s
+    model = bands[-1].model
     details = {
         "element_type": model.element_type,
         "elements": list(model.elements),
@@ -1214,29 +2037,52 @@ def solve(
         "nodes_per_link": [len(nodes) for nodes in model.link_nodes],
         "coordinates": model.n_coordinates,
         "constraints": model.n_constraints,
-        "reduced_size": eig.reduced_size,
-        "nullspace_nnz": int(eig.basis.nnz),
-        "eigen_solver": eig.method,
-        "residuals": eig.residuals.tolist(),
+        "reduced_size": found.reduced_size,
+        "rigid_body_modes": int(np.count_nonzero(eigenvalues == 0.0)),
+        "basis_nnz": int(found.relative.basis.nnz),
+        "eigen_solver": found.method,
+        "residuals": backward[order].tolist(),
         # estimated rounding noise of each frequency, relative: noise(omega^2) / (2 omega^2)
-        "frequency_noise": (
-            0.5 * eig.noise / np.where(eig.eigenvalues > 0, eig.eigenvalues, np.nan)
-        ).tolist(),
-        "time_build_s": t_build - t_mesh,
-        "time_linearise_s": t_lin - t_build,
-        "time_solve_s": t_solve - t_lin,
-        "time_axial_energy_s": t_axial - t_solve,
-        "axial_energy": "phi^T K_axial phi / phi^T K phi, K_axial from a second exudyn model "
+        "frequency_noise": (0.5 * noise / np.where(eigenvalues > 0, eigenvalues, np.nan))[
+            order
+        ].tolist(),
+        "error_estimate": {
+            "rule": (
+                "|f - f'| / f of the same model on a second mesh, extrapolated at order "
+                f"{ORDER:g}, plus {NOISE_FACTOR:g} times the rounding noise"
+            ),
+            "elements": list(estimate.elements),
+            "ratio": estimate.ratio,
+            "second_mesh": "coarser" if estimate.coarser else "finer",
+            "discretisation": discretisation[order].tolist(),
+        },
+        "bands": [
+            {
+                "modes": [band.first + 1, band.first + len(band.u)],
+                "elements": list(band.elements),
+            }
+            for band in bands
+        ],
+        **{f"time_{key}_s": value for key, value in times.items()},
+        "axial_energy": "z^T K_axial z / z^T K z, K_axial from a second exudyn model "
         "with bending, shear and joint stiffness set to zero",
     }
+    if not np.array_equal(order, np.arange(modes)):
+        accuracy = Accuracy(
+            promised=accuracy.promised,
+            frequency_error=accuracy.frequency_error[order],
+            backward_error=accuracy.backward_error[order],
+            warnings=accuracy.warnings,
+        )
     return make_result(
         manipulator,
         solver=SOLVER,
         theory=theory,
-        frequencies_hz=eig.frequencies_hz,
-        u_local=u,
-        v_local=v,
+        frequencies_hz=(np.sqrt(eigenvalues) / (2.0 * math.pi))[order],
+        u_local=np.concatenate([band.u for band in bands])[order],
+        v_local=np.concatenate([band.v for band in bands])[order],
         elapsed_s=time.perf_counter() - start,
-        axial_energy_fraction=fraction,
+        axial_energy_fraction=np.concatenate([band.fraction for band in bands])[order],
         details=details,
+        accuracy=accuracy,
     )

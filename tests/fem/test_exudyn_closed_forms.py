@@ -287,10 +287,14 @@ def test_pinned_shoulder_gives_an_exact_zero(theory):
 def _slopes(case: str, theory: str, meshes: tuple[int, ...], modes: slice) -> np.ndarray:
     manipulator = load_case(CASES / case)
     link = manipulator.links[0]
+    count = modes.stop
     f = np.array(
-        [em.solve(manipulator, theory=theory, modes=10, elements=n).frequencies_hz for n in meshes]
+        [
+            em.solve(manipulator, theory=theory, modes=count, elements=n).frequencies_hz
+            for n in meshes
+        ]
     )
-    exact = cantilever_hz(link, theory, 10, upper_hz=1.2 * f[-1, -1])
+    exact = cantilever_hz(link, theory, count, upper_hz=1.2 * f[-1, -1])
     error = np.abs(f / exact - 1.0)[:, modes]
     h = link.length / np.array(meshes)
     return np.array([np.polyfit(np.log(h), np.log(e), 1)[0] for e in error.T])

@@ -128,7 +128,10 @@ def test_given_elements_mean_every_link():
     assert "mesh_wavenumbers" not in result.details
 
 
-def test_more_modes_never_get_fewer_elements_and_the_cap_is_reported():
+def test_more_modes_never_get_fewer_elements_and_the_cap_is_reported(monkeypatch):
+    """The cap itself (em.MAX_ELEMENTS, 4000) would take some 280 modes to reach; lowered
+    to 200 here, where 30 modes reach it."""
+    monkeypatch.setattr(em, "MAX_ELEMENTS", 200)
     arm = load_case(CASES / "cantilever_slender.toml")
     meshes = [em.default_mesh(arm, theory="timoshenko", modes=m) for m in (2, 10, 30)]
     counts = [mesh.elements[0] for mesh in meshes]

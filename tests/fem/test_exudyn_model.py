@@ -148,9 +148,19 @@ def test_bad_modes_are_refused(modes):
         em.solve(_three_link(), modes=modes, elements=2)
 
 
-def test_too_many_modes_is_a_solver_error():
-    with pytest.raises(SolverError, match="degrees of freedom"):
-        em.solve(_case("cantilever_slender.toml"), theory="euler-bernoulli", modes=50, elements=2)
+@pytest.mark.parametrize("elements", [2, None])
+def test_too_many_modes_is_an_impossible_request(elements):
+    """A ValueError (exit 2, as with fem), raised before any model is built: at most the
+    model's degrees of freedom (9 for 2 cables), or those at MAX_ELEMENTS a link."""
+    cantilever = _case("cantilever_slender.toml")
+    modes = 50 if elements else 10**9
+    with pytest.raises(ValueError, match="degrees of freedom") as info:
+        em.solve(cantilever, theory="euler-bernoulli", modes=modes, elements=elements)
+    assert not isinstance(info.value, SolverError)
+    most = em.reduced_size(
+        cantilever, theory="euler-bernoulli", elements=elements or em.MAX_ELEMENTS
+    )
+    assert f"at most {most}" in str(info.value)
 
 
 def test_exudyn_writes_no_files_and_prints_nothing(tmp_path, monkeypatch, capfd):
@@ -202,18 +212,20 @@ def test_static_tip_deflection(theory):
     manipulator = Manipulator(name="rotated", links=(link,), joints=(Joint(30.0, None),))
     model = em.build(manipulator, theory=theory, elements=4)
     lin = em.linearise(model)
-    t = em.nullspace_basis(lin.constraints, model.dependent)
-    k_r = (t.T @ lin.stiffness @ t).tocsc()
+    t = em.relative_coordinates(model).basis
     phi = math.radians(30.0)
     across = np.array([-math.sin(phi), math.cos(phi)])
     along = np.array([math.cos(phi), math.sin(phi)])
     L = link.length
     bending = L**3 / (3 * link.EI) + (L / link.kGS if theory == "timoshenko" else 0.0)
-    for direction, expected in ((across, bending), (along, L / link.ES)):
-        load = np.zeros(model.n_coordinates)
-        load[model.tip_index] = direction
-        q = t @ spla.spsolve(k_r, t.T @ load)
-        assert q[model.tip_index] @ direction == pytest.approx(expected, rel=STATIC_TOL)
+    # exudyn's stiffness on the constrained coordinates, and the deflated one solved for
+    # the modes (each link's stiffness on its elastic coordinates only): the same statics
+    for k_r in ((t.T @ lin.stiffness @ t).tocsc(), em.eigen(model, lin, modes=1).stiffness):
+        for direction, expected in ((across, bending), (along, L / link.ES)):
+            load = np.zeros(model.n_coordinates)
+            load[model.tip_index] = direction
+            q = t @ spla.spsolve(k_r, t.T @ load)
+            assert q[model.tip_index] @ direction == pytest.approx(expected, rel=STATIC_TOL)
 
 
 # --------------------------------------------------------------------------------------------
@@ -239,16 +251,55 @@ def test_reduction_matches_exudyns_eigen_solver(theory):
 
 
 @pytest.mark.parametrize("theory", THEORIES)
-def test_nullspace_basis_is_exact_and_sparse(theory):
-    manipulator = _three_link().with_joint_stiffness(2, 1e5)
+def test_relative_coordinates_are_an_exact_sparse_basis(theory):
+    """B spans the null space of the constraints: C B = 0 to rounding, N - n_constraints
+    independent columns; row k of B holds the coordinate's own elastic coordinate and the
+    frame of its link, which depends on at most psi and the end cross-section (3 or 4
+    coordinates) of each earlier link."""
+    manipulator = _three_link().with_joint_stiffness(2, 1e5).with_joint_stiffness(1, 0.0)
     model = em.build(manipulator, theory=theory, elements=3)
     lin = em.linearise(model)
-    t = em.nullspace_basis(lin.constraints, model.dependent)
+    relative = em.relative_coordinates(model)
+    t = relative.basis
     assert t.shape == (model.n_coordinates, model.n_coordinates - model.n_constraints)
+    assert relative.size == em.reduced_size(manipulator, theory=theory, elements=3)
     assert abs(lin.constraints @ t).max() < 1e-15 * abs(lin.constraints).max() * 10
-    # one coordinate eliminated per constraint, each tied to at most two others
-    assert t.nnz <= t.shape[1] + 2 * model.n_constraints
     assert np.linalg.matrix_rank(t.toarray()) == t.shape[1]
+    per_row = np.diff(t.indptr)
+    assert per_row.max() <= 1 + 3 + manipulator.n_links * 5
+    assert relative.pins.tolist() == [0]
+    # no stiffness acts on a pin's psi, a spring's acts on its psi alone
+    k_z = em.eigen(model, lin, modes=2).stiffness.toarray()
+    assert not k_z[0].any()
+    psi = relative.joint[1]
+    assert k_z[psi, psi] == pytest.approx(1e5, rel=1e-15)
+    assert np.count_nonzero(k_z[psi]) == 1
+
+
+@pytest.mark.parametrize("theory", THEORIES)
+def test_pieces_add_up_to_exudyns_linearisation_of_the_whole(theory):
+    """M, K and C from the pieces (runs of elements, joints) against exudyn's dense
+    ComputeLinearizedSystem of the assembled model, with springs, a pin, bodies and a link
+    longer than one piece; and the coordinates and equations numbered as exudyn does."""
+    arm = _three_link().with_joint_stiffness(2, 1e5).with_joint_stiffness(3, 0.0)
+    elements = (em.SEGMENT_ELEMENTS + 3, 2, 5)
+    model = em.build(arm, theory=theory, elements=elements)
+    lin = em.linearise(model)
+    m, k, _, c = model.mbs.ComputeLinearizedSystem(
+        em.simulation_settings(),
+        projectIntoConstraintNullspace=False,
+        returnConstraintJacobian=True,
+    )
+    for mine, whole in ((lin.mass, m), (lin.stiffness, k), (lin.constraints, np.asarray(c).T)):
+        assert abs(mine.toarray() - whole).max() <= 1e-14 * abs(whole).max()
+    data = model.mbs.systemData
+    for node in range(data.NumberOfNodes()):
+        if data.GetNodeLTGODE2(node):
+            assert model.mbs.GetNodeODE2Index(node) == model.items.node_coordinates[node]
+    for number, equation in enumerate(model.items.object_equations):
+        if equation >= 0:
+            assert list(data.GetObjectLTGAE(number)) == [equation]
+    assert sum(lin.link_stiffness).nnz + lin.joint_stiffness.nnz >= lin.stiffness.nnz
 
 
 @pytest.mark.parametrize("elements", [3, (2, 5, 3)])
