@@ -203,17 +203,24 @@ ELEMENT_TYPES: dict[str, str] = {
     "euler-bernoulli": "ObjectANCFCable2D (cubic Hermite)",
 }
 
-#: The relative coordinates satisfy the constraints exactly; exudyn's Jacobian of a cable's
-#: rotation constraint carries the rounding of the Hermite slope at the element's end, about
-#: eps / h on the position coordinates against 1 on the slopes (measured |C B| = 5.7 eps N
-#: |C| |B| at N = 1429 elements a link). Accepted: |C B| <= this times eps N |C| |B|.
-_CONSTRAINT_TOL = 64.0
+#: The relative coordinates satisfy the constraints exactly (a builder error would leave
+#: residuals of order 1); exudyn's Jacobian of a cable's rotation constraint carries the
+#: rounding of the Hermite slope at the element's end, some 70 eps / h on the position
+#: coordinates against 1 on the slopes, which B's lever arms (up to the arm's length L)
+#: multiply (measured |C B| = 1.5e-12 at h = 1 mm, L = 0.1 m). Accepted:
+#: |C B| <= this times eps (L / h_min) |C|.
+_CONSTRAINT_TOL = 256.0
 #: Reduced problems up to this size are solved dense (eigh of the inverted pencil, about 10 ms
 #: at 300); larger ones by shift-invert Lanczos.
 _DENSE_SIZE = 60
+#: A Davidson correction of unit M-norm adds a direction to the basis if more than this of
+#: its squared norm is outside the modes' span (below it, rounding would only add noise).
+_NEW_DIRECTION = 1e-10
 #: Seed of the Lanczos start vector: the same request gives the same bits.
 _LANCZOS_SEED = 20240601
 
+#: The kinds of exudyn items.
+_KINDS = ("node", "marker", "object")
 #: ODE2 coordinates per node type and algebraic equations per object type.
 _NODE_COORDINATES: dict[type, int] = {NodeRigidBody2D: 3, NodePoint2DSlope1: 4, NodePointGround: 0}
 _OBJECT_EQUATIONS: dict[type, int] = {ObjectConnectorCoordinate: 1}
@@ -280,6 +287,14 @@ class Items:
 
     def _of(self, kind: str) -> tuple:
         return {"node": self.nodes, "marker": self.markers, "object": self.objects}[kind]
+
+    @functools.cached_property
+    def positions(self) -> dict[str, np.ndarray]:
+        """Position in :attr:`order` of each item, by kind."""
+        out = {kind: np.zeros(len(self._of(kind)), dtype=int) for kind in _KINDS}
+        for place, (kind, number) in enumerate(self.order):
+            out[kind][number] = place
+        return out
 
     @functools.cached_property
     def node_coordinates(self) -> np.ndarray:
@@ -385,9 +400,15 @@ def _instantiate(items: Items, objects: Iterable[int] | None = None) -> _Piece:
     mbs = sc.AddSystem()
     local: dict[str, dict[int, int]] = {"node": {}, "marker": {}, "object": {}}
     add = {"node": mbs.AddNode, "marker": mbs.AddMarker, "object": mbs.AddObject}
-    for kind, number in items.order:
-        if number not in keep[kind]:
-            continue
+    if objects is None:
+        chosen_order = items.order
+    else:  # in the order of addition, so that every reference points to an earlier item
+        position = items.positions
+        chosen_order = sorted(
+            ((kind, n) for kind, numbers in keep.items() for n in numbers),
+            key=lambda key: position[key[0]][key[1]],
+        )
+    for kind, number in chosen_order:
         item = items._of(kind)[number]
         fields = _REFERENCES.get(type(item), ())
         if objects is not None and (fields or (kind == "object" and number in ghosts)):
@@ -604,6 +625,9 @@ class _Builder:
             MarkerNodeCoordinate(nodeNumber=self.ground_node, coordinate=0)
         )
         self.ground_object = mbs.AddObject(ObjectGround())
+        # computed once: the manipulator derives them from its joints on every access
+        self.phi = manipulator.absolute_angles
+        self.origins = manipulator.joint_positions
         self.moving_nodes: list[int] = []
         self.link_nodes: list[list[int]] = []
         self.link_elements: list[list[int]] = []
@@ -665,13 +689,11 @@ class _Builder:
         )
 
 
-def _node_points(manipulator: Manipulator, index: int, per_link: int) -> np.ndarray:
+def _node_points(b: _Builder, index: int, per_link: int) -> np.ndarray:
     """Reference positions of ``per_link`` equally spaced nodes on link ``index``, m."""
-    phi = float(manipulator.absolute_angles[index])
-    x = np.linspace(0.0, manipulator.links[index].length, per_link)
-    return manipulator.joint_positions[index] + x[:, None] * np.array(
-        [math.cos(phi), math.sin(phi)]
-    )
+    phi = float(b.phi[index])
+    x = np.linspace(0.0, b.manipulator.links[index].length, per_link)
+    return b.origins[index] + x[:, None] * np.array([math.cos(phi), math.sin(phi)])
 
 
 def _lengths(points: np.ndarray, step: int) -> np.ndarray:
@@ -688,8 +710,8 @@ def _build_timoshenko(b: _Builder, elements: tuple[int, ...]) -> None:
     end_node: int | None = None
     end_point = np.zeros(2)
     for i, link in enumerate(manipulator.links):
-        phi = float(manipulator.absolute_angles[i])
-        points = _node_points(manipulator, i, 2 * elements[i] + 1)
+        phi = float(b.phi[i])
+        points = _node_points(b, i, 2 * elements[i] + 1)
         shared = i > 0 and manipulator.joints[i].is_rigid
         if shared:
             points[0] = end_point
@@ -749,7 +771,7 @@ def _joint_body(
     cross-section (its start, or its end) in position and rotation (3 exact constraints);
     returns its node. Carries a joint body, or is massless and only hands the cross-section's
     rotation to a spring as a plain coordinate."""
-    phi = float(b.manipulator.absolute_angles[link])
+    phi = float(b.phi[link])
     node = b.node(NodeRigidBody2D(referenceCoordinates=[point[0], point[1], phi]))
     body = b.mbs.AddObject(ObjectRigidBody2D(nodeNumber=node, mass=mass, inertia=inertia))
     cable_nodes = b.mbs.GetObjectParameter(cable, "nodeNumbers")
@@ -772,9 +794,9 @@ def _build_ancf(b: _Builder, elements: tuple[int, ...]) -> None:
     n = manipulator.n_links
     end_body: int | None = None
     for i, link in enumerate(manipulator.links):
-        phi = float(manipulator.absolute_angles[i])
+        phi = float(b.phi[i])
         c, s = math.cos(phi), math.sin(phi)
-        points = _node_points(manipulator, i, elements[i] + 1)
+        points = _node_points(b, i, elements[i] + 1)
         # the reference slope is the unit tangent: any other length is an axial prestrain
         nodes = [b.node(NodePoint2DSlope1(referenceCoordinates=[p[0], p[1], c, s])) for p in points]
         lengths = _lengths(points, 1)
@@ -1065,10 +1087,10 @@ def _linearise_items(items: Items, *, joints: bool = True) -> dict[str, object]:
         if not parts:
             return sp.csr_matrix(shape)
         rows, cols, values = (np.concatenate(v) for v in zip(*parts, strict=True))
-        matrix = sp.csr_matrix((values, (rows, cols)), shape=shape)
-        if shape[0] == shape[1]:  # exudyn's matrices are symmetric to rounding
-            matrix = sp.csr_matrix(0.5 * (matrix + matrix.T))
-        return matrix
+        if shape[0] == shape[1]:  # exudyn's matrices are symmetric to rounding: made exactly
+            rows, cols = np.concatenate([rows, cols]), np.concatenate([cols, rows])
+            values = np.concatenate([values, values]) * 0.5
+        return sp.csr_matrix((values, (rows, cols)), shape=shape)
 
     n_links = sum(1 for group in set(items.groups) if group[0] == "link")
     return {
@@ -1119,7 +1141,7 @@ class RelativeCoordinates:
     ----------
     basis : scipy.sparse.csr_matrix, shape (N, n_z)
         B; every constraint holds for every column (C B = 0 to rounding).
-    elastic : tuple of scipy.sparse.csr_matrix, shape (N, n_z)
+    elastic : tuple of ElasticMap
         For each link, S_i: its nodes' coordinates from its elastic coordinates alone (the
         rest of B on those nodes is a rigid motion, on which the link's stiffness vanishes).
     joint : ndarray of int, shape (n_links,)
@@ -1129,7 +1151,7 @@ class RelativeCoordinates:
     """
 
     basis: sp.csr_matrix
-    elastic: tuple[sp.csr_matrix, ...]
+    elastic: tuple[ElasticMap, ...]
     joint: np.ndarray
     pins: np.ndarray
 
@@ -1137,6 +1159,41 @@ class RelativeCoordinates:
     def size(self) -> int:
         """n_z, the number of degrees of freedom of the constrained model."""
         return int(self.basis.shape[1])
+
+    def on_elastic(self, matrices: Sequence[sp.spmatrix]) -> sp.csr_matrix:
+        """sum_i S_i^T A_i S_i of one matrix A_i (shape (N, N)) per link, shape (n_z, n_z).
+
+        Each coordinate of a link's nodes is one elastic coordinate (times a weight) or none
+        (the base cross-section's rigid motion), so this relabels A_i's entries.
+        """
+        n = self.basis.shape[0]
+        rows, cols, values = [], [], []
+        for elastic, matrix in zip(self.elastic, matrices, strict=True):
+            target = np.full(n, -1, dtype=int)
+            weight = np.zeros(n)
+            target[elastic.rows] = elastic.cols
+            weight[elastic.rows] = elastic.weights
+            coo = sp.coo_matrix(matrix)
+            keep = (target[coo.row] >= 0) & (target[coo.col] >= 0)
+            r, c = coo.row[keep], coo.col[keep]
+            rows.append(target[r])
+            cols.append(target[c])
+            values.append(coo.data[keep] * weight[r] * weight[c])
+        size = self.size
+        return sp.csr_matrix(
+            (np.concatenate(values), (np.concatenate(rows), np.concatenate(cols))),
+            shape=(size, size),
+        )
+
+
+@dataclass(frozen=True)
+class ElasticMap:
+    """S_i of one link: coordinate ``rows[k]`` of the model moves by ``weights[k]`` times
+    elastic coordinate ``cols[k]`` (each row at most once)."""
+
+    rows: np.ndarray
+    cols: np.ndarray
+    weights: np.ndarray
 
 
 def _elastic_sizes(manipulator: Manipulator, theory: str, elements: tuple[int, ...]) -> np.ndarray:
@@ -1189,12 +1246,13 @@ def relative_coordinates(model: ExudynModel) -> RelativeCoordinates:
 
     frame_cols = np.zeros(0, dtype=int)
     frame = np.zeros((3, 0))
+    angles = man.absolute_angles
     for i in range(man.n_links):
         if joint[i] >= 0:  # turned by psi_i
             frame_cols = np.append(frame_cols, joint[i])
             frame = np.hstack([frame, [[0.0], [0.0], [1.0]]])
         nodes, x = model.link_nodes[i], model.link_node_x[i]
-        phi = float(man.absolute_angles[i])
+        phi = float(angles[i])
         c, s = math.cos(phi), math.sin(phi)
         dx, dy = x * c, x * s
         rigid = np.zeros((per * len(nodes), 3))
@@ -1215,7 +1273,7 @@ def relative_coordinates(model: ExudynModel) -> RelativeCoordinates:
             e_rows = np.concatenate([rows[2:4], rows[per:]])
             e_cols = np.concatenate([[own[0], own[0]], own[1:]])
             e_vals = np.concatenate([[c, s], np.ones(len(own) - 1)])
-        elastic.append(sp.csr_matrix((e_vals, (e_rows, e_cols)), shape=(model.n_coordinates, n_z)))
+        elastic.append(ElasticMap(rows=e_rows, cols=e_cols, weights=e_vals))
         rows_out.append(e_rows)
         cols_out.append(e_cols)
         vals_out.append(e_vals)
@@ -1229,10 +1287,9 @@ def relative_coordinates(model: ExudynModel) -> RelativeCoordinates:
         turn = np.eye(3) if timoshenko else np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, -s, c]])
         end_cols = np.concatenate([frame_cols, end])
         end_frame = np.hstack([transport @ frame, turn])
-        for body, link, at_end in model.joint_bodies:
-            if link == i:
-                cols, block = (end_cols, end_frame) if at_end else (frame_cols, frame)
-                put(body + np.arange(3), cols, block)
+        for body, _, at_end in model.joint_bodies[model.joint_bodies[:, 1] == i]:
+            cols, block = (end_cols, end_frame) if at_end else (frame_cols, frame)
+            put(body + np.arange(3), cols, block)
         frame_cols, frame = end_cols, end_frame
     basis = sp.csr_matrix(
         (np.concatenate(vals_out), (np.concatenate(rows_out), np.concatenate(cols_out))),
@@ -1260,12 +1317,14 @@ class Modes:
         The modes in the relative coordinates z, M_z-orthonormal.
     relative : RelativeCoordinates
         The coordinates z (B maps them to exudyn's).
-    stiffness, mass : scipy.sparse.csc_matrix, shape (n_z, n_z)
-        The pencil solved: K_z (each link's stiffness on its elastic coordinates, the joint
-        springs on their psi) and M_z = B^T M B.
+    stiffness : scipy.sparse.csc_matrix, shape (n_z, n_z)
+        K_z of the pencil solved: each link's stiffness on its elastic coordinates, the
+        joint springs on their psi.
+    model_mass : scipy.sparse.csr_matrix, shape (N, N)
+        exudyn's M; the pencil's is M_z = B^T M B (:attr:`mass`).
     residuals : ndarray, shape (m,)
         Normwise backward error of each pair, ||K_z z - lambda M_z z|| /
-        ((||K_z||_F + |lambda| ||M_z||_F) ||z||); 0 for the rigid-body modes.
+        ((||K_z|| + |lambda| ||M_z||) ||z||) in 1-norms; 0 for the rigid-body modes.
     rounding : ndarray, shape (m,)
         eps |z|^T |K_z| |z|, (rad/s)^2: the largest first-order change of each eigenvalue if
         every entry of exudyn's stiffness were off by one rounding of itself.
@@ -1279,7 +1338,7 @@ class Modes:
     coordinates: np.ndarray
     relative: RelativeCoordinates
     stiffness: sp.csc_matrix
-    mass: sp.csc_matrix
+    model_mass: sp.csr_matrix
     residuals: np.ndarray
     rounding: np.ndarray
     noise: np.ndarray
@@ -1295,6 +1354,13 @@ class Modes:
         """Mode shapes in the model's ODE2 coordinates, M-orthonormal, satisfying the
         constraints, shape (N, m)."""
         return np.asarray(self.relative.basis @ self.coordinates)
+
+    @functools.cached_property
+    def mass(self) -> sp.csc_matrix:
+        """M_z = B^T M B, shape (n_z, n_z) (formed on first use)."""
+        b = self.relative.basis
+        m_z = b.T @ self.model_mass @ b
+        return sp.csc_matrix(0.5 * (m_z + m_z.T))
 
     @property
     def basis(self) -> sp.csr_matrix:
@@ -1312,17 +1378,17 @@ class Modes:
         return int(np.count_nonzero(self.eigenvalues == 0.0))
 
 
-def _reduced_pencil(
-    model: ExudynModel, lin: LinearisedSystem, relative: RelativeCoordinates
-) -> tuple[sp.csc_matrix, sp.csc_matrix]:
-    """K_z = sum_i S_i^T K_i S_i + B^T K_joints B and M_z = B^T M B, symmetric."""
+def _reduced_stiffness(lin: LinearisedSystem, relative: RelativeCoordinates) -> sp.csc_matrix:
+    """K_z = sum_i S_i^T K_i S_i + B^T K_joints B, symmetric."""
     b = relative.basis
-    k_z = sum(
-        (s.T @ k @ s for s, k in zip(relative.elastic, lin.link_stiffness, strict=True)),
-        sp.csr_matrix(b.T @ lin.joint_stiffness @ b),
-    )
-    m_z = b.T @ lin.mass @ b
-    return sp.csc_matrix(0.5 * (k_z + k_z.T)), sp.csc_matrix(0.5 * (m_z + m_z.T))
+    k_z = relative.on_elastic(lin.link_stiffness) + b.T @ lin.joint_stiffness @ b
+    return sp.csc_matrix(0.5 * (k_z + k_z.T))
+
+
+def _mass_times(b: sp.csr_matrix, mass: sp.csr_matrix, x: np.ndarray) -> np.ndarray:
+    """M_z x = B^T (M (B x)), without forming M_z (whose fill grows with the cube of the
+    number of links: every link's frame depends on all earlier ones)."""
+    return np.asarray(b.T @ (mass @ (b @ x)))
 
 
 def _check_constraints(
@@ -1332,40 +1398,103 @@ def _check_constraints(
     if c.shape[0] == 0:  # pragma: no cover - every manipulator is tied to ground
         return
     residual = abs(c @ b).max()
-    scale = abs(c).max() * abs(b).max() * np.finfo(float).eps * max(model.elements)
-    if not residual <= _CONSTRAINT_TOL * scale:  # pragma: no cover - a builder bug
+    arm = model.manipulator
+    shortest = min(link.length / n for link, n in zip(arm.links, model.elements, strict=True))
+    bound = _CONSTRAINT_TOL * np.finfo(float).eps * arm.total_length / shortest * abs(c).max()
+    if not residual <= bound:  # pragma: no cover - a builder bug
         raise SolverError(
             SOLVER,
-            f"the relative coordinates break a constraint: |C B| = {residual:.3e} against "
-            f"|C| |B| = {scale:.3e}",
+            f"the relative coordinates break a constraint: |C B| = {residual:.3e}, more than "
+            f"the rounding bound {bound:.3e}",
         )
 
 
 def _elastic_eigen(
-    k_ee: sp.csc_matrix, m_ee: sp.csc_matrix, w: np.ndarray, count: int
+    k_ee: sp.csc_matrix,
+    m_ee: spla.LinearOperator,
+    w: np.ndarray,
+    count: int,
+    lu: spla.SuperLU,
 ) -> tuple[np.ndarray, np.ndarray, str]:
     """The ``count`` lowest pairs of K x = lambda S x, S = M - W W^T (M condensed on the
-    pins), K symmetric positive definite; x S-orthonormal."""
+    pins), K symmetric positive definite (factorised: ``lu``); x S-orthonormal."""
     n = k_ee.shape[0]
     if n <= _DENSE_SIZE or count >= n - 1:
-        s_dense = m_ee.toarray() - w @ w.T
+        s_dense = m_ee @ np.eye(n) - w @ w.T
+        s_dense = 0.5 * (s_dense + s_dense.T)
         # the inverted pencil S x = mu K x: K's Cholesky factor is that of independent link
         # blocks, accurate however the blocks differ in scale; the largest mu = 1 / lambda
         mu, x = scipy.linalg.eigh(s_dense, k_ee.toarray(), subset_by_index=[n - count, n - 1])
         mu, x = mu[::-1], x[:, ::-1]
         return 1.0 / mu, x / np.sqrt(mu), "scipy.linalg.eigh of the inverted pencil (dense)"
-    lu = spla.splu(k_ee, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0)
     inverse = spla.LinearOperator((n, n), matvec=lu.solve, dtype=float)
     condensed = spla.LinearOperator((n, n), matvec=lambda v: m_ee @ v - w @ (w.T @ v), dtype=float)
     start = np.random.default_rng(_LANCZOS_SEED).standard_normal(n)
-    try:
-        values, x = spla.eigsh(
-            k_ee, k=count, M=condensed, sigma=0.0, which="LM", OPinv=inverse, v0=start
-        )
-    except (spla.ArpackError, RuntimeError) as exc:
-        raise SolverError(SOLVER, f"the shift-invert Lanczos solve failed: {exc}") from None
+    ncv = min(n, max(2 * count + 1, 20))
+    while True:
+        try:
+            values, x = spla.eigsh(
+                k_ee,
+                k=count,
+                M=condensed,
+                sigma=0.0,
+                which="LM",
+                OPinv=inverse,
+                v0=start,
+                ncv=ncv,
+            )
+            break
+        except (spla.ArpackError, RuntimeError) as exc:
+            # ARPACK's advice for its error 3 (no shifts could be applied): a larger basis
+            if ncv >= n or ncv >= 4 * count + 40:
+                raise SolverError(SOLVER, f"the shift-invert Lanczos solve failed: {exc}") from None
+            ncv = min(n, 2 * ncv)
     order = np.argsort(values)
     return values[order], x[:, order], "scipy.sparse.linalg.eigsh (shift-invert, sigma = 0)"
+
+
+def _refined(
+    k_z: sp.csc_matrix,
+    mass_times,
+    z: np.ndarray,
+    values: np.ndarray,
+    loose: np.ndarray,
+    n_rigid: int,
+    elastic: np.ndarray,
+    lu: spla.SuperLU,
+) -> np.ndarray:
+    """The elastic modes z[:, n_rigid:] after one Davidson step on the modes ``loose``.
+
+    Shift-invert Lanczos at 0 leaves vector errors of about eps lambda_k / lambda_1 in mode
+    k (the rounding of the inverted operator is eps / lambda_1), a backward error of that
+    size where a very soft mode (a 1e-2 N m/rad spring) sits below stiff ones. The
+    corrections t = K^-1 (K z - lambda M z), M-orthogonalised against all modes, added to the
+    basis and a Rayleigh-Ritz step on it remove them (K^-1 is the exact preconditioner for
+    the stiff components the error lives in); the rigid-body modes stay as they are.
+    """
+    count = z.shape[1] - n_rigid
+    r = k_z @ z[:, loose] - mass_times(z[:, loose]) * values[loose]
+    t = np.zeros_like(r)
+    t[elastic] = lu.solve(np.ascontiguousarray(r[elastic]))
+    t /= np.sqrt(np.maximum(np.einsum("ij,ij->j", t, mass_times(t)), np.finfo(float).tiny))
+    for _ in range(2):  # twice: classical Gram-Schmidt in the M inner product
+        t -= z @ (z.T @ mass_times(t))
+    gram = t.T @ mass_times(t)
+    w, u = np.linalg.eigh(0.5 * (gram + gram.T))
+    keep = w > _NEW_DIRECTION  # what is left of a unit correction that z does not span
+    if not keep.any():
+        return z
+    t = (t @ u[:, keep]) / np.sqrt(w[keep])
+    v = np.hstack([z[:, n_rigid:], t])
+    a = v.T @ (k_z @ v)
+    g = v.T @ mass_times(v)
+    try:
+        _, y = scipy.linalg.eigh(0.5 * (a + a.T), 0.5 * (g + g.T), subset_by_index=[0, count - 1])
+    except np.linalg.LinAlgError:  # the basis lost independence to rounding: keep z
+        return z
+    out = z.copy()
+    out[:, n_rigid:] = v @ y
+    return out
 
 
 def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
@@ -1396,7 +1525,8 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
     """
     relative = relative_coordinates(model)
     _check_constraints(model, lin, relative)
-    k_z, m_z = _reduced_pencil(model, lin, relative)
+    k_z = _reduced_stiffness(lin, relative)
+    b, mass = relative.basis, lin.mass
     size = relative.size
     if modes > size:
         raise ValueError(
@@ -1407,9 +1537,10 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
     elastic = np.setdiff1d(np.arange(size), pins)
     n_rigid = min(len(pins), modes)
     # rigid-body modes: the pins' psi, M-orthonormalised (Cholesky of M_PP)
-    m_pp = m_z[pins][:, pins].toarray()
+    m_pz = np.asarray((b.T @ (mass @ b[:, pins])).todense()).T  # rows P of M_z
+    m_pp = 0.5 * (m_pz[:, pins] + m_pz[:, pins].T)
     chol = scipy.linalg.cholesky(m_pp, lower=True) if len(pins) else np.zeros((0, 0))
-    m_pe = m_z[pins][:, elastic].toarray()
+    m_pe = m_pz[:, elastic]
     # S = M_EE - W W^T, W = (L^-1 M_PE)^T: the mass seen by elastic motions M-orthogonal to
     # the rigid ones, x_P = -M_PP^-1 M_PE x_E
     w = (
@@ -1424,28 +1555,74 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
         z[pins, :n_rigid] = rigid[:, :n_rigid]
     count = modes - n_rigid
     method = "rigid-body modes of the pins only"
+    lu: spla.SuperLU | None = None
     if count:
         k_ee = sp.csc_matrix(k_z[elastic][:, elastic])
-        m_ee = sp.csc_matrix(m_z[elastic][:, elastic])
-        lam, x, method = _elastic_eigen(k_ee, m_ee, w, count)
+        b_e = sp.csr_matrix(b[:, elastic])
+        m_ee = spla.LinearOperator(
+            (len(elastic), len(elastic)),
+            matvec=lambda v: _mass_times(b_e, mass, v),
+            matmat=lambda v: _mass_times(b_e, mass, v),
+            dtype=float,
+        )
+        # K_z's elastic block: independent link blocks and springs, symmetric positive
+        # definite, so the diagonal pivots of a symmetric ordering are safe (LDL^T-like)
+        lu = spla.splu(k_ee, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0)
+        lam, x, method = _elastic_eigen(k_ee, m_ee, w, count, lu)
         bad = np.flatnonzero(~(lam > 0.0))
         if len(bad):
+            # K_EE and S are positive definite, so only rounding makes an eigenvalue negative
             raise SolverError(
                 SOLVER,
-                f"non-positive eigenvalue {lam[bad[0]]:.3e} (rad/s)^2 of an elastic mode: the "
-                "model is unstable or under-constrained",
+                f"non-positive eigenvalue {lam[bad[0]]:.3e} (rad/s)^2 of an elastic mode, "
+                "which this model cannot have (its stiffness and condensed mass are positive "
+                "definite): the eigenproblem is too ill-conditioned for exudyn's solve, "
+                "typically a very soft joint or a thin link carrying far heavier ones; use the "
+                "exact solver (--solver analytic)",
                 mode=int(n_rigid + bad[0] + 1),
             )
-        values[n_rigid:] = lam
         z[elastic, n_rigid:] = x
         if len(pins):
             z[pins, n_rigid:] = -scipy.linalg.solve_triangular(chol.T, w.T @ x, lower=False)
-    kz, mz = np.asarray(k_z @ z), np.asarray(m_z @ z)
-    norm_k = spla.norm(k_z)
-    norm_m = spla.norm(m_z)
-    residual = np.linalg.norm(kz - mz * values, axis=0)
-    scale = (norm_k + np.abs(values) * norm_m) * np.linalg.norm(z, axis=0)
-    residuals = residual / np.where(scale > 0, scale, 1.0)
+    kz, mz = np.asarray(k_z @ z), _mass_times(b, mass, z)
+    if count:
+        # Rayleigh quotients of the Lanczos vectors: the Ritz values of the inverted operator
+        # carry its rounding, eps mu_1 = eps / lambda_1 absolutely, which is eps lambda_k /
+        # lambda_1 relative on mode k (1.5e-5 on a mode 6.6e10 above the softest one, a
+        # 0.01 N m/rad spring's); the quotients are accurate to the square of the vectors'
+        # error. Both quadratic forms are sums of positive terms here: no cancellation.
+        quotient = np.einsum("ij,ij->j", z, kz)[n_rigid:] / np.einsum("ij,ij->j", z, mz)[n_rigid:]
+        order = n_rigid + np.argsort(quotient, kind="stable")
+        values[n_rigid:] = np.sort(quotient, kind="stable")
+        z[:, n_rigid:], kz[:, n_rigid:], mz[:, n_rigid:] = z[:, order], kz[:, order], mz[:, order]
+        scale = 1.0 / np.sqrt(np.einsum("ij,ij->j", z, mz))
+        z, kz, mz = z * scale, kz * scale, mz * scale
+    # consistent norms: vector 1-norms and the induced matrix 1-norm (M_z's estimated,
+    # Higham and Tisseur's estimator, which does not form it)
+    norm_k = spla.norm(k_z, 1)
+    mass_operator = spla.LinearOperator(
+        (size, size),
+        matvec=lambda v: _mass_times(b, mass, v),
+        rmatvec=lambda v: _mass_times(b, mass, v),
+        matmat=lambda v: _mass_times(b, mass, v),
+        rmatmat=lambda v: _mass_times(b, mass, v),
+        dtype=float,
+    )
+    norm_m = spla.onenormest(mass_operator) if size > 1 else float(np.abs(mz).sum())
+
+    def backward_errors() -> np.ndarray:
+        residual = np.abs(kz - mz * values).sum(axis=0)
+        scale = (norm_k + np.abs(values) * norm_m) * np.abs(z).sum(axis=0)
+        return residual / np.where(scale > 0, scale, 1.0)
+
+    residuals = backward_errors()
+    loose = n_rigid + np.flatnonzero(residuals[n_rigid:] > 0.01 * BACKWARD_ERROR_WARN)
+    if len(loose) and lu is not None:
+        z = _refined(k_z, lambda v: _mass_times(b, mass, v), z, values, loose, n_rigid, elastic, lu)
+        kz, mz = np.asarray(k_z @ z), _mass_times(b, mass, z)
+        values[n_rigid:] = np.einsum("ij,ij->j", z, kz)[n_rigid:]
+        method += ", refined by one Davidson step"
+        residuals = backward_errors()
     eps = np.finfo(float).eps
     absz = np.abs(z)
     rounding = eps * np.einsum("ij,ij->j", absz, np.asarray(abs(k_z) @ absz))
@@ -1455,7 +1632,7 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
         coordinates=z,
         relative=relative,
         stiffness=k_z,
-        mass=m_z,
+        model_mass=mass,
         residuals=residuals,
         rounding=rounding,
         noise=noise,
@@ -1482,7 +1659,7 @@ def axial_energy_fraction(model: ExudynModel, lin: LinearisedSystem, found: Mode
     )
     links = _linearise_items(axial.items, joints=False)["links"]
     z = found.coordinates
-    k_axial = sum(s.T @ k @ s for s, k in zip(found.relative.elastic, links, strict=True))
+    k_axial = found.relative.on_elastic(links)
     num = np.einsum("ij,ij->j", z, np.asarray(k_axial @ z))
     den = np.einsum("ij,ij->j", z, np.asarray(found.stiffness @ z))
     fraction = np.clip(num / np.where(den > 0, den, 1.0), 0.0, 1.0)
@@ -1829,10 +2006,10 @@ def _accuracy(
     """The accuracy statement of a solve; warns (AccuracyWarning) where it exceeds the
     promise and refuses (SolverError) above the hard limits."""
     fe = frequency_error
-    worst = int(np.nanargmax(fe)) if np.any(np.isfinite(fe)) else 0
-    needed = math.ceil(
-        max(elements) * max(fe[worst] / (0.4 * PROMISED_RTOL), 1.0) ** (1.0 / ORDER) * 1.2
-    )
+    known = np.isfinite(fe)
+    worst = int(np.nanargmax(fe)) if known.any() else 0
+    growth = max(fe[worst] / (0.4 * PROMISED_RTOL), 1.0) if known.any() else 1.0
+    needed = math.ceil(max(elements) * growth ** (1.0 / ORDER) * 1.2)
     if rounding_dominates[worst]:
         advice = (
             "the rounding of exudyn's stiffness dominates and grows with the mesh: use fewer "
