@@ -1132,10 +1132,11 @@ def linearise(model: ExudynModel) -> LinearisedSystem:
 class RelativeCoordinates:
     """Coordinates z in which the constraints hold exactly: q = B z (module docstring).
 
-    For each link i in turn: its joint's rotation psi_i (elastic joints and pins only), then
-    its elastic coordinates: Timoshenko, the 3 coordinates of each beam node but the first,
-    less the rigid motion of the link's base cross-section; Euler-Bernoulli, the stretch of
-    the first node's slope, then the 4 coordinates of each further node, less that motion.
+    For each link i in turn: its joint's rotation psi_i (elastic joints: relative to the end
+    of link i - 1; pins: link i's rotation), then its elastic coordinates: Timoshenko, the 3
+    coordinates of each beam node but the first, less the rigid motion of the link's base
+    cross-section; Euler-Bernoulli, the stretch of the first node's slope, then the 4
+    coordinates of each further node, less that motion.
 
     Attributes
     ----------
@@ -1248,7 +1249,13 @@ def relative_coordinates(model: ExudynModel) -> RelativeCoordinates:
     frame = np.zeros((3, 0))
     angles = man.absolute_angles
     for i in range(man.n_links):
-        if joint[i] >= 0:  # turned by psi_i
+        if man.joints[i].is_pin:
+            # a pin's psi_i is link i's rotation itself: the pin frees it from link i-1's end,
+            # whose rotation (through a light link, nearly the same motion of everything
+            # beyond in mass) would otherwise be condensed away by cancellation
+            frame = np.hstack([frame * [[1.0], [1.0], [0.0]], [[0.0], [0.0], [1.0]]])
+            frame_cols = np.append(frame_cols, joint[i])
+        elif joint[i] >= 0:  # turned by psi_i
             frame_cols = np.append(frame_cols, joint[i])
             frame = np.hstack([frame, [[0.0], [0.0], [1.0]]])
         nodes, x = model.link_nodes[i], model.link_node_x[i]
@@ -1431,26 +1438,49 @@ def _elastic_eigen(
     condensed = spla.LinearOperator((n, n), matvec=lambda v: m_ee @ v - w @ (w.T @ v), dtype=float)
     start = np.random.default_rng(_LANCZOS_SEED).standard_normal(n)
     ncv = min(n, max(2 * count + 1, 20))
-    while True:
-        try:
-            values, x = spla.eigsh(
-                k_ee,
-                k=count,
-                M=condensed,
-                sigma=0.0,
-                which="LM",
-                OPinv=inverse,
-                v0=start,
-                ncv=ncv,
-            )
-            break
-        except (spla.ArpackError, RuntimeError) as exc:
-            # ARPACK's advice for its error 3 (no shifts could be applied): a larger basis
-            if ncv >= n or ncv >= 4 * count + 40:
-                raise SolverError(SOLVER, f"the shift-invert Lanczos solve failed: {exc}") from None
-            ncv = min(n, 2 * ncv)
-    order = np.argsort(values)
-    return values[order], x[:, order], "scipy.sparse.linalg.eigsh (shift-invert, sigma = 0)"
+
+    def lanczos(inner: str) -> tuple[np.ndarray, np.ndarray]:
+        """Shift-invert at 0 in S's inner product ("mass"), or the inverted pencil
+        S x = mu K x in K's ("stiffness"); lambda ascending, x S-normalised."""
+        nonlocal ncv
+        while True:
+            try:
+                if inner == "mass":
+                    values, x = spla.eigsh(
+                        k_ee,
+                        k=count,
+                        M=condensed,
+                        sigma=0.0,
+                        which="LM",
+                        OPinv=inverse,
+                        v0=start,
+                        ncv=ncv,
+                    )
+                    order = np.argsort(values)
+                    return values[order], x[:, order]
+                mu, x = spla.eigsh(
+                    condensed, k=count, M=k_ee, Minv=inverse, which="LA", v0=start, ncv=ncv
+                )
+                order = np.argsort(-mu)
+                mu, x = mu[order], x[:, order]
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    return np.where(mu > 0, 1.0 / mu, -np.inf), x / np.sqrt(np.abs(mu))
+            except (spla.ArpackError, RuntimeError) as exc:
+                # ARPACK's advice for its error 3 (no shifts could be applied): a larger basis
+                if ncv >= n or ncv >= 4 * count + 40:
+                    raise SolverError(
+                        SOLVER, f"the shift-invert Lanczos solve failed: {exc}"
+                    ) from None
+                ncv = min(n, 2 * ncv)
+
+    values, x = lanczos("mass")
+    if np.all(values > 0.0):
+        return values, x, "scipy.sparse.linalg.eigsh (shift-invert, sigma = 0)"
+    # S lost its definiteness to rounding (a light link's motion that moves far heavier ones
+    # as a joint rotation does): in K's inner product that rounding touches only the smallest
+    # mu, the highest frequencies, not the ones wanted
+    values, x = lanczos("stiffness")
+    return values, x, "scipy.sparse.linalg.eigsh (inverted pencil in K's inner product)"
 
 
 def _refined(
