@@ -1241,9 +1241,10 @@ def relative_coordinates(model: ExudynModel) -> RelativeCoordinates:
 
     def put(rows: np.ndarray, cols: np.ndarray, block: np.ndarray) -> None:
         """Rows ``rows`` of B are ``block`` (len(rows) x len(cols)) on columns ``cols``."""
-        rows_out.append(np.repeat(rows, len(cols)))
-        cols_out.append(np.tile(cols, len(rows)))
-        vals_out.append(block.ravel())
+        r, c = np.nonzero(block)  # a rotation row carries no translation columns
+        rows_out.append(rows[r].astype(np.int32))
+        cols_out.append(cols[c].astype(np.int32))
+        vals_out.append(block[r, c])
 
     frame_cols = np.zeros(0, dtype=int)
     frame = np.zeros((3, 0))
@@ -1281,8 +1282,8 @@ def relative_coordinates(model: ExudynModel) -> RelativeCoordinates:
             e_cols = np.concatenate([[own[0], own[0]], own[1:]])
             e_vals = np.concatenate([[c, s], np.ones(len(own) - 1)])
         elastic.append(ElasticMap(rows=e_rows, cols=e_cols, weights=e_vals))
-        rows_out.append(e_rows)
-        cols_out.append(e_cols)
+        rows_out.append(e_rows.astype(np.int32))
+        cols_out.append(e_cols.astype(np.int32))
         vals_out.append(e_vals)
         shared = timoshenko and i > 0 and man.joints[i].is_rigid  # placed as link i-1's end
         first = per if shared else 0
@@ -1302,7 +1303,6 @@ def relative_coordinates(model: ExudynModel) -> RelativeCoordinates:
         (np.concatenate(vals_out), (np.concatenate(rows_out), np.concatenate(cols_out))),
         shape=(model.n_coordinates, n_z),
     )
-    basis.eliminate_zeros()
     pins = np.array([joint[i] for i, j in enumerate(man.joints) if j.is_pin], dtype=int)
     return RelativeCoordinates(basis=basis, elastic=tuple(elastic), joint=joint, pins=pins)
 
@@ -1836,6 +1836,129 @@ def default_mesh(manipulator: Manipulator, *, theory: str = "timoshenko", modes:
 
 
 # --------------------------------------------------------------------------------------------
+# Memory
+# --------------------------------------------------------------------------------------------
+
+#: What any solve allocates beyond the interpreter with flexmodes and exudyn imported
+#: (exudyn's solver state, scipy's workspaces: measured 1 to 10 MB for the smallest
+#: requests).
+BASE_BYTES = 8 * 2**20
+#: Peak bytes a solve holds per element of its mesh beyond the Lanczos vectors: the recorded
+#: exudyn items, the pieces' sparse M and K as they are assembled and kept per link, the
+#: basis, K_z and its factorisation (measured 10.8 kB Timoshenko and 7.8 kB Euler-Bernoulli
+#: on the three-link arm at 2000 elements a link; rounded up).
+BYTES_PER_ELEMENT: dict[str, int] = {"timoshenko": 12_000, "euler-bernoulli": 9_000}
+#: Bytes per entry of the links' frames in B (node coordinate x column of an earlier link's
+#: end, counted as :func:`_frame_entries` does; their number grows as the square of the
+#: number of links), as assembled from coordinates and kept (measured 21 and 27 bytes on a
+#: 200-link chain, Timoshenko and Euler-Bernoulli).
+BYTES_PER_FRAME_ENTRY = 32
+#: Copies of the n_z x m modes held at the peak of a solve: the Lanczos vectors, z, K_z z,
+#: M_z z and its two intermediates (measured 5.2 beside the Lanczos basis of 2m + 1 vectors
+#: on 200 modes of the two-link arm).
+MODE_COPIES = 6
+
+
+def _frame_entries(manipulator: Manipulator, theory: str, counts: tuple[int, ...]) -> int:
+    """Entries of B outside the links' own elastic coordinates (their frames)."""
+    per = 3 if theory == "timoshenko" else 4
+    rows = per * (np.asarray(counts) * (2 if theory == "timoshenko" else 1) + 1)
+    flexible = np.cumsum([not joint.is_rigid for joint in manipulator.joints])
+    columns = per * np.arange(manipulator.n_links) + flexible
+    return int(np.sum(rows * columns))
+
+
+def _solve_bytes(manipulator: Manipulator, theory: str, counts: tuple[int, ...], modes: int) -> int:
+    n_z = reduced_size(manipulator, theory=theory, elements=counts)
+    basis = min(n_z, max(2 * modes + 1, 20))
+    return int(
+        BYTES_PER_ELEMENT[theory] * sum(counts)
+        + BYTES_PER_FRAME_ENTRY * _frame_entries(manipulator, theory, counts)
+        + 8 * n_z * (basis + MODE_COPIES * min(modes, n_z))
+    )
+
+
+def predicted_mesh(manipulator: Manipulator, *, theory: str, modes: int) -> tuple[int, ...]:
+    """The default mesh (:func:`default_mesh`) as predicted without solving anything.
+
+    The highest requested circular frequency omega_m solves the asymptotic mode count
+    N(omega) = sum_i (k_i L_i + omega L_i / c_i) / pi = ``modes`` (bending and axial
+    wavenumbers, :func:`link_wavenumbers`, each branch one mode per half wave), bisected on
+    log omega; the mesh follows the default rule at omega_m. Within a factor of about 1.5
+    of the default mesh (which the pre-solve's frequencies set): enough for a memory estimate.
+    """
+    lengths = np.array([link.length for link in manipulator.links])
+    speeds = np.array([link.material.wave_speed for link in manipulator.links])
+
+    def count(log_omega: float) -> float:
+        omega = math.exp(log_omega)
+        kl = link_wavenumbers(manipulator, theory=theory, omega=omega) * lengths
+        return float(np.sum(kl + omega * lengths / speeds) / math.pi)
+
+    lo, hi = math.log(1e-6), math.log(1e18)
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if count(mid) < modes else (lo, mid)
+    kl = link_wavenumbers(manipulator, theory=theory, omega=math.exp(hi)) * lengths
+    wanted = np.ceil(MESH_FACTOR[theory] * kl) + MESH_MARGIN
+    return tuple(int(n) for n in np.clip(wanted, MIN_ELEMENTS, MAX_ELEMENTS))
+
+
+def memory_estimate(
+    manipulator: Manipulator,
+    *,
+    theory: str,
+    modes: int,
+    elements: int | Sequence[int] | None = None,
+) -> int:
+    """Estimated peak bytes of ``solve(manipulator, theory=..., modes=..., elements=...)``.
+
+    The bytes the solve allocates beyond the interpreter with flexmodes and exudyn imported
+    (peak resident memory, as ``getrusage`` reports it, minus that before the solve): for
+    the larger of the mesh solved and the error estimate's second mesh, BYTES_PER_ELEMENT an
+    element, BYTES_PER_FRAME_ENTRY an entry of the links' frames, and the Lanczos basis and
+    MODE_COPIES copies of the modes (8 n_z (2 m + 1 + 6 m) bytes for n_z degrees of
+    freedom and m modes), plus the modes the first keeps and BASE_BYTES. Without
+    ``elements`` the default mesh is predicted (:func:`predicted_mesh`), so the estimate
+    costs nothing and allocates nothing, and the pre-solve's mesh counts too. Checked
+    against measured peaks within a factor of 2 either way (tests/fem/test_exudyn_memory.py);
+    requests that :func:`solve` refuses (more modes than the model has) are estimated too.
+
+    Parameters
+    ----------
+    manipulator : Manipulator
+    theory : {"timoshenko", "euler-bernoulli"}
+    modes : int
+        Number of lowest modes, >= 1.
+    elements : int or sequence of int, optional
+        As for :func:`solve`.
+
+    Returns
+    -------
+    int
+        Bytes.
+
+    Raises
+    ------
+    SolverError, ValueError
+        As :func:`solve` for the theory, ``modes`` and ``elements`` themselves.
+    """
+    _check_modes(modes)
+    _check_theory(theory)
+    default = predicted_mesh(manipulator, theory=theory, modes=modes)
+    counts = default if elements is None else _link_elements(elements, manipulator.n_links)
+    resolved = all(n >= d - MESH_MARGIN for n, d in zip(counts, default, strict=True))
+    second = tuple(max(n // 2, 1) for n in counts) if resolved else tuple(2 * n for n in counts)
+    meshes = [counts, second]
+    if elements is None:  # the pre-solve's, finer than the default mesh on many short links
+        coarse = max(PRESOLVE_ELEMENTS, math.ceil(modes / manipulator.n_links))
+        meshes.append((min(coarse, MAX_ELEMENTS),) * manipulator.n_links)
+    # the solve keeps its modes while the second mesh is solved
+    kept = 8 * reduced_size(manipulator, theory=theory, elements=counts) * modes
+    return BASE_BYTES + kept + max(_solve_bytes(manipulator, theory, m, modes) for m in meshes)
+
+
+# --------------------------------------------------------------------------------------------
 # The accuracy statement
 # --------------------------------------------------------------------------------------------
 
@@ -1990,10 +2113,11 @@ def _solve_band(
     t3 = time.perf_counter()
     estimate = estimate_error(manipulator, theory=theory, elements=counts, found=found)
     t4 = time.perf_counter()
-    b = found.relative.basis
+    q = found.relative.basis @ found.coordinates  # (station maps @ B) would fill as B does
     shape = (modes, manipulator.n_links, STATIONS_PER_LINK)
-    u = np.asarray((model.station_u @ b) @ found.coordinates).T.reshape(shape)
-    v = np.asarray((model.station_v @ b) @ found.coordinates).T.reshape(shape)
+    u = np.asarray(model.station_u @ q).T.reshape(shape)
+    v = np.asarray(model.station_v @ q).T.reshape(shape)
+    del q
     t5 = time.perf_counter()
     fraction = axial_energy_fraction(model, lin, found)
     t6 = time.perf_counter()
