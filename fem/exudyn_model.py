@@ -132,7 +132,7 @@ from exudyn.itemInterface import (
     ObjectRigidBody2D,
 )
 
-from flexmodes.errors import AccuracyWarning, SolverError
+from flexmodes.errors import AccuracyWarning, OptionError, SolverError
 from flexmodes.model import STATIONS_PER_LINK, Manipulator, check_theory, stations
 from flexmodes.results import Accuracy, ModalResult, make_result
 
@@ -569,9 +569,11 @@ def _link_elements(elements: int | Sequence[int], n_links: int) -> tuple[int, ..
         and all(_is_count(e) for e in elements)
     ):
         return tuple(int(e) for e in elements)
-    raise ValueError(
-        "elements must be an integer >= 1 (elements on every link) or a sequence of "
-        f"{n_links} such integers (one per link); got {elements!r}"
+    raise OptionError(
+        "elements",
+        repr(elements),
+        f"an integer >= 1 (elements on every link) or a sequence of {n_links} such integers "
+        "(one per link)",
     )
 
 
@@ -608,7 +610,8 @@ def build(
     SolverError
         For ``theory="inextensible"``, or a Timoshenko link without a shear coefficient.
     ValueError
-        For an unknown theory or a bad ``elements``.
+        For an unknown theory; an :class:`~flexmodes.errors.OptionError` (a ValueError) for
+        a bad ``elements``.
     """
     return _build(manipulator, theory=theory, elements=elements, parts=_FULL)
 
@@ -1548,8 +1551,8 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
 
     Raises
     ------
-    ValueError
-        If the model has fewer degrees of freedom than ``modes``.
+    OptionError
+        (a ValueError) If the model has fewer degrees of freedom than ``modes``.
     SolverError
         If an elastic eigenvalue is not positive, or ARPACK fails.
     """
@@ -1559,9 +1562,11 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
     b, mass = relative.basis, lin.mass
     size = relative.size
     if modes > size:
-        raise ValueError(
-            f"modes must be at most {size} for this mesh (the exudyn model's degrees of "
-            f"freedom); got {modes}: use more elements"
+        raise OptionError(
+            "modes",
+            str(modes),
+            f"at most {size}, the degrees of freedom of the exudyn model on "
+            f"{_mesh_text(model.elements)}",
         )
     pins = relative.pins
     elastic = np.setdiff1d(np.arange(size), pins)
@@ -1766,18 +1771,27 @@ class Mesh:
     elapsed_s: float
 
 
+def _mesh_text(counts: Sequence[int]) -> str:
+    """``"4 elements a link"`` or ``"elements 3, 5, 2 on links 1-3"``."""
+    if len(set(counts)) == 1:
+        return f"{counts[0]} element{'s' if counts[0] != 1 else ''} a link"
+    return f"elements {', '.join(str(n) for n in counts)} on links 1-{len(counts)}"
+
+
 def _check_modes(modes: object) -> None:
     if isinstance(modes, bool) or not isinstance(modes, int | np.integer) or modes < 1:
-        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
+        raise OptionError("modes", repr(modes), "an integer >= 1")
 
 
 def _check_possible(manipulator: Manipulator, theory: str, modes: int) -> None:
-    """Refuse (ValueError) more modes than the model at MAX_ELEMENTS a link has."""
+    """Refuse (OptionError) more modes than the model at MAX_ELEMENTS a link has."""
     most = reduced_size(manipulator, theory=theory, elements=MAX_ELEMENTS)
     if modes > most:
-        raise ValueError(
-            f"modes must be at most {most} for this arm with exudyn (the degrees of freedom "
-            f"of its model at {MAX_ELEMENTS} elements a link); got {modes}"
+        raise OptionError(
+            "modes",
+            str(modes),
+            f"at most {most}, the degrees of freedom of this arm's exudyn model at its finest "
+            f"default mesh ({MAX_ELEMENTS} elements a link)",
         )
 
 
@@ -2296,8 +2310,9 @@ def solve(
         For ``theory="inextensible"``, an estimated frequency error above 1 or a backward
         error above 1.5e-8 (the result means nothing), or a failed eigen solution.
     ValueError
-        For an unknown theory, a bad ``modes`` or ``elements``, or more modes than the
-        model (at ``elements``, or at MAX_ELEMENTS a link) has.
+        For an unknown theory; an :class:`~flexmodes.errors.OptionError` (a ValueError, exit
+        status 2 on the command line) for a bad ``modes`` or ``elements``, or more modes than
+        the model (at ``elements``, or at MAX_ELEMENTS a link) has.
     """
     _check_modes(modes)
     _check_theory(theory)
@@ -2325,9 +2340,11 @@ def solve(
         counts = _link_elements(elements, manipulator.n_links)
         size = reduced_size(manipulator, theory=theory, elements=counts)
         if modes > size:
-            raise ValueError(
-                f"modes must be at most {size} with elements {list(counts)} (the exudyn "
-                f"model's degrees of freedom); got {modes}: use more elements"
+            raise OptionError(
+                "modes",
+                str(modes),
+                f"at most {size}, the degrees of freedom of the exudyn model on "
+                f"{_mesh_text(counts)}",
             )
         mesh_details = {"mesh": "given"}
     bands = [_solve_band(manipulator, theory, modes, counts)]

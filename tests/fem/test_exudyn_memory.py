@@ -123,7 +123,7 @@ def test_huge_requests_are_estimated_at_once_and_refused_by_solve(request_):
     tracemalloc.stop()
     assert need > 10**12 and peak < 2**20
     if "elements" not in request_:
-        with pytest.raises(ValueError, match="modes must be at most"):
+        with pytest.raises(ValueError, match="at most .*, the degrees of freedom"):
             em.solve(arm, theory="timoshenko", **request_)
 
 

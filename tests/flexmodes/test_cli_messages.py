@@ -188,12 +188,20 @@ def test_an_impossible_request_raised_by_a_solver_is_status_2(capsys, monkeypatc
     )
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="fem (ValueError) and exudyn (SolverError) do not raise flexmodes.errors.OptionError "
-    "for more modes than their mesh has degrees of freedom yet; both exit 1 until they do",
+@pytest.mark.parametrize(
+    "solver",
+    [
+        pytest.param(
+            "fem",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="fem (ValueError) does not raise flexmodes.errors.OptionError for more "
+                "modes than its mesh has degrees of freedom yet; it exits 1 until it does",
+            ),
+        ),
+        "exudyn",
+    ],
 )
-@pytest.mark.parametrize("solver", ["fem", "exudyn"])
 def test_more_modes_than_the_mesh_has_is_status_2_with_both_discretisations(capsys, solver):
     line = refused(capsys, "solve", THREE, "--solver", solver, "--elements", "1", "--modes", "100")
     assert line.startswith("flexmodes: error: <command line>: --modes: found 100")
