@@ -40,35 +40,41 @@ load, no damping; exudyn writes no files and prints nothing.
 Linearisation
 -------------
 exudyn's ``ComputeLinearizedSystem`` returns dense N x N matrices (and its solver keeps dense
-copies), so one linearisation of the whole system needs several times 8 N^2 bytes: 9 GB for
-200 links. :func:`linearise` therefore has exudyn linearise *pieces* of the model: runs of at
-most SEGMENT_ELEMENTS consecutive elements of one link, and the items of each joint (ties,
-springs, bodies; a cable that a joint's rotation marker reads is copied in with no mass and no
-stiffness). Every exudyn item contributes to M, K and C through its own coordinates only, so
-the pieces, scattered into sparse matrices by node, add up to the linearisation of the whole
-system (tests/fem/test_exudyn_model.py checks this against ``ComputeLinearizedSystem``), in
-memory linear in the model's size; the stiffness of each link is kept apart.
+copies), so one linearisation of the whole system needs several times 8 N^2 bytes: 200 links
+at the old pre-solve's 16 elements a link (N = 19203) grew to 9.2 GB, where exudyn's
+``GetSystemMassMatrix`` could not allocate its 2.9 GB result and pybind11 reported that as a
+TypeError ("Unable to convert function return value to a Python type"). :func:`linearise`
+therefore has exudyn linearise *pieces* of the model: runs of at most SEGMENT_ELEMENTS
+consecutive elements of one link, and the items of each joint (ties, springs, bodies; a cable
+that a joint's rotation marker reads is copied in with no mass and no stiffness). Every exudyn
+item contributes to M, K and C through its own coordinates only, so the pieces, scattered
+into sparse matrices by node, add up to the linearisation of the whole system
+(tests/fem/test_exudyn_model.py checks this against ``ComputeLinearizedSystem``), in memory
+linear in the model's size; the stiffness of each link is kept apart.
 
 Eigen solution
 --------------
 The constraints are satisfied exactly by the coordinates z the eigenproblem is solved in
 (:func:`relative_coordinates`): for each link, the rotation psi_i of its joint when the joint
-is elastic or a pin, and its *elastic* coordinates, the motion of its nodes relative to the
-rigid motion of its base cross-section (the rigid motion of link i is that of the end of link
-i - 1 turned by psi_i). The absolute coordinates are q = B z, B sparse. Each link's strain
-energy is then its exudyn stiffness acting on its elastic coordinates only (K_i R_i = 0 for
-the rigid motions R_i of a stress-free link is used exactly, instead of through the
-cancellation of large entries whose rounding, eps |K_i|, a stiff link's rigid motion would
-multiply), and a joint spring acts on its psi_i alone. This is what keeps the eigenproblem
-well conditioned when links differ in E I by 1e10, carry bodies through stiff, light links,
-or hang on springs from 1e-6 to 1e18 N m/rad: in absolute coordinates such arms were off by
-up to 380 % (the first 8 frequencies of a steel strip carrying a body on a link 1e10 times
-stiffer). The reduced stiffness K_z is block diagonal and positive definite except for an
-exactly zero row and column per pin; those rigid-body modes are returned exactly (0 Hz, one
-per pin: the mechanism's mobility) and the elastic ones solve K_z x = lambda S x with S the
-mass matrix condensed on the pins' psi (a rank-n_pins update), by shift-invert Lanczos at
-sigma = 0 (``scipy.sparse.linalg.eigsh``, the factorisation of K_z being one of independent
-link blocks) or, for small models, a dense solve of the inverted pencil.
+is elastic (relative to the end of link i - 1) or a pin (the link's own rotation, which the
+pin frees), and its *elastic* coordinates, the motion of its nodes relative to the rigid
+motion of its base cross-section. The absolute coordinates are q = B z, B sparse. Each link's
+strain energy is then its exudyn stiffness acting on its elastic coordinates only
+(K_i R_i = 0 for the rigid motions R_i of a stress-free link is used exactly, instead of
+through the cancellation of large entries whose rounding, eps |K_i|, a stiff link's rigid
+motion would multiply), and a joint spring acts on its psi_i alone. This is what keeps the
+eigenproblem well conditioned when links differ in E I by 1e10, carry bodies through stiff,
+light links, or hang on springs from 1e-6 to 1e18 N m/rad: in absolute coordinates such arms
+were off by up to 990 % (the first 8 frequencies of a steel strip carrying a body on a link
+1e10 times stiffer). The reduced stiffness K_z is block diagonal and positive definite except
+for an exactly zero row and column per pin; those rigid-body modes are returned exactly
+(0 Hz, one per pin: the mechanism's mobility) and the elastic ones solve K_z x = lambda S x
+with S the mass matrix condensed on the pins' psi (a rank-n_pins update), by shift-invert
+Lanczos at sigma = 0 (``scipy.sparse.linalg.eigsh``, the factorisation of K_z being one of
+independent link blocks; in K's inner product where rounding left S indefinite) or, for
+small models, a dense solve of the inverted pencil. The eigenvalues are the Rayleigh
+quotients of the Lanczos vectors, and a Davidson step refines vectors whose backward error
+is above 1e-12 (a very soft mode below stiff ones leaves eps lambda_k / lambda_1 in them).
 
 Accuracy
 --------
@@ -76,16 +82,19 @@ Both elements converge as h^4 in frequency (tests/fem/test_exudyn_closed_forms.p
 mode carries (:class:`~flexmodes.results.Accuracy`):
 
 - its normwise backward error ||K_z z - lambda M_z z|| / ((||K_z|| + |lambda| ||M_z||) ||z||)
-  (Frobenius matrix norms, Euclidean vector norms) on the pencil solved, a few 1e-16 for a
-  converged solve;
+  in 1-norms (vector 1-norms and the induced matrix norm, consistent) on the pencil solved, a
+  few 1e-16 for a converged solve;
 - an estimate of its relative frequency error: the same model on a second mesh (half the
-  elements a link, or twice them when the given mesh is too coarse to halve), extrapolated at
-  the order 4, plus the rounding noise of exudyn's K entries (:class:`Modes`).
+  elements a link where the mesh resolves the highest mode as the default mesh does, twice
+  them otherwise), paired by order and extrapolated at the order 4, plus NOISE_FACTOR times
+  the rounding noise of exudyn's K entries (:class:`Modes`), which grows with the mesh on
+  slender Timoshenko links (4e-6 at 512 elements a link of the two-link paper arm, L/h 833).
 
 When an estimate exceeds what exudyn promises (PROMISED_RTOL, 1e-5; BACKWARD_ERROR_WARN for
 the backward error), :func:`solve` warns with an :class:`~flexmodes.errors.AccuracyWarning`
 naming the modes, the estimate and what to do; above the hard limits (REFUSE_RTOL,
-BACKWARD_ERROR_REFUSE) it refuses with a :class:`~flexmodes.errors.SolverError`.
+BACKWARD_ERROR_REFUSE) it refuses with a :class:`~flexmodes.errors.SolverError`. A request
+for more modes than the model has is an :class:`~flexmodes.errors.OptionError`.
 
 Default mesh
 ------------
@@ -95,12 +104,18 @@ quadratic elements, a three-link arm's first ten modes a tenth of that. Without 
 pre-solve (16 elements a link, more for many modes) gives the highest requested frequency
 omega_m, and link i gets N_i = ceil(C k_i L_i) + 2 elements, k_i its largest wavenumber at
 omega_m, within [MIN_ELEMENTS, MAX_ELEMENTS]. The factor C (MESH_FACTOR) holds the truncation
-error of every requested mode near 4e-6, so that 10, 50 or 200 modes meet 1e-5.
+error of every requested mode near 4e-6, so that 10, 50 or 200 modes meet 1e-5. Where that
+mesh would give the lowest modes more rounding noise than half the promise (slender
+Timoshenko links asked for many modes), they come from a coarser mesh of their own: a band
+(``details["bands"]``).
 
 Memory
 ------
 :func:`memory_estimate` gives the peak bytes of a request before anything is allocated (the
-pieces, the sparse matrices and their factorisation, the Lanczos basis and the modes).
+items and sparse matrices per element, the links' frames in B, the Lanczos basis and the
+modes), from a predicted default mesh (:func:`predicted_mesh`). It grows as the square of the
+modes asked (the mesh and the Lanczos basis both grow with them): 10 links, Euler-Bernoulli,
+500 modes 0.58 GB measured (0.63 estimated), 2000 modes 7.6 GB estimated.
 """
 
 from __future__ import annotations
@@ -1928,7 +1943,7 @@ def memory_estimate(
     """Estimated peak bytes of ``solve(manipulator, theory=..., modes=..., elements=...)``.
 
     The bytes the solve allocates beyond the interpreter with flexmodes and exudyn imported
-    (peak resident memory, as ``getrusage`` reports it, minus that before the solve): for
+    (the process's peak resident memory, VmHWM, minus that before the solve): for
     the larger of the mesh solved and the error estimate's second mesh, BYTES_PER_ELEMENT an
     element, BYTES_PER_FRAME_ENTRY an entry of the links' frames, and the Lanczos basis and
     MODE_COPIES copies of the modes (8 n_z (2 m + 1 + 6 m) bytes for n_z degrees of

@@ -3,8 +3,8 @@
 exudyn's own linearisation of a whole system is dense (several N x N arrays: 9.2 GB, then a
 crash, for 200 links before); the model is now linearised in pieces and solved sparse.
 :func:`fem.exudyn_model.memory_estimate` states the peak of a request; here it is checked
-against the peak resident memory a fresh interpreter measures (``getrusage``, after a warm-up
-solve that loads what every solve loads), within FACTOR either way.
+against the peak resident memory a fresh interpreter measures (its high-water mark VmHWM,
+after a warm-up solve that loads what every solve loads), within FACTOR either way.
 """
 
 from __future__ import annotations
@@ -54,20 +54,28 @@ def chain(n: int, seed: int = 2024) -> Manipulator:
 
 
 _MEASURE = """
-import json, resource, sys, warnings
+import json, sys, warnings
 sys.path.insert(0, {tests!r})
 warnings.simplefilter("ignore")
 import numpy as np
 from fem import exudyn_model as em
 from flexmodes.cases import load_case
 from test_exudyn_memory import chain
+
+def high_water():
+    # VmHWM: this program's peak resident memory (getrusage's ru_maxrss would start from the
+    # parent's at the fork)
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) * 1024
+
 spec = json.loads({spec!r})
 arm = chain(spec["links"]) if "links" in spec else load_case(spec["case"])
 em.solve(load_case({warm!r}), theory=spec["theory"], modes=2, elements=4)
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+base = high_water()
 result = em.solve(arm, theory=spec["theory"], modes=spec["modes"])
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-print(json.dumps({{"delta": peak - base, "elements": result.details["elements"]}}))
+peak = high_water()
+print(json.dumps({{"delta": peak - base, "base": base, "elements": result.details["elements"]}}))
 """
 
 
@@ -99,7 +107,7 @@ def test_the_estimate_is_within_a_factor_of_the_measured_peak(spec):
     arm = chain(spec["links"]) if "links" in spec else load_case(spec["case"])
     estimate = em.memory_estimate(arm, theory=spec["theory"], modes=spec["modes"])
     measured = _measured(spec)
-    assert measured["delta"] > 10 * 2**20  # large enough to mean something
+    assert measured["delta"] > 10 * 2**20, measured  # large enough to mean something
     assert 1.0 / FACTOR <= estimate / measured["delta"] <= FACTOR, (estimate, measured)
 
 
@@ -123,7 +131,7 @@ def test_huge_requests_are_estimated_at_once_and_refused_by_solve(request_):
     tracemalloc.stop()
     assert need > 10**12 and peak < 2**20
     if "elements" not in request_:
-        with pytest.raises(ValueError, match="at most .*, the degrees of freedom"):
+        with pytest.raises(ValueError, match=r"at most .*, the degrees of freedom"):
             em.solve(arm, theory="timoshenko", **request_)
 
 

@@ -33,8 +33,9 @@ from flexmodes.errors import AccuracyWarning, SolverError
 from flexmodes.solvers import solve as solve_with
 
 #: Draws in CI (about 1.5 s each: the exact solver, exudyn's pre-solve, solve and second
-#: mesh) and in the long profile.
-CI_EXAMPLES = 12
+#: mesh), with at most CI_MODES modes, and in the long profile (1-60 modes).
+CI_EXAMPLES = 20
+CI_MODES = 20
 LONG_EXAMPLES = 600
 LONG = os.environ.get("FLEXMODES_FUZZ_PROFILE") == "long"
 
@@ -48,7 +49,11 @@ THEORIES = ("timoshenko", "euler-bernoulli")
     database=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
 )
-@given(arm_strategies.problems(theories=THEORIES))
+@given(
+    arm_strategies.problems(theories=THEORIES)
+    if LONG
+    else arm_strategies.problems(theories=THEORIES, max_modes=CI_MODES)
+)
 def test_exudyn_is_within_its_promise_or_warns(draw):
     try:
         exact = solve_with(draw.arm, solver="analytic", theory=draw.theory, modes=draw.modes)
