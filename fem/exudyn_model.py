@@ -121,6 +121,7 @@ modes asked (the mesh and the Lanczos basis both grow with them): 10 links, Eule
 from __future__ import annotations
 
 import copy
+import dataclasses
 import functools
 import math
 import time
@@ -2097,7 +2098,7 @@ def _modes_text(modes: np.ndarray) -> str:
 
 @dataclass(frozen=True, eq=False)
 class _Band:
-    """Modes ``first`` .. of one solve on one mesh, with everything the result needs."""
+    """One solve on one mesh, of which modes ``first`` (0-based) on make up the result."""
 
     first: int
     elements: tuple[int, ...]
@@ -2110,23 +2111,17 @@ class _Band:
     times: dict[str, float]
 
     def take(self, first: int) -> _Band:
-        """The same band from mode ``first`` (0-based, of the whole request) on."""
-        k = first - self.first
-        return _Band(
-            first=first,
-            elements=self.elements,
-            model=self.model,
-            found=self.found,
-            estimate=self.estimate,
-            u=self.u[k:],
-            v=self.v[k:],
-            fraction=self.fraction[k:],
-            times=self.times,
-        )
+        """The same solve, its modes from ``first`` on making up the result."""
+        return dataclasses.replace(self, first=first)
 
-    def column(self, values: np.ndarray) -> np.ndarray:
-        """Per-mode ``values`` of the solve, from this band's first mode on."""
-        return np.asarray(values)[len(self.found.eigenvalues) - len(self.u) :]
+    def own(self, values: np.ndarray) -> np.ndarray:
+        """The modes this band gives of per-mode ``values`` of its solve (first axis)."""
+        return np.asarray(values)[self.first :]
+
+    @property
+    def count(self) -> int:
+        """Number of modes this band gives."""
+        return len(self.found.eigenvalues) - self.first
 
 
 def _solve_band(
@@ -2174,7 +2169,7 @@ def _noisy_prefix(band: _Band) -> int:
     the modes above them are clear of it (then worth a coarser mesh of their own)."""
     noisy = np.flatnonzero(NOISE_FACTOR * band.estimate.rounding > 0.5 * PROMISED_RTOL)
     count = int(noisy[-1]) + 1 if len(noisy) else 0
-    return count if 0 < count < len(band.u) else 0
+    return count if 0 < count < band.count else 0
 
 
 def _accuracy(
@@ -2369,25 +2364,25 @@ def solve(
             break
         bands = [_solve_band(manipulator, theory, low, coarser), bands[0].take(low), *bands[1:]]
     found = bands[-1].found
+    eigenvalues = np.concatenate([band.own(band.found.eigenvalues) for band in bands])
+    order = np.argsort(eigenvalues, kind="stable")  # bands meet at near-equal frequencies
 
     def joined(values) -> np.ndarray:
-        return np.concatenate([band.column(values(band)) for band in bands])
+        """Per-mode ``values(band)`` of every band, in the order of the frequencies."""
+        return np.concatenate([band.own(values(band)) for band in bands])[order]
 
-    eigenvalues = joined(lambda b: b.found.eigenvalues)
+    eigenvalues = eigenvalues[order]
     estimate = bands[-1].estimate
-    frequency_error = joined(lambda b: b.estimate.frequency_error)
-    rounding = joined(lambda b: NOISE_FACTOR * b.estimate.rounding)
     discretisation = joined(lambda b: b.estimate.discretisation)
     backward = joined(lambda b: b.found.residuals)
     accuracy = _accuracy(
-        frequency_error,
-        rounding > discretisation,
+        joined(lambda b: b.estimate.frequency_error),
+        joined(lambda b: NOISE_FACTOR * b.estimate.rounding) > discretisation,
         backward,
         second=f"{'half' if estimate.coarser else 'twice'} the elements a link",
         elements=bands[-1].elements,
         capped=bool(mesh is not None and mesh.capped),
     )
-    order = np.argsort(eigenvalues, kind="stable")  # bands meet at near-equal frequencies
     noise = joined(lambda b: b.found.noise)
     times = {key: sum(band.times[key] for band in bands) for key in bands[-1].times}
     if mesh is not None:
@@ -2404,11 +2399,9 @@ def solve(
         "rigid_body_modes": int(np.count_nonzero(eigenvalues == 0.0)),
         "basis_nnz": int(found.relative.basis.nnz),
         "eigen_solver": found.method,
-        "residuals": backward[order].tolist(),
+        "residuals": backward.tolist(),
         # estimated rounding noise of each frequency, relative: noise(omega^2) / (2 omega^2)
-        "frequency_noise": (0.5 * noise / np.where(eigenvalues > 0, eigenvalues, np.nan))[
-            order
-        ].tolist(),
+        "frequency_noise": (0.5 * noise / np.where(eigenvalues > 0, eigenvalues, np.nan)).tolist(),
         "error_estimate": {
             "rule": (
                 "|f - f'| / f of the same model on a second mesh, extrapolated at order "
@@ -2417,11 +2410,11 @@ def solve(
             "elements": list(estimate.elements),
             "ratio": estimate.ratio,
             "second_mesh": "coarser" if estimate.coarser else "finer",
-            "discretisation": discretisation[order].tolist(),
+            "discretisation": discretisation.tolist(),
         },
         "bands": [
             {
-                "modes": [band.first + 1, band.first + len(band.u)],
+                "modes": [band.first + 1, band.first + band.count],
                 "elements": list(band.elements),
             }
             for band in bands
@@ -2430,22 +2423,15 @@ def solve(
         "axial_energy": "z^T K_axial z / z^T K z, K_axial from a second exudyn model "
         "with bending, shear and joint stiffness set to zero",
     }
-    if not np.array_equal(order, np.arange(modes)):
-        accuracy = Accuracy(
-            promised=accuracy.promised,
-            frequency_error=accuracy.frequency_error[order],
-            backward_error=accuracy.backward_error[order],
-            warnings=accuracy.warnings,
-        )
     return make_result(
         manipulator,
         solver=SOLVER,
         theory=theory,
-        frequencies_hz=(np.sqrt(eigenvalues) / (2.0 * math.pi))[order],
-        u_local=np.concatenate([band.u for band in bands])[order],
-        v_local=np.concatenate([band.v for band in bands])[order],
+        frequencies_hz=np.sqrt(eigenvalues) / (2.0 * math.pi),
+        u_local=joined(lambda b: b.u),
+        v_local=joined(lambda b: b.v),
         elapsed_s=time.perf_counter() - start,
-        axial_energy_fraction=np.concatenate([band.fraction for band in bands])[order],
+        axial_energy_fraction=joined(lambda b: b.fraction),
         details=details,
         accuracy=accuracy,
     )
