@@ -1577,13 +1577,7 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
     k_z = _reduced_stiffness(lin, relative)
     b, mass = relative.basis, lin.mass
     size = relative.size
-    if modes > size:
-        raise OptionError(
-            "modes",
-            str(modes),
-            f"at most {size}, the degrees of freedom of the exudyn model on "
-            f"{_mesh_text(model.elements)}",
-        )
+    _check_fits(model.manipulator, model.theory, modes, model.elements)
     pins = relative.pins
     elastic = np.setdiff1d(np.arange(size), pins)
     n_rigid = min(len(pins), modes)
@@ -1799,15 +1793,22 @@ def _check_modes(modes: object) -> None:
         raise OptionError("modes", repr(modes), "an integer >= 1")
 
 
-def _check_possible(manipulator: Manipulator, theory: str, modes: int) -> None:
-    """Refuse (OptionError) more modes than the model at MAX_ELEMENTS a link has."""
-    most = reduced_size(manipulator, theory=theory, elements=MAX_ELEMENTS)
+def _check_fits(
+    manipulator: Manipulator, theory: str, modes: int, counts: Sequence[int] | None = None
+) -> None:
+    """Refuse (OptionError) more modes than the model on ``counts`` (None: at MAX_ELEMENTS a
+    link, the finest default mesh) has degrees of freedom."""
+    most = reduced_size(manipulator, theory=theory, elements=counts or MAX_ELEMENTS)
     if modes > most:
+        mesh = (
+            f"at its finest default mesh ({MAX_ELEMENTS} elements a link)"
+            if counts is None
+            else f"on {_mesh_text(counts)}"
+        )
         raise OptionError(
             "modes",
             str(modes),
-            f"at most {most}, the degrees of freedom of this arm's exudyn model at its finest "
-            f"default mesh ({MAX_ELEMENTS} elements a link)",
+            f"at most {most}, the degrees of freedom of the exudyn model {mesh}",
         )
 
 
@@ -1840,7 +1841,7 @@ def default_mesh(manipulator: Manipulator, *, theory: str = "timoshenko", modes:
     """
     _check_modes(modes)
     _check_theory(theory)
-    _check_possible(manipulator, theory, modes)
+    _check_fits(manipulator, theory, modes)
     start = time.perf_counter()
     lengths = np.array([link.length for link in manipulator.links])
     coarse = max(PRESOLVE_ELEMENTS, math.ceil(modes / manipulator.n_links))
@@ -2348,14 +2349,7 @@ def solve(
         }
     else:
         counts = _link_elements(elements, manipulator.n_links)
-        size = reduced_size(manipulator, theory=theory, elements=counts)
-        if modes > size:
-            raise OptionError(
-                "modes",
-                str(modes),
-                f"at most {size}, the degrees of freedom of the exudyn model on "
-                f"{_mesh_text(counts)}",
-            )
+        _check_fits(manipulator, theory, modes, counts)
         mesh_details = {"mesh": "given"}
     bands = [_solve_band(manipulator, theory, modes, counts)]
     while mesh is not None and len(bands) < MAX_BANDS and (low := _noisy_prefix(bands[0])):
