@@ -1064,8 +1064,9 @@ def _pieces(items: Items, *, joints: bool = True) -> list[tuple[tuple[str, int],
     return out
 
 
-def _linearise_items(items: Items, *, joints: bool = True) -> dict[str, object]:
-    """Sparse M, K (per link and of the joints) and C^T of ``items`` from its pieces."""
+def _linearise_items(items: Items, *, joints: bool = True) -> LinearisedSystem:
+    """Sparse M, K (per link and of the joints) and C^T of ``items`` from its pieces (with
+    ``joints`` False, of the links' elements only)."""
     n = items.n_coordinates
     settings = simulation_settings()
     triplets: dict[object, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
@@ -1098,8 +1099,9 @@ def _linearise_items(items: Items, *, joints: bool = True) -> dict[str, object]:
                 [mbs.systemData.GetObjectLTGAE(piece.objects[o])[0] for o, _ in equations]
             )
             global_rows = np.array([g for _, g in equations])
-            r, c = np.nonzero(jacobian[:, local_rows].T)
-            keep("constraints", global_rows[r], to_global[c], jacobian[:, local_rows].T[r, c])
+            block = jacobian[:, local_rows].T  # one row per equation
+            r, c = np.nonzero(block)
+            keep("constraints", global_rows[r], to_global[c], block[r, c])
 
     def assembled(key: object, shape: tuple[int, int]) -> sp.csr_matrix:
         parts = triplets.get(key, [])
@@ -1112,12 +1114,15 @@ def _linearise_items(items: Items, *, joints: bool = True) -> dict[str, object]:
         return sp.csr_matrix((values, (rows, cols)), shape=shape)
 
     n_links = sum(1 for group in set(items.groups) if group[0] == "link")
-    return {
-        "mass": assembled("mass", (n, n)),
-        "links": tuple(assembled(("link", i), (n, n)) for i in range(n_links)),
-        "joints": assembled("joints", (n, n)),
-        "constraints": assembled("constraints", (items.n_constraints, n)),
-    }
+    links = tuple(assembled(("link", i), (n, n)) for i in range(n_links))
+    springs = assembled("joints", (n, n))
+    return LinearisedSystem(
+        mass=assembled("mass", (n, n)),
+        stiffness=sp.csr_matrix(sum(links, springs)),
+        constraints=assembled("constraints", (items.n_constraints, n)),
+        link_stiffness=links,
+        joint_stiffness=springs,
+    )
 
 
 def linearise(model: ExudynModel) -> LinearisedSystem:
@@ -1131,15 +1136,7 @@ def linearise(model: ExudynModel) -> LinearisedSystem:
     -------
     LinearisedSystem
     """
-    parts = _linearise_items(model.items)
-    links, joints = parts["links"], parts["joints"]
-    return LinearisedSystem(
-        mass=parts["mass"],
-        stiffness=sp.csr_matrix(sum(links, joints)),
-        constraints=parts["constraints"],
-        link_stiffness=links,
-        joint_stiffness=joints,
-    )
+    return _linearise_items(model.items)
 
 
 # --------------------------------------------------------------------------------------------
@@ -1702,7 +1699,7 @@ def axial_energy_fraction(model: ExudynModel, lin: LinearisedSystem, found: Mode
     axial = _build(
         model.manipulator, theory=model.theory, elements=model.elements, parts=_AXIAL_ONLY
     )
-    links = _linearise_items(axial.items, joints=False)["links"]
+    links = _linearise_items(axial.items, joints=False).link_stiffness
     z = found.coordinates
     k_axial = found.relative.on_elastic(links)
     num = np.einsum("ij,ij->j", z, np.asarray(k_axial @ z))
