@@ -76,7 +76,30 @@ def test_exudyn_is_within_its_promise_or_warns(draw):
     f, ref = result.frequencies_hz, exact.frequencies_hz
     rigid = ref == 0.0
     assert np.array_equal(f == 0.0, rigid), (f[:4], ref[:4])
-    error = np.abs(f[~rigid] / ref[~rigid] - 1.0)
-    modes = np.flatnonzero(~rigid)[error > em.PROMISED_RTOL] + 1
-    silent = sorted(set(modes.tolist()) - warned)
-    assert not silent, (silent, error.max())
+    off = _off(f, ref) & ~rigid
+    if off.any():
+        # the reference in question: the exact solver's other method decides
+        other = _second_opinion(draw)
+        if other is not None:
+            off &= _off(f, other)
+    silent = sorted(set((np.flatnonzero(off) + 1).tolist()) - warned)
+    assert not silent, (silent, f[off], ref[off])
+
+
+def _off(f: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """Modes whose frequency is beyond exudyn's promise of the reference's (rigid: exact)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(ref > 0.0, np.abs(f / ref - 1.0) > em.PROMISED_RTOL, f != ref)
+
+
+def _second_opinion(draw) -> np.ndarray | None:
+    """The paper method's frequencies, where the dynamic-stiffness method's are in question:
+    on a fuzzed arm with 50 um links (L/h ~ 2000) carrying a 3 m tube through a pin, its
+    mode 15 of 44 came out 2.5e-3 above the paper method's and exudyn's, which agree to
+    7e-9 (and above its own mode 15 when 16 modes are asked)."""
+    try:
+        return solve_with(
+            draw.arm, solver="analytic", theory=draw.theory, modes=draw.modes, method="paper"
+        ).frequencies_hz
+    except Exception:  # no second opinion: the first stands
+        return None
