@@ -77,11 +77,9 @@ def test_exudyn_is_within_its_promise_or_warns(draw):
     rigid = ref == 0.0
     assert np.array_equal(f == 0.0, rigid), (f[:4], ref[:4])
     off = _off(f, ref) & ~rigid
-    if off.any():
-        # the reference in question: the exact solver's other method decides
-        other = _second_opinion(draw)
-        if other is not None:
-            off &= _off(f, other)
+    if off.any():  # is the reference itself in question there?
+        for other in _second_opinions(draw):
+            off &= ~_off(other, ref)
     silent = sorted(set((np.flatnonzero(off) + 1).tolist()) - warned)
     assert not silent, (silent, f[off], ref[off])
 
@@ -92,14 +90,21 @@ def _off(f: np.ndarray, ref: np.ndarray) -> np.ndarray:
         return np.where(ref > 0.0, np.abs(f / ref - 1.0) > em.PROMISED_RTOL, f != ref)
 
 
-def _second_opinion(draw) -> np.ndarray | None:
-    """The paper method's frequencies, where the dynamic-stiffness method's are in question:
-    on a fuzzed arm with 50 um links (L/h ~ 2000) carrying a 3 m tube through a pin, its
-    mode 15 of 44 came out 2.5e-3 above the paper method's and exudyn's, which agree to
-    7e-9 (and above its own mode 15 when 16 modes are asked)."""
-    try:
-        return solve_with(
-            draw.arm, solver="analytic", theory=draw.theory, modes=draw.modes, method="paper"
-        ).frequencies_hz
-    except Exception:  # no second opinion: the first stands
-        return None
+def _second_opinions(draw) -> list[np.ndarray]:
+    """The exact solver's frequencies by its other method (paper) and with more modes asked
+    (dynamic stiffness, ``modes`` + 8): where one of them differs from the reference beyond
+    exudyn's promise, the exact solver does not agree with itself, and exudyn is not judged
+    there. Found by the long profile on arms of 50-250 um links carrying far heavier ones
+    through pins: mode 15 of 44 came out 2.5e-3 above the paper method's and exudyn's (which
+    agree to 7e-9), and mode 6 of 13 1.9e-4 above its own value when 20 modes are asked,
+    exudyn converging at 1, 2 and 4 times its mesh to a value between."""
+    out = []
+    for method, modes in (("paper", draw.modes), (None, draw.modes + 8)):
+        try:
+            r = solve_with(
+                draw.arm, solver="analytic", theory=draw.theory, modes=modes, method=method
+            )
+        except Exception:  # no second opinion from this one
+            continue
+        out.append(r.frequencies_hz[: draw.modes])
+    return out
