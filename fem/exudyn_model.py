@@ -88,7 +88,10 @@ mode carries (:class:`~flexmodes.results.Accuracy`):
   elements a link where the mesh resolves the highest mode as the default mesh does, twice
   them otherwise), paired by order and extrapolated at the order 4, plus NOISE_FACTOR times
   the rounding noise of exudyn's K entries (:class:`Modes`), which grows with the mesh on
-  slender Timoshenko links (4e-6 at 512 elements a link of the two-link paper arm, L/h 833).
+  slender Timoshenko links (4e-6 at 512 elements a link of the two-link paper arm, L/h 833),
+  and the rounding of the mass condensed on the pins (where a light link's own motion moves
+  far heavier ones as a pin's rotation does, it is a small difference of large terms: above
+  CANCELLATION_WARN every elastic mode is warned).
 
 When an estimate exceeds what exudyn promises (PROMISED_RTOL, 1e-5; BACKWARD_ERROR_WARN for
 the backward error), :func:`solve` warns with an :class:`~flexmodes.errors.AccuracyWarning`
@@ -202,6 +205,12 @@ REFUSE_RTOL = 1.0
 #: (L/h = 833) at 50 to 400 elements a link, where that error grows as N^1.5 and reaches
 #: 6e-6 at 400; the estimate counts it NOISE_FACTOR times.
 NOISE_FACTOR = 4.0
+#: Above this relative rounding of the mass condensed on the pins (:class:`Modes`,
+#: ``cancellation``; 1e-13 at most on the bundled arms, 8e-11 on a 6 t block hanging on a
+#: 0.26 mm tube from a pin, whose frequencies are still right to 1e-8) every elastic mode is
+#: warned: at 2e-2 (a 0.24 mm tube carrying 3 t from a pinned shoulder) modes whose own
+#: estimate was 1e-8 came out 14 % off.
+CANCELLATION_WARN = 1e-8
 #: A converged eigen solve leaves backward errors of a few eps times sqrt(n) (measured at most
 #: 1e-14 on the fuzzed arms); above BACKWARD_ERROR_WARN a pair is not a converged eigenpair of
 #: the model, above BACKWARD_ERROR_REFUSE (sqrt(eps)) not one at all.
@@ -1353,6 +1362,11 @@ class Modes:
         every entry of exudyn's stiffness were off by one rounding of itself.
     noise : ndarray, shape (m,)
         eps sqrt(sum_ij (K_z,ij z_i z_j)^2), (rad/s)^2: the same for independent roundings.
+    cancellation : ndarray, shape (m,)
+        eps z_E^T M_EE z_E of each M-normalised elastic mode: the relative rounding of its
+        mass as condensed on the pins, M_EE - W W^T (0 without pins). About eps for most
+        arms; 1e-2 for a 0.24 mm link carrying three tonnes from a pinned shoulder, where it
+        is the size of the error of the frequencies it gives, which no second mesh shows.
     method : str
         How the eigenproblem was solved.
     """
@@ -1365,6 +1379,7 @@ class Modes:
     residuals: np.ndarray
     rounding: np.ndarray
     noise: np.ndarray
+    cancellation: np.ndarray
     method: str
 
     @property
@@ -1669,6 +1684,15 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
     absz = np.abs(z)
     rounding = eps * np.einsum("ij,ij->j", absz, np.asarray(abs(k_z) @ absz))
     noise = eps * np.sqrt(np.einsum("ij,ij->j", z**2, np.asarray(k_z.multiply(k_z) @ z**2)))
+    # the mass condensed on the pins is M_EE - W W^T: a mode whose unit mass is that small
+    # difference of its two terms (a light link's own motion that moves far heavier ones as a
+    # pin's rotation does) has S rounded by eps times them
+    cancellation = np.zeros(modes)
+    if len(pins) and count:
+        ze = z[elastic, n_rigid:]
+        cancellation[n_rigid:] = eps * np.einsum(
+            "ij,ij->j", ze, _mass_times(sp.csr_matrix(b[:, elastic]), mass, ze)
+        )
     return Modes(
         eigenvalues=values,
         coordinates=z,
@@ -1678,6 +1702,7 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
         residuals=residuals,
         rounding=rounding,
         noise=noise,
+        cancellation=cancellation,
         method=method + ", in coordinates relative to each link's rigid motion",
     )
 
@@ -2054,7 +2079,8 @@ def estimate_error(
     The same model on a second mesh (:func:`_second_mesh`: half, or twice, the elements of
     every link), its frequencies paired with ``found``'s by order, the difference
     extrapolated at the order ORDER (Richardson) and taken relative to the finer mesh's
-    frequency; plus NOISE_FACTOR times the rounding noise of the stiffness. Conservative where
+    frequency; plus NOISE_FACTOR times the rounding noise of the stiffness and the rounding
+    of the mass condensed on the pins (:class:`Modes`). Conservative where
     links are refined by different ratios (r is the smallest).
     """
     start = time.perf_counter()
@@ -2077,7 +2103,7 @@ def estimate_error(
         discretisation = np.where(elastic, np.nan, 0.0)
     rounding = np.where(elastic, 0.5 * found.noise / np.where(elastic, lam, 1.0), 0.0)
     return ErrorEstimate(
-        frequency_error=discretisation + NOISE_FACTOR * rounding,
+        frequency_error=discretisation + NOISE_FACTOR * rounding + found.cancellation,
         discretisation=discretisation,
         rounding=rounding,
         elements=other,
@@ -2175,6 +2201,7 @@ def _accuracy(
     rounding_dominates: np.ndarray,
     backward: np.ndarray,
     *,
+    cancellation: np.ndarray,
     second: str,
     elements: tuple[int, ...],
     capped: bool,
@@ -2239,6 +2266,17 @@ def _accuracy(
                 f"no error estimate: the second mesh ({second}) could not be solved; "
                 "compare with the exact solver (--solver analytic)",
                 unknown,
+            )
+        )
+    if cancellation.max() > CANCELLATION_WARN:
+        elastic = np.flatnonzero(cancellation > 0.0)
+        reasons.append(
+            (
+                f"the mass condensed on the pins loses up to {cancellation.max():.0e} of itself "
+                "to cancellation (a light link whose own motion moves far heavier ones as a "
+                "pin's rotation does), and the eigen solve spreads that to every elastic "
+                "mode; use the exact solver (--solver analytic)",
+                elastic,
             )
         )
     loose = np.flatnonzero(backward > BACKWARD_ERROR_WARN)
@@ -2370,6 +2408,7 @@ def solve(
         joined(lambda b: b.estimate.frequency_error),
         joined(lambda b: NOISE_FACTOR * b.estimate.rounding) > discretisation,
         backward,
+        cancellation=joined(lambda b: b.found.cancellation),
         second=f"{'half' if estimate.coarser else 'twice'} the elements a link",
         elements=bands[-1].elements,
         capped=bool(mesh is not None and mesh.capped),
