@@ -232,6 +232,52 @@ def test_fifty_modes_meet_the_promise(theory):
         assert len(result.details["bands"]) == 2
 
 
+def micro_tube_carrying_tonnes() -> Manipulator:
+    """Found by the fuzz (tests/fem/test_fuzz_exudyn.py): a 0.1 m titanium tube of 0.24 mm
+    (2e-8 kg) from a pinned shoulder, carrying two 2 m steel tubes of 0.5 m at 90 degrees
+    (3.2 t), a steel block and, through a second pin, a thin steel tube."""
+    ti = Material(youngs_modulus=110e9, density=4430.0, poisson_ratio=0.34)
+    big = Tube(diameter=0.501336, wall=0.075919)
+    return Manipulator(
+        name="micro tube",
+        links=(
+            Link(length=0.1, material=ti, section=Tube(diameter=0.000242958, wall=0.0000607395)),
+            Link(length=2.005346, material=STEEL, section=big),
+            Link(length=2.005346, material=STEEL, section=big),
+            Link(
+                length=0.667964,
+                material=STEEL,
+                section=Rectangle(width=0.652196, thickness=0.15782),
+            ),
+            Link(
+                length=0.683131, material=STEEL, section=Tube(diameter=0.0298433, wall=0.00714466)
+            ),
+        ),
+        joints=(
+            Joint(stiffness=0.0),
+            Joint(angle_deg=90.0),
+            Joint(),
+            Joint(stiffness=0.0),
+            Joint(angle_deg=39.361),
+        ),
+    )
+
+
+def test_a_light_link_carrying_tonnes_from_a_pin_is_warned_on_every_mode():
+    """The tube's own motion moves the tonnes as the shoulder pin's rotation does: its mass
+    condensed on the pins is a small difference of large terms (2e-2 of it rounded), and the
+    frequencies carry errors that no second mesh shows (measured 6.6e-3 on mode 12, which
+    the second mesh estimated at 1e-8). exudyn says so on every elastic mode."""
+    arm = micro_tube_carrying_tonnes()
+    with pytest.warns(AccuracyWarning, match="condensed on the pins") as caught:
+        result = em.solve(arm, theory="euler-bernoulli", modes=12)
+    warned = {m for w in caught if issubclass(w.category, AccuracyWarning) for m in w.message.modes}
+    elastic = set((np.flatnonzero(result.frequencies_hz > 0) + 1).tolist())
+    assert elastic <= warned
+    error = _errors(result, _exact(arm, "euler-bernoulli", 12))
+    assert error.max() > TARGET  # the warning is not idle
+
+
 # --------------------------------------------------------------------------------------------
 # The accuracy statement: estimates, warnings, refusals
 # --------------------------------------------------------------------------------------------
