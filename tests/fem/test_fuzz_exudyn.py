@@ -15,8 +15,10 @@ Timoshenko and Euler-Bernoulli. On every drawn arm exudyn at its default mesh ei
 The reference is ``flexmodes.solvers.solve(arm, solver="analytic", ...)``; a draw on which
 it fails is rejected (the exact solver has a fuzz of its own). Seeded and bounded: the CI
 profile draws CI_EXAMPLES arms; ``FLEXMODES_FUZZ_PROFILE=long`` draws LONG_EXAMPLES.
-Measured: CI profile 12 of 12 arms drawn within the promise or warned; a longer run of 600
-arms (seeds 1-3) 0 wrong without a warning.
+Measured: the CI profile's 20 arms (up to 20 modes) and the long profile's 600 arms (1-60
+modes; 5 rejected where the exact solver failed) all hold; so do 276 arms with at least one
+pinned elbow (seed 16; an earlier fuzz of 276 such arms had 21 refused with "non-positive
+eigenvalue of an elastic mode").
 """
 
 from __future__ import annotations
