@@ -1423,10 +1423,25 @@ def _reduced_stiffness(lin: LinearisedSystem, relative: RelativeCoordinates) -> 
     return sp.csc_matrix(0.5 * (k_z + k_z.T))
 
 
-def _mass_times(b: sp.csr_matrix, mass: sp.csr_matrix, x: np.ndarray) -> np.ndarray:
-    """M_z x = B^T (M (B x)), without forming M_z (whose fill grows with the cube of the
-    number of links: every link's frame depends on all earlier ones)."""
-    return np.asarray(b.T @ (mass @ (b @ x)))
+@dataclass(frozen=True)
+class _MassProduct:
+    """x -> M_z x = B^T (M (B x)), without forming M_z (whose fill grows with the cube of the
+    number of links: every link's frame depends on all earlier ones).
+
+    B^T is transposed once here: the Lanczos solve applies the product some hundred times,
+    and a transpose on each call took a third of it.
+    """
+
+    basis: sp.csr_matrix
+    transposed: sp.csr_matrix
+    mass: sp.csr_matrix
+
+    @classmethod
+    def of(cls, b: sp.spmatrix, mass: sp.spmatrix) -> _MassProduct:
+        return cls(basis=sp.csr_matrix(b), transposed=sp.csr_matrix(b.T), mass=sp.csr_matrix(mass))
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        return np.asarray(self.transposed @ (self.mass @ (self.basis @ x)))
 
 
 def _check_constraints(
@@ -1615,11 +1630,11 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
     lu: spla.SuperLU | None = None
     if count:
         k_ee = sp.csc_matrix(k_z[elastic][:, elastic])
-        b_e = sp.csr_matrix(b[:, elastic])
+        elastic_mass = _MassProduct.of(b[:, elastic], mass)
         m_ee = spla.LinearOperator(
             (len(elastic), len(elastic)),
-            matvec=lambda v: _mass_times(b_e, mass, v),
-            matmat=lambda v: _mass_times(b_e, mass, v),
+            matvec=elastic_mass,
+            matmat=elastic_mass,
             dtype=float,
         )
         # K_z's elastic block: independent link blocks and springs, symmetric positive
@@ -1641,7 +1656,8 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
         z[elastic, n_rigid:] = x
         if len(pins):
             z[pins, n_rigid:] = -scipy.linalg.solve_triangular(chol.T, w.T @ x, lower=False)
-    kz, mz = np.asarray(k_z @ z), _mass_times(b, mass, z)
+    mass_times = _MassProduct.of(b, mass)
+    kz, mz = np.asarray(k_z @ z), mass_times(z)
     if count:
         # Rayleigh quotients of the Lanczos vectors: the Ritz values of the inverted operator
         # carry its rounding, eps mu_1 = eps / lambda_1 absolutely, which is eps lambda_k /
@@ -1659,10 +1675,10 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
     norm_k = spla.norm(k_z, 1)
     mass_operator = spla.LinearOperator(
         (size, size),
-        matvec=lambda v: _mass_times(b, mass, v),
-        rmatvec=lambda v: _mass_times(b, mass, v),
-        matmat=lambda v: _mass_times(b, mass, v),
-        rmatmat=lambda v: _mass_times(b, mass, v),
+        matvec=mass_times,
+        rmatvec=mass_times,
+        matmat=mass_times,
+        rmatmat=mass_times,
         dtype=float,
     )
     norm_m = spla.onenormest(mass_operator) if size > 1 else float(np.abs(mz).sum())
@@ -1675,8 +1691,8 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
     residuals = backward_errors()
     loose = n_rigid + np.flatnonzero(residuals[n_rigid:] > 0.01 * BACKWARD_ERROR_WARN)
     if len(loose) and lu is not None:
-        z = _refined(k_z, lambda v: _mass_times(b, mass, v), z, values, loose, n_rigid, elastic, lu)
-        kz, mz = np.asarray(k_z @ z), _mass_times(b, mass, z)
+        z = _refined(k_z, mass_times, z, values, loose, n_rigid, elastic, lu)
+        kz, mz = np.asarray(k_z @ z), mass_times(z)
         values[n_rigid:] = np.einsum("ij,ij->j", z, kz)[n_rigid:]
         method += ", refined by one Davidson step"
         residuals = backward_errors()
@@ -1690,9 +1706,7 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
     cancellation = np.zeros(modes)
     if len(pins) and count:
         ze = z[elastic, n_rigid:]
-        cancellation[n_rigid:] = eps * np.einsum(
-            "ij,ij->j", ze, _mass_times(sp.csr_matrix(b[:, elastic]), mass, ze)
-        )
+        cancellation[n_rigid:] = eps * np.einsum("ij,ij->j", ze, elastic_mass(ze))
     return Modes(
         eigenvalues=values,
         coordinates=z,
