@@ -1,10 +1,11 @@
 """exudyn against the in-house FE: build, linearise and solve times, and the default mesh.
 
 Timing: the three-link industrial arm (cases/three_link_industrial.toml) at theta = (45, 90)
-deg, the 10 lowest modes, both theories. exudyn at its default mesh (fem.exudyn_model: the
-pre-solve that chooses the mesh, build the MainSystem, linearise with
-ComputeLinearizedSystem, eliminate the constraints and solve; the second, axial-only model
-for the energy shares timed apart), and the in-house FE (fem.assemble, fem.eigen, fem.solve)
+deg, the 10 lowest modes, both theories. exudyn at its default mesh and at EQUAL_MESH
+elements a link (fem.exudyn_model: the pre-solve that chooses the mesh, build the items,
+linearise them in pieces with ComputeLinearizedSystem, solve in coordinates relative to each
+link's rigid motion; the second mesh of the error estimate and the axial-only model for the
+energy shares timed apart), and the in-house FE (fem.assemble, fem.eigen, fem.solve)
 at the mesh with the same number of unknowns (the exudyn model's reduced size against fem's
 n_dof). Times are medians of repeated runs after a warm-up.
 
@@ -43,6 +44,9 @@ MODES = 10
 TARGET = 1e-5
 #: The fixed mesh the default was before it was chosen per case, for comparison.
 FORMER_DEFAULT = 112
+#: A given mesh, timed beside the default one: the fixed cost of exudyn's solve at equal mesh
+#: (29 elements a link: 10 ms build, 25 ms linearisation, 19 ms eigen solution).
+EQUAL_MESH = 29
 
 
 def _fem_elements_for(arm: Manipulator, theory: str, unknowns: int) -> int:
@@ -69,6 +73,10 @@ def _measure_theory(
     )
     t_lin, lin = median_call(partial(em.linearise, model), repeats=repeats)
     t_eig, found = median_call(partial(em.eigen, model, lin, modes=modes), repeats=repeats)
+    t_estimate, _ = median_call(
+        partial(em.estimate_error, arm, theory=theory, elements=model.elements, found=found),
+        repeats=repeats,
+    )
     t_axial, _ = median_call(partial(em.axial_energy_fraction, model, lin, found), repeats=repeats)
     t_total, result = median_call(
         partial(em.solve, arm, theory=theory, modes=modes, elements=None if t_mesh else elements),
@@ -93,6 +101,7 @@ def _measure_theory(
             "build_s": t_build,
             "linearise_s": t_lin,
             "solve_s": t_eig,
+            "estimate_s": t_estimate,
             "axial_energy_s": t_axial,
             "total_s": t_total,
         },
@@ -113,10 +122,11 @@ def measure(*, elements: int | None = None, repeats: int = 5, modes: int = MODES
     ``elements`` None is exudyn's default mesh (:func:`fem.exudyn_model.default_mesh`).
     exudyn: ``mesh_s`` (the pre-solve choosing the default mesh; 0 for a given mesh),
     ``build_s`` (items and Assemble), ``linearise_s`` (ComputeLinearizedSystem),
-    ``solve_s`` (null-space basis, reduction, eigsh, Rayleigh-Ritz), ``axial_energy_s`` (the
-    axial-only second model), ``total_s`` (:func:`fem.exudyn_model.solve`, all of it with the
-    pre-solve and the mode shapes). fem: ``assemble_s``, ``solve_s`` (fem.eigen),
-    ``total_s`` (fem.solve).
+    ``solve_s`` (the coordinates relative to each link's rigid motion, the reduction, eigsh,
+    Rayleigh quotients), ``estimate_s`` (the second mesh of the frequency error estimate),
+    ``axial_energy_s`` (the axial-only second model), ``total_s``
+    (:func:`fem.exudyn_model.solve`, all of it with the pre-solve and the mode shapes). fem:
+    ``assemble_s``, ``solve_s`` (fem.eigen), ``total_s`` (fem.solve).
 
     Returns
     -------
@@ -182,15 +192,13 @@ def default_mesh_study(*, former: int = FORMER_DEFAULT) -> dict[str, Any]:
     return {"target": TARGET, "former": former, "modes": MODES, "rows": rows}
 
 
-def main() -> None:
-    """Print the timing table and the default-mesh study."""
-    timing = measure()
+def _print_timing(timing: dict[str, Any]) -> None:
     print(
         f"{timing['case']} at theta = {timing['posture']}, {timing['modes']} modes, "
         f"medians of {timing['repeats']} runs after a warm-up (s)"
     )
     head = f"{'theory':16} {'solver':7} {'elements':>10} {'unknowns':>8} " + " ".join(
-        f"{h:>10}" for h in ("mesh", "build", "linearise", "solve", "axial", "total")
+        f"{h:>10}" for h in ("mesh", "build", "linearise", "solve", "estimate", "axial", "total")
     )
     print(head)
     for theory in THEORIES:
@@ -199,16 +207,22 @@ def main() -> None:
         print(
             f"{theory:16} {'exudyn':7} {elements:>10} {e['unknowns']:8d} {e['mesh_s']:10.4f} "
             f"{e['build_s']:10.4f} {e['linearise_s']:10.4f} {e['solve_s']:10.4f} "
-            f"{e['axial_energy_s']:10.4f} {e['total_s']:10.4f}"
+            f"{e['estimate_s']:10.4f} {e['axial_energy_s']:10.4f} {e['total_s']:10.4f}"
         )
         print(
             f"{theory:16} {'fem':7} {f['elements_per_link']:10d} {f['unknowns']:8d} {'-':>10} "
-            f"{f['assemble_s']:10.4f} {'-':>10} {f['solve_s']:10.4f} {'-':>10} "
+            f"{f['assemble_s']:10.4f} {'-':>10} {f['solve_s']:10.4f} {'-':>10} {'-':>10} "
             f"{f['total_s']:10.4f}"
         )
         print(
             f"{'':16} max |f_exudyn / f_fem - 1| = {timing[theory]['max_relative_difference']:.2e}"
         )
+
+
+def main() -> None:
+    """Print the timing table and the default-mesh study."""
+    for elements in (None, EQUAL_MESH):
+        _print_timing(measure(elements=elements))
     study = default_mesh_study()
     print()
     print(
