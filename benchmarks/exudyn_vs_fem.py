@@ -4,7 +4,7 @@ Timing: the three-link industrial arm (cases/three_link_industrial.toml) at thet
 deg, the 10 lowest modes, both theories. exudyn at its default mesh and at EQUAL_MESH
 elements a link (fem.exudyn_model: the pre-solve that chooses the mesh, build the items,
 linearise them in pieces with ComputeLinearizedSystem, solve in coordinates relative to each
-link's rigid motion; the second mesh of the error estimate and the axial-only model for the
+link's rigid motion; the second mesh of the error estimate and the axial stiffness for the
 energy shares timed apart), and the in-house FE (fem.assemble, fem.eigen, fem.solve)
 at the mesh with the same number of unknowns (the exudyn model's reduced size against fem's
 n_dof). Times are medians of repeated runs after a warm-up.
@@ -124,7 +124,7 @@ def measure(*, elements: int | None = None, repeats: int = 5, modes: int = MODES
     ``build_s`` (items and Assemble), ``linearise_s`` (ComputeLinearizedSystem),
     ``solve_s`` (the coordinates relative to each link's rigid motion, the reduction, eigsh,
     Rayleigh quotients), ``estimate_s`` (the second mesh of the frequency error estimate),
-    ``axial_energy_s`` (the axial-only second model), ``total_s``
+    ``axial_energy_s`` (axial stiffness from one element a link), ``total_s``
     (:func:`fem.exudyn_model.solve`, all of it with the pre-solve and the mode shapes). fem:
     ``assemble_s``, ``solve_s`` (fem.eigen), ``total_s`` (fem.solve).
 

@@ -576,6 +576,8 @@ class _Parts:
 
 
 _FULL = _Parts()
+#: The whole axial-only model: the reference of the one-element-a-link axial stiffness
+#: (:func:`_axial_link_stiffness`) in tests/fem/test_exudyn_model.py.
 _AXIAL_ONLY = _Parts(bending=False, shear=False, axial=True, joints=False)
 
 
@@ -1721,24 +1723,66 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
     )
 
 
+def _axial_link_stiffness(model: ExudynModel) -> tuple[sp.csr_matrix, ...]:
+    """Each link's stiffness with only its axial stiffness kept, shape (N, N) each.
+
+    exudyn linearises one element of the link, with bending and shear stiffness set to zero,
+    in a system of its own; the matrix is scattered onto every element of the link. A link's
+    elements are alike (one section, one orientation, lengths equal to rounding), so at the
+    straight reference they share one stiffness matrix: this equals the linearisation of a
+    whole axial-only model (tests/fem/test_exudyn_model.py) at the cost of one element a
+    link instead of a second model (a fifth of a solve at 29 elements a link).
+    """
+    items, settings = model.items, simulation_settings()
+    n = model.n_coordinates
+    out = []
+    for nodes, elements in zip(model.link_nodes, model.link_elements, strict=True):
+        element = copy.copy(items.objects[int(elements[0])])
+        count = _NODE_COORDINATES[type(items.nodes[element.nodeNumbers[0]])]
+        sc = exu.SystemContainer()
+        mbs = sc.AddSystem()
+        local = [int(mbs.AddNode(items.nodes[k])) for k in element.nodeNumbers]
+        element.nodeNumbers = local
+        element.bendingStiffness = 0.0
+        if hasattr(element, "shearStiffness"):
+            element.shearStiffness = 0.0
+        mbs.AddObject(element)
+        mbs.Assemble()
+        k_e = np.asarray(
+            mbs.ComputeLinearizedSystem(settings, projectIntoConstraintNullspace=False)[1]
+        )
+        # the element's coordinates in (node, coordinate) order
+        starts = np.array([int(mbs.GetNodeODE2Index(k)) for k in local])
+        local_index = (starts[:, None] + np.arange(count)).ravel()
+        k_e = k_e[np.ix_(local_index, local_index)]
+        k_e = 0.5 * (k_e + k_e.T)  # symmetric to rounding: made exactly, as _linearise_items
+        # element e's nodes are the link's nodes e * (per - 1) ... e * (per - 1) + per - 1
+        per, n_el = len(local), len(elements)
+        element_nodes = np.asarray(nodes)[np.arange(n_el)[:, None] * (per - 1) + np.arange(per)]
+        index = (element_nodes[:, :, None] + np.arange(count)).reshape(n_el, -1)
+        shape = (n_el, *k_e.shape)
+        rows = np.broadcast_to(index[:, :, None], shape).ravel()
+        cols = np.broadcast_to(index[:, None, :], shape).ravel()
+        values = np.broadcast_to(k_e, shape).ravel()
+        out.append(sp.csr_matrix((values, (rows, cols)), shape=(n, n)))
+    return tuple(out)
+
+
 def axial_energy_fraction(model: ExudynModel, lin: LinearisedSystem, found: Modes) -> np.ndarray:
     """Axial share of each mode's strain energy, z^T K_axial,z z / z^T K_z z.
 
-    K_axial is the stiffness of a second exudyn model built like ``model`` (the same items
-    in the same order, so the same coordinates) with bending and shear stiffness and joint
-    springs set to zero, on the same relative coordinates. At the unstressed straight
-    reference the strain energy of both element types is the sum of an axial, a shear and a
-    bending part with no coupling, so the quotient is the axial share.
+    K_axial is the links' stiffness with bending and shear stiffness (and the joints'
+    springs) set to zero (:func:`_axial_link_stiffness`), on the same relative coordinates.
+    At the unstressed straight reference the strain energy of both element types is the sum
+    of an axial, a shear and a bending part with no coupling, so the quotient is the axial
+    share.
 
     Returns
     -------
     ndarray, shape (m,)
         In [0, 1]; NaN for the rigid-body modes of pins.
     """
-    axial = _build(
-        model.manipulator, theory=model.theory, elements=model.elements, parts=_AXIAL_ONLY
-    )
-    links = _linearise_items(axial.items, joints=False).link_stiffness
+    links = _axial_link_stiffness(model)
     z = found.coordinates
     k_axial = found.relative.on_elastic(links)
     num = np.einsum("ij,ij->j", z, np.asarray(k_axial @ z))
