@@ -192,14 +192,7 @@ def test_an_impossible_request_raised_by_a_solver_is_status_2(capsys, monkeypatc
     "solver",
     [
         "fem",
-        pytest.param(
-            "exudyn",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="exudyn (SolverError) does not raise flexmodes.errors.OptionError for "
-                "more modes than its mesh has degrees of freedom yet; it exits 1 until it does",
-            ),
-        ),
+        "exudyn",
     ],
 )
 def test_more_modes_than_the_mesh_has_is_status_2_with_both_discretisations(capsys, solver):
