@@ -139,7 +139,7 @@ def test_dense_and_sparse_paths_agree(three_link, theory):
     dense = fem.eigen(model, modes=10, path="dense")
     sparse = fem.eigen(model, modes=10, path="sparse")
     assert _rel(sparse.eigenvalues, dense.eigenvalues) < ROUND_OFF
-    assert dense.shift == sparse.shift < 0.0  # below the lowest eigenvalue
+    assert dense.shift == sparse.shift == 0.0  # K without the pins' twists is definite
 
 
 @pytest.mark.parametrize("theory", THEORIES)
