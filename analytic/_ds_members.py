@@ -19,8 +19,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import lapack
 
+from analytic._lazy import lapack as _lapack
 from analytic.fields import MemberTable, _wavenumbers, basis_states, end_bending, member_table
 
 __all__ = ["MemberTable", "evaluate_members", "member_table"]
@@ -46,6 +46,7 @@ def ldl_inertia(matrices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     m, size = a.shape[0], a.shape[-1]
     if size == 0:
         return np.zeros(m, dtype=int), np.zeros(m)
+    lapack = _lapack()  # scipy.linalg, imported on first use (analytic._lazy)
     factors = np.empty((m, size, size))
     piv = np.empty((m, size), dtype=int)
     for i in range(m):
