@@ -55,6 +55,13 @@ def _parser() -> argparse.ArgumentParser:
         "(default 0: start at once); the report records their load during each section",
     )
     p.add_argument(
+        "--before",
+        default=None,
+        metavar="DIR",
+        help="a source tree of an older commit (git archive REV | tar -x -C DIR) whose "
+        "start-up is measured beside this one's, interleaved (section startup)",
+    )
+    p.add_argument(
         "--jobs",
         type=int,
         default=None,
@@ -82,6 +89,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"python -m benchmarks: error: --jobs must be >= 2; got {jobs}", file=sys.stderr)
         return EXIT_INPUT
     config = dataclasses.replace(config, sweeps=dataclasses.replace(config.sweeps, jobs=jobs))
+    if args.before:
+        config = dataclasses.replace(
+            config, startup=dataclasses.replace(config.startup, before=args.before)
+        )
     if args.out:
         out = Path(args.out)
     elif args.quick:

@@ -16,6 +16,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from benchmarks import startup
+
 #: Errors at or below this are drawn on it (a log axis cannot show 0; the reference itself is
 #: only good to its cross-check, printed beside the figure).
 ERROR_FLOOR = 1e-16
@@ -231,6 +233,8 @@ def _fmt(x: float | None, spec: str = ".3g") -> str:
 def summary_rows(results: dict[str, Any]) -> list[tuple[str, str, str, str]]:
     """(quantity, measured, target, met?) rows of the headline table."""
     rows: list[tuple[str, str, str, str]] = []
+    if results.get("startup"):
+        rows += startup.summary_rows(results["startup"])
     wp = results.get("work_precision")
     if wp:
         times = [
@@ -805,6 +809,8 @@ def markdown(results: dict[str, Any]) -> str:
         "log-log over the upper part of the curve, over all its points in brackets.",
         "",
     ]
+    if results.get("startup"):
+        out += [*_startup_md(results["startup"]), ""]
     if results.get("work_precision"):
         out += [*_work_precision_md(results["work_precision"]), ""]
     if results.get("scaling"):
@@ -816,6 +822,26 @@ def markdown(results: dict[str, Any]) -> str:
     if results.get("profile"):
         out += [*_profile_md(results["profile"]), ""]
     return "\n".join(out).rstrip() + "\n"
+
+
+def _startup_md(st: dict[str, Any]) -> list[str]:
+    runs = f"median of {st['runs']} fresh processes"
+    compared = (
+        f", interleaved with the same runs of the source tree {st['before']}"
+        if st.get("before")
+        else ""
+    )
+    return [
+        "## Start-up",
+        "",
+        f"`python -m flexmodes solve cases/{st['case']}.toml --solver S`, the whole process "
+        f"(interpreter, imports, case, solve, printing), {runs}{compared}; modules compiled "
+        "and cached by an untimed first run. CPU: user + system time of the process, the "
+        "wall time it would take on idle cores. Printed: the solve's `elapsed_s` "
+        "(docs/CASE_FORMAT.md).",
+        "",
+        startup.table(st),
+    ]
 
 
 def write(results: dict[str, Any], out: Path) -> Path:

@@ -20,10 +20,17 @@ from typing import Any
 
 from threadpoolctl import threadpool_limits
 
-from benchmarks import dask_sweeps, profiling, scaling, sweeps, work_precision
+from benchmarks import dask_sweeps, profiling, scaling, startup, sweeps, work_precision
 from benchmarks.workloads import ROOT
 
-SECTIONS: tuple[str, ...] = ("work_precision", "scaling", "sweeps", "distributed", "profile")
+SECTIONS: tuple[str, ...] = (
+    "startup",
+    "work_precision",
+    "scaling",
+    "sweeps",
+    "distributed",
+    "profile",
+)
 
 #: BLAS threads of every timed call in this process and in the children of the profile (the
 #: pool workers of the posture map have one each too). The exact solver limits itself to one;
@@ -52,6 +59,7 @@ class SuiteConfig:
         default_factory=dask_sweeps.DistributedConfig
     )
     profile: profiling.ProfileConfig = field(default_factory=profiling.ProfileConfig)
+    startup: startup.StartupConfig = field(default_factory=startup.StartupConfig)
     sections: tuple[str, ...] = SECTIONS
 
     def __post_init__(self) -> None:
@@ -98,6 +106,7 @@ QUICK = SuiteConfig(
         empty_chunks=20,
     ),
     profile=profiling.ProfileConfig(rounds=1),
+    startup=startup.StartupConfig(runs=3),
 )
 
 
@@ -251,6 +260,7 @@ def run(
         "sweeps": lambda: sweeps.measure(config.sweeps),
         "distributed": lambda: dask_sweeps.measure(config.distributed),
         "profile": lambda: profiling.measure(candidates(results), config.profile),
+        "startup": lambda: startup.measure(config.startup),
     }
     durations: dict[str, float] = {}
     others: dict[str, float | None] = {}

@@ -17,7 +17,15 @@ ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from benchmarks import profiling, report, scaling, suite, sweeps, work_precision  # noqa: E402
+from benchmarks import (  # noqa: E402
+    profiling,
+    report,
+    scaling,
+    startup,
+    suite,
+    sweeps,
+    work_precision,
+)
 
 #: Every section, each at its smallest useful size: one posture and theory, meshes on both
 #: sides of the ratio targets (fem reaches 1e-6 near 21 elements a link, exudyn 1e-4 near 8),
@@ -48,6 +56,8 @@ TINY = suite.SuiteConfig(
     ),
     sweeps=sweeps.SweepConfig(angles_deg=(0.0, 90.0), rounds=1, chunks_per_job=1),
     profile=profiling.ProfileConfig(rounds=1, top=5, warmup_elements=4),
+    # one fresh process of the exact solver (plus the untimed one that compiles)
+    startup=startup.StartupConfig(solvers=("analytic",), runs=1),
     # the dask section starts two clusters (about 10 s): its plumbing is tested apart, in
     # tests/benchmarks/test_dask_sweeps.py
     sections=tuple(s for s in suite.SECTIONS if s != "distributed"),

@@ -27,6 +27,7 @@ def test_report_files_and_sections(tiny_run):
     md = (out / "report.md").read_text()
     for heading in (
         "## Summary",
+        "## Start-up",
         "## Work-precision",
         "## Scaling",
         "## Posture map",
@@ -36,9 +37,15 @@ def test_report_files_and_sections(tiny_run):
     for fig in ("work_precision", "scaling", "sweep"):
         assert (out / "figures" / f"{fig}.png").stat().st_size > 1000
     data = json.loads((out / "results.json").read_text())
-    assert set(data) >= {"meta", "work_precision", "scaling", "sweeps", "profile"}
+    assert set(data) >= {"meta", "startup", "work_precision", "scaling", "sweeps", "profile"}
     assert data["meta"]["mode"] == "test"
-    assert set(data["meta"]["section_s"]) == {"work_precision", "scaling", "sweeps", "profile"}
+    assert set(data["meta"]["section_s"]) == {
+        "startup",
+        "work_precision",
+        "scaling",
+        "sweeps",
+        "profile",
+    }
 
 
 def test_every_timing_is_a_median_within_its_spread(tiny_run):
