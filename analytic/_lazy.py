@@ -3,9 +3,15 @@
 ``scipy.linalg`` (for LAPACK's Bunch-Kaufman ``dsytrf``) is needed only at trial frequencies
 close to a member's pole, which most solves of small arms never meet (the bundled two- and
 three-link arms at 10 modes: none), while importing it costs more than numpy's own import:
-about 40 % of the whole-process time of ``flexmodes solve`` (benchmarks/startup.py). It is
-imported by :func:`lapack` on first use, and :data:`IMPORT_TIME` lets a solve's clock leave
-that time out, so that ``elapsed_s`` measures the solve only (docs/CASE_FORMAT.md).
+about half the CPU time of a whole ``flexmodes solve`` of the two-link arm (0.55 s before,
+0.28 s without it; benchmarks/startup.py). It is imported by :func:`lapack` on first use,
+and :data:`IMPORT_TIME` lets a solve's clock leave that time out, so that ``elapsed_s``
+measures the solve only (docs/CASE_FORMAT.md).
+
+In the one call that imports it, scipy's own OpenBLAS is not under the one-thread limit that
+call entered before it was loaded (every later call is). Measured on the 2-core machine,
+two BLAS threads left ``dsytrf`` as fast up to 60 rows (10 links) and made it 5 to 7 times
+slower at 120 rows (20 links): only a first call on a long chain pays it, once.
 """
 
 from __future__ import annotations
