@@ -172,6 +172,28 @@ def small_inertia(e: np.ndarray, det_sign: np.ndarray) -> np.ndarray:
     return out
 
 
+def condense_joint(z: np.ndarray, pivot: np.ndarray, k: float) -> np.ndarray:
+    """The condensed stiffness (m, 3, 3) of an outer part ``z`` behind an elastic joint of
+    spring ``k`` (0: a pin), its rotation eliminated: z - z_psi z_psi^T / pivot with
+    pivot = z[Psi, Psi] + k.
+
+    The rotation row and column are the series combination of the spring and the outer
+    part, z[Psi, :] k / pivot, never the difference z[Psi, :] - z[Psi, Psi] z[Psi, :] /
+    pivot: through a pin (k = 0) no moment passes, exactly, and through a soft spring only
+    the spring's share. The difference would leave eps times the outer part's rotational
+    inertia (a heavy body beyond a pin) as a spurious moment stiffness, which on a slender
+    link before the joint moved roots by 3.6e-4 (a 0.1 mm wire carrying a 1441 kg body
+    through a pin; the count was noise over 1e-3 of the root).
+    """
+    zp = z[:, :, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = z - zp[:, :, None] * zp[:, None, :] / pivot[:, None, None]
+        share = k / pivot
+    out[:, 2, :] = z[:, 2, :] * share[:, None]
+    out[:, :, 2] = z[:, :, 2] * share[:, None]
+    return out
+
+
 @dataclass
 class Stage:
     """What back substitution needs of stage i (link i): its unknowns v = (d_i, bordered
@@ -345,8 +367,7 @@ def factor(
             sign *= np.where(joint_piv < 0, -1.0, 1.0)
             with np.errstate(divide="ignore"):
                 logabs += np.log(np.abs(joint_piv))
-            with np.errstate(divide="ignore", invalid="ignore"):
-                z = z - joint_z[:, :, None] * joint_z[:, None, :] / joint_piv[:, None, None]
+            z = condense_joint(z, joint_piv, kj)
         if keep:
             stages.append(Stage(e_hat, s, y1, y2, joint_piv, joint_z))
         c, sn = cos[i - 1], sin[i - 1]
