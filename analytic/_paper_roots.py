@@ -91,6 +91,11 @@ RESIDUAL_LIMIT = 1e-7
 #: |omega dM/domega| / |M| times rtol (up to about 1e3 on these matrices): the limit is then
 #: this times rtol where that exceeds RESIDUAL_LIMIT.
 RESIDUAL_PER_RTOL = 1e4
+#: The lower bound's secant step may reach this fraction of the bound it gives where its
+#: rounding does not allow the usual 1e-3: log(1 - lambda / lambda_j) is concave, so a secant
+#: anywhere below the lowest root overestimates the slope at 0 and the bound stays a bound;
+#: a step this far below it leaves no room for a root beneath the step.
+MAX_STEP_RATIO = 0.25
 #: Extensions of the scan before giving up.
 MAX_EXTENSIONS = 60
 
@@ -327,6 +332,7 @@ def _lowest_root_bound(plan: Plan, system: _System, stats: _Stats) -> float:
     target = 1e-3
     eps = np.finfo(float).eps
     bound = math.nan
+    raised = False  # the step was lengthened for the rounding: it cannot be much shorter
     for _ in range(40):
         lam = np.array([0.5 * step if system.pins else 0.0, step])
         w = np.sqrt(lam)
@@ -348,11 +354,17 @@ def _lowest_root_bound(plan: Plan, system: _System, stats: _Stats) -> float:
             # |det| cannot grow for a real-rooted product, or it falls by less than its
             # rounding: the step is too short
             step *= 10.0
+            raised = True
             continue
         bound = -(lam[1] - lam[0]) / (rise - rounding)
-        if 0.1 * target <= step / bound <= 10.0 * target:
+        ratio = step / bound
+        # the target ratio, or (where the rounding keeps the step long: a first root far
+        # below the links' own frequencies, several pins) any step well below the bound: the
+        # secant then overestimates the slope more, which only lowers the bound
+        if 0.1 * target <= ratio <= 10.0 * target or (raised and ratio <= MAX_STEP_RATIO):
             return math.sqrt(bound)
         step = target * bound
+        raised = False
     raise SolverError("analytic", "no lower bound on the lowest natural frequency was found")
 
 
