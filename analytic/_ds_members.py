@@ -346,15 +346,31 @@ def off_count_jumps(table: MemberTable, omega: np.ndarray) -> np.ndarray:
 
 
 def member_counts(
-    table: MemberTable, omega: np.ndarray, bending: np.ndarray, wn=None
+    table: MemberTable,
+    omega: np.ndarray,
+    bending: np.ndarray,
+    wn=None,
+    bending_rel: np.ndarray | None = None,
 ) -> np.ndarray:
     """Clamped-clamped natural frequencies of every member below omega, (m, n, 2) int.
 
     Column 0 counts the axial ones, column 1 the bending ones (formulas in
     :mod:`analytic.wittrick_williams`). ``bending`` is the bending dynamic stiffness on
     (V0, Psi0, VL, PsiL) at omega, shape (m, n, 4, 4) (its end-rotation block serves the
-    Timoshenko count); ``wn`` the wavenumbers (mu_+, mu_-) of
+    Timoshenko count); ``bending_rel`` the same on the deformation coordinates (V0, Psi0, b,
+    r) (the ``local_rel`` bending block of :class:`MemberEval`), used for the members that
+    shear dominates; ``wn`` the wavenumbers (mu_+, mu_-) of
     :func:`analytic.fields.basis_states`, each (m, n), recomputed when not given.
+
+    The Timoshenko count needs s{K_rr}, the inertia of the member's end-rotation stiffness
+    with both ends held (V0 = VL = 0). On (Psi0, PsiL) its determinant is a difference of
+    nearly equal products where shear dominates (entries E I (4 + phi) / (L (1 + phi)) and
+    E I (2 - phi) / (L (1 + phi)), phi = 12 E I / (k G S L^2): the determinant is 12 / phi of
+    their products, lost to rounding on a link far shorter than its depth, whose count then
+    came out -1 and hid a natural frequency). Where phi > SHEAR_DOMINATED the same inertia is
+    read off the congruent matrix on (b, r), Psi0 = -b / L, PsiL = r - b / L, whose entries
+    come from the deformation-coordinate stiffness without that cancellation (on slender
+    members at high frequency that form cancels instead, so the nodal one serves them).
     """
     m = omega.size
     w = omega[:, None]
@@ -374,6 +390,15 @@ def member_counts(
             above, 1.0 + np.floor(kb * table.L / math.pi), 0.0
         )
         a11, a22, a12 = bending[..., 1, 1], bending[..., 3, 3], bending[..., 1, 3]
+        if bending_rel is not None:
+            phi = 12.0 * table.EI / (table.kGS * table.L**2)
+            shear = np.broadcast_to(phi > SHEAR_DOMINATED, a11.shape)
+            br, inv_l = bending_rel, 1.0 / table.L
+            b11 = br[..., 2, 2] - 2.0 * inv_l * br[..., 1, 2] + inv_l**2 * br[..., 1, 1]
+            b12 = br[..., 2, 3] - inv_l * br[..., 1, 3]
+            a11 = np.where(shear, b11, a11)
+            a12 = np.where(shear, b12, a12)
+            a22 = np.where(shear, br[..., 3, 3], a22)
         det = a11 * a22 - a12**2
         s_rr = np.where(det < 0, 1, np.where(a11 + a22 < 0, 2, 0))
         out[..., 1] = pinned.astype(int) - s_rr
@@ -389,6 +414,12 @@ def member_counts(
         # would be lost to cancellation as b -> 0
         out[..., 1] = np.where(i == 0, 0, j).astype(int)
     return out
+
+
+#: phi = 12 E I / (k G S L^2) above which a Timoshenko member's end-rotation inertia is read
+#: on its deformation coordinates (:func:`member_counts`); below it the nodal determinant
+#: keeps at least 12 / phi of its terms.
+SHEAR_DOMINATED = 12.0
 
 
 def near_pole(table: MemberTable, omega: np.ndarray) -> np.ndarray:
@@ -549,7 +580,13 @@ def _evaluate_members(table: MemberTable, omega: np.ndarray) -> MemberEval:
             dbr[low, 3] = hat_r
             fbr[low, 0] = delta_low[:, 2] * fq[:, None]
             fbr[low, 1] = (delta_low[:, 2] + delta_low[:, 3]) * (fq * lq)[:, None]
-        counts = member_counts(table, omega, kb.reshape(m, n, 4, 4), (eb.mu_plus, eb.mu_minus))
+        counts = member_counts(
+            table,
+            omega,
+            kb.reshape(m, n, 4, 4),
+            (eb.mu_plus, eb.mu_minus),
+            bending_rel=kb_rel.reshape(m, n, 4, 4),
+        )
     return MemberEval(
         counts=counts,
         near=near,

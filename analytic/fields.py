@@ -287,6 +287,32 @@ class MemberTable:
         )
 
 
+def shear_parameter(table: MemberTable) -> np.ndarray:
+    """sigma = E I / (k G S L^2) of each member, shape (n,) (0 for the Euler-Bernoulli
+    theories): about (h / L)^2 E / (12 k G) for a section of depth h, so a link far shorter
+    than its depth has a huge one (2.6e12 for a 1e-8 m steel link 10 mm deep)."""
+    if not table.timoshenko:
+        return np.zeros(table.n)
+    return table.EI / (table.kGS * table.L**2)
+
+
+def check_shear(table: MemberTable, limit: float, method: str, remedy: str) -> None:
+    """Raise :class:`flexmodes.errors.SolverError` naming the first link whose
+    :func:`shear_parameter` exceeds ``limit``, for the exact ``method`` (with ``remedy``)."""
+    from flexmodes.errors import SolverError
+
+    sigma = shear_parameter(table)
+    over = np.flatnonzero(sigma > limit)
+    if over.size:
+        i = int(over[0])
+        raise SolverError(
+            "analytic",
+            f"link {i + 1} ({float(table.L[i]):.3g} m) is so short for its depth that its "
+            f"shear parameter E I / (k G S L^2) = {float(sigma[i]):.3g} exceeds {limit:g}, "
+            f"beyond which the {method} method cannot state its accuracy; {remedy}",
+        )
+
+
 def exact_cos_sin_deg(angles_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """cos and sin of angles in degrees, exact at multiples of 90 degrees (so that the axial and
     bending motions of a straight or folded chain stay exactly decoupled). Any shape."""
