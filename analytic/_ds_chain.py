@@ -337,7 +337,19 @@ def factor(
         rhs = np.zeros((m, size, 6))
         rhs[:, :, 0:3] = np.swapaxes(b0, -1, -2)
         rhs[:, :kd, 3:6] = zb[:, ch.p_rows, :]
-        y = np.linalg.solve(e_hat, rhs * s[None, :, None]) * s[None, :, None]
+        # a pivot exactly singular at a trial frequency (a part of the chain on its own
+        # resonance): no condensation; marked so that the caller steps off the frequency
+        singular = ~np.isfinite(la)
+        try:
+            if np.any(singular):
+                raise np.linalg.LinAlgError
+            y = np.linalg.solve(e_hat, rhs * s[None, :, None]) * s[None, :, None]
+        except np.linalg.LinAlgError:
+            # (LDL^T's pivoting may pass a matrix on which LU breaks down)
+            singular |= np.linalg.slogdet(e_hat)[0] == 0
+            e_hat = np.where(singular[:, None, None], np.eye(size), e_hat)
+            logabs[singular] = np.nan
+            y = np.linalg.solve(e_hat, rhs * s[None, :, None]) * s[None, :, None]
         y1, y2 = y[:, :, 0:3], y[:, :, 3:6]
         length = ch.length[i]
         r = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, length], [0.0, 0.0, 1.0]])

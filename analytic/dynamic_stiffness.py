@@ -253,6 +253,23 @@ def _residual(dm: DofMap, local: np.ndarray, omega: np.ndarray, q_hat: np.ndarra
     return np.where(np.isfinite(out), out, np.inf)
 
 
+#: The assembled matrices whose null vectors give mode shapes are formed at most about this
+#: many bytes at a time (with their SVD), so that memory stays linear in the number of modes.
+SHAPE_CHUNK_BYTES = 64 * 2**20
+
+
+def _null_space_vectors(dm, roots, local, group, c, start, d_loc, d_rel, residual) -> None:
+    """The ``c`` null vectors of the assembled matrix at the roots ``group`` (indices), into
+    the end displacements ``d_loc``, deformation coordinates ``d_rel`` and ``residual`` of
+    their modes (rows ``start[j]`` on)."""
+    k_hat = assemble_hat(dm, roots[group], local=local[group])
+    vecs, res = _null_vectors(k_hat, c)
+    for g, j in enumerate(group):
+        d_loc[start[j] : start[j] + c] = np.einsum("kan,nc->cka", dm.gather_hat, vecs[g])
+        d_rel[start[j] : start[j] + c] = np.einsum("kan,nc->cka", dm.gather_rel, vecs[g])
+        residual[start[j] : start[j] + c] = res[g]
+
+
 def _shapes(
     dm: DofMap,
     theory: str,
@@ -322,14 +339,12 @@ def _shapes(
         simple = simple[good]
     rest = np.setdiff1d(np.arange(roots.size), simple)
     if rest.size:
+        step = max(1, SHAPE_CHUNK_BYTES // (24 * dm.n_dofs**2))
         for c in sorted({int(mult[j]) for j in rest if not flagged[j]}):
-            group = [int(j) for j in rest if mult[j] == c and not flagged[j]]
-            k_hat = assemble_hat(dm, roots[group], local=local[group])
-            vecs, res = _null_vectors(k_hat, c)
-            for g, j in enumerate(group):
-                d_loc[start[j] : start[j] + c] = np.einsum("kan,nc->cka", dm.gather_hat, vecs[g])
-                d_rel[start[j] : start[j] + c] = np.einsum("kan,nc->cka", dm.gather_rel, vecs[g])
-                residual[start[j] : start[j] + c] = res[g]
+            every = [int(j) for j in rest if mult[j] == c and not flagged[j]]
+            for a in range(0, len(every), step):
+                group = every[a : a + step]
+                _null_space_vectors(dm, roots, local, group, c, start, d_loc, d_rel, residual)
         for j in rest:
             if not flagged[j]:
                 continue
@@ -552,7 +567,7 @@ def _batch_frequencies(plan, angles: np.ndarray, modes: int, rtol: float) -> np.
     ps = make_postures(plan, angles)
     dense = dof_map_of(plan, ps, 0).n_dofs <= DENSE_DOFS
     try:
-        found = find_roots(plan, ps, modes, rtol, dense=dense)
+        found = find_roots(plan, ps, modes, rtol, dense=dense, probe=False)
     except SolverError:
         if angles.shape[0] == 1:
             raise

@@ -90,6 +90,28 @@ def link_states_at(
     ]
 
 
+#: The basis states of at most about this many bytes are formed at once: modes are sampled
+#: and integrated in chunks, so that memory stays linear in the number of modes (one
+#: quadrature rule for all modes would need as many points as the fastest mode, for every
+#: mode: memory growing with the square of the mode count).
+CHUNK_BYTES = 64 * 2**20
+
+#: Bytes of the basis-state kernel per (mode, member, abscissa): the six states of six basis
+#: functions and the bending work arrays (analytic.fields.basis_states), a few copies.
+STATE_BYTES = 1024
+
+
+def _fit(count: int, per_mode: int) -> int:
+    """How many of ``count`` modes of ``per_mode`` bytes each fit in CHUNK_BYTES (>= 1)."""
+    return min(count, max(1, int(CHUNK_BYTES // max(per_mode, 1))))
+
+
+def _chunks(count: int, per_mode: int) -> list[slice]:
+    """Slices of ``count`` modes, each holding at most CHUNK_BYTES of ``per_mode`` bytes."""
+    step = _fit(count, per_mode)
+    return [slice(a, min(a + step, count)) for a in range(0, count, step)]
+
+
 def sample_modes(
     manipulator: Manipulator, theory: str, modes: ExactModes
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -101,9 +123,12 @@ def sample_modes(
     """
     st = stations(manipulator)
     table = member_table(manipulator.links, theory)
-    states = basis_states(table, modes.omega, st.x).states[..., [U, V], :]  # (m, n, p, 2, 6)
-    fields = np.einsum("mnpsb,mnb->mnps", states, modes.coefficients)
-    return fields[..., 0], fields[..., 1]
+    m, n, p = modes.omega.size, table.n, st.x.shape[1]
+    out = np.zeros((m, n, p, 2))
+    for part in _chunks(m, n * p * STATE_BYTES):
+        states = basis_states(table, modes.omega[part], st.x).states[..., [U, V], :]
+        out[part] = np.einsum("mnpsb,mnb->mnps", states, modes.coefficients[part])
+    return out[..., 0], out[..., 1]
 
 
 def axial_energy_fraction(manipulator: Manipulator, theory: str, modes: ExactModes) -> np.ndarray:
@@ -114,9 +139,33 @@ def axial_energy_fraction(manipulator: Manipulator, theory: str, modes: ExactMod
     """
     omega = modes.omega
     table = member_table(manipulator.links, theory)
+    share = np.full(omega.size, np.nan)
+    start = 0
+    while start < omega.size:
+        # a chunk of modes shares one composite Gauss rule, fine enough for its fastest mode
+        # (modes ascend) and for every link; as many modes as fit in CHUNK_BYTES at it
+        per = table.n * STATE_BYTES
+        step = _fit(omega.size - start, per * _rule_points(table, float(omega[start])))
+        step = _fit(step, per * _rule_points(table, float(omega[start + step - 1])))
+        stop = start + step
+        part = slice(start, stop)
+        sub = ExactModes(omega=omega[part], coefficients=modes.coefficients[part])
+        share[part] = _axial_share(manipulator, table, sub)
+        start = stop
+    return share
+
+
+def _rule_points(table, omega: float) -> int:
+    """Points per link of the Gauss rule of :func:`_axial_share` at ``omega``."""
+    wn = wavenumbers_of(table, omega)
+    return _GL_POINTS * max(1, int(np.ceil(np.max(wn * table.L) / np.pi))) + 2
+
+
+def _axial_share(manipulator: Manipulator, table, modes: ExactModes) -> np.ndarray:
+    omega = modes.omega
     # one composite Gauss rule per link, fine enough for the fastest mode and for every link
-    # (the same number of segments on each), serves every mode: 16 points on every segment of
-    # at most half a wavelength of the fastest field (as analytic.fields.gauss_rule)
+    # (the same number of segments on each), serves these modes: 16 points on every segment
+    # of at most half a wavelength of the fastest field (as analytic.fields.gauss_rule)
     top = float(omega.max(initial=0.0))
     wn = wavenumbers_of(table, top)
     segments = max(1, int(np.ceil(np.max(wn * table.L) / np.pi)))
