@@ -16,17 +16,19 @@ from __future__ import annotations
 import functools
 import math
 import time
+import warnings
 
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
 from analytic.shapes import ExactModes, axial_energy_fraction, sample_modes
+from flexmodes.errors import AccuracyWarning
 from flexmodes.model import Manipulator, check_theory
-from flexmodes.results import ModalResult, make_result
+from flexmodes.results import Accuracy, ModalResult, make_result
 
 METHODS: tuple[str, ...] = ("dynamic-stiffness", "paper")
 
-__all__ = ["DEFAULT_RTOL", "METHODS", "natural_modes", "solve", "sweep"]
+__all__ = ["DEFAULT_RTOL", "METHODS", "accuracy_of", "natural_modes", "solve", "sweep"]
 
 
 @functools.cache
@@ -162,7 +164,10 @@ def solve(
     Returns
     -------
     ModalResult
-        ``solver="analytic"``; frequencies in Hz; mode shapes at the common stations.
+        ``solver="analytic"``; frequencies in Hz; mode shapes at the common stations;
+        ``accuracy`` (:func:`accuracy_of`): ``promised`` is ``rtol``, ``frequency_error`` the
+        estimated relative error of each frequency, measured around its root (0 for a
+        rigid-body mode, which is exact).
 
     Raises
     ------
@@ -170,12 +175,21 @@ def solve(
         For an unknown theory or method, ``modes`` < 1 or ``rtol`` outside (0, 1e-2].
     flexmodes.errors.SolverError
         When a mode cannot be resolved.
+
+    Warns
+    -----
+    flexmodes.errors.AccuracyWarning
+        When the estimated error of some frequency exceeds ``rtol`` (the same text is in
+        ``accuracy.warnings``).
     """
     start = time.perf_counter()
     found = natural_modes(manipulator, theory=theory, modes=modes, method=method, rtol=rtol)
     with _one_blas_thread():
         u, v = sample_modes(manipulator, theory, found)
         fraction = axial_energy_fraction(manipulator, theory, found)
+    accuracy, issued = _accuracy(found, method, rtol)
+    for warning in issued:
+        warnings.warn(warning, stacklevel=2)
     elapsed = time.perf_counter() - start
     return make_result(
         manipulator,
@@ -187,4 +201,38 @@ def solve(
         elapsed_s=elapsed,
         axial_energy_fraction=fraction,
         details={"method": method, "rtol": rtol, **found.details},
+        accuracy=accuracy,
     )
+
+
+def accuracy_of(found: ExactModes, *, method: str, rtol: float) -> Accuracy:
+    """The accuracy statement of exact modes: each frequency's estimated relative error
+    (``found.details["accuracy"]``) against the promised ``rtol``.
+
+    Where some estimate exceeds ``rtol`` the statement carries one warning line naming
+    those modes (an :class:`~flexmodes.errors.AccuracyWarning`'s text; :func:`solve` also
+    issues it).
+    """
+    return _accuracy(found, method, rtol)[0]
+
+
+def _accuracy(found: ExactModes, method: str, rtol: float) -> tuple[Accuracy, list]:
+    error = np.asarray(found.details["accuracy"], dtype=float)
+    over = np.flatnonzero(error > rtol)
+    issued: list[AccuracyWarning] = []
+    if over.size:
+        other = "paper" if method == "dynamic-stiffness" else "dynamic-stiffness"
+        reason = (
+            f"estimated relative frequency error up to {float(error[over].max()):.1e} "
+            f"exceeds the requested rtol {rtol:g}: rounding in the {method} method's "
+            f"determinant blurs these roots (a stiffness or mass contrast its coordinates "
+            f"cannot carry); the {other} method is an independent check"
+        )
+        issued.append(AccuracyWarning("analytic", reason, tuple(int(k) + 1 for k in over)))
+    accuracy = Accuracy(
+        promised=rtol,
+        frequency_error=error,
+        backward_error=None,
+        warnings=tuple(str(w) for w in issued),
+    )
+    return accuracy, issued

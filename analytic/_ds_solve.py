@@ -48,7 +48,13 @@ from analytic._ds_structure import (
     member_pencil,
     static_reference_omega,
 )
-from analytic.fields import MemberTable, member_table
+from analytic.fields import (
+    MemberTable,
+    check_shear,
+    member_table,
+    regime_breakpoints,
+    shear_parameter,
+)
 from flexmodes.errors import SolverError
 from flexmodes.model import Manipulator, check_theory
 
@@ -75,6 +81,47 @@ FAIL_RTOL = 1e-8
 #: sign wandered over 1e-8 of the root while the count stayed exact); the count decides. At
 #: 1e-11 the count's pivot is far above its rounding for any root the refinement resolves.
 VERIFY_RTOL = 1e-11
+
+#: The stated accuracy of a refined root is measured around it (:func:`_probe`): the count
+#: must be J0 at root (1 - d) and J0 + 1 at root (1 + d) for each relative step d here
+#: (within the root's pole-free, root-free neighbourhood), and the determinant's secant
+#: through each pair must meet at the root. Where rounding blurs the determinant (a
+#: stiffness or mass contrast the coordinates cannot carry) the count is wrong within some
+#: band around the root, and the secants scatter over it: the band, not the last refinement
+#: step, is the root's accuracy.
+PROBE_STEPS = np.array([1e-12, 1e-10, 1e-8, 1e-6])
+
+#: The steps between, checked where the count is wrong at some step; the root is then known
+#: to PROBE_GRADING times the largest step at which the count is wrong (the next step up,
+#: with a margin: that step's two counts are only a sample of a band in which rounding decides
+#: the count; checked against mpmath roots on fuzzed arms, where the root's error reached 13
+#: times the largest wrong step).
+PROBE_FILL = np.array([1e-11, 1e-9, 1e-7])
+PROBE_GRADING = 30.0
+
+#: The secants' largest distance from the root, times this, is a measure of the root's error:
+#: each is one sample of how far rounding moves the determinant's zero (the root's own error
+#: reached 2.6 times the largest sample on fuzzed arms).
+PROBE_SCATTER = 3.0
+
+#: A probe pair's secant is used only where its truncation (about d^2 / room, room the
+#: relative distance to the nearest other root or pole) is below this.
+PROBE_BIAS = 1e-16
+
+#: No root is stated more accurate than this (relative): a few ulps of the frequency.
+ACCURACY_FLOOR = 4.0 * np.finfo(float).eps
+
+#: A Timoshenko link far shorter than its depth (shear parameter sigma = E I / (k G S L^2)
+#: huge) leaves the roots an error that varies smoothly with frequency, which the probes
+#: around a root cannot see: measured against mpmath roots (three 20 x 10 mm steel links,
+#: the middle one 1e-8 to 1e-11 m long: sigma 2.6e12 to 2.6e18), 1.4e-13, 1.9e-12, 8e-12 and
+#: 1.6e-7, where SHEAR_FLOOR eps sigma^(1/4) is 8.4e-13, 2.7e-12, 8.4e-12 and 2.7e-11 (and the
+#: probes state 3e-6 for the last). No root is stated more accurate than that.
+SHEAR_FLOOR = 3.0
+
+#: Beyond this shear parameter the dynamic-stiffness method refuses the arm (at 2.6e20, a
+#: 1e-12 m link 10 mm deep, its factorisation broke down).
+MAX_SHEAR = 1e18
 
 #: Smallest relative spacing of the refinement points: well above the rounding level of det B
 #: (a few ulps of omega for a well-conditioned root), so that their polynomial is not noise.
@@ -139,6 +186,12 @@ class Plan:
         The links' smallest first clamped-free bending frequency, rad/s.
     zero : int
         Rigid-body modes (pins).
+    breakpoints : ndarray
+        Where some member's bending basis changes regime, rad/s (the determinant of the
+        refinement jumps there by a positive factor).
+    floor : float
+        No root is stated more accurate than this (relative): ACCURACY_FLOOR, or more for a
+        link far shorter than its depth (SHEAR_FLOOR).
     """
 
     manipulator: Manipulator
@@ -150,12 +203,20 @@ class Plan:
     m1: np.ndarray
     w_ref: float
     zero: int
+    breakpoints: np.ndarray
+    floor: float
 
 
 def make_plan(manipulator: Manipulator, theory: str) -> Plan:
     """The :class:`Plan` of ``manipulator`` under ``theory``."""
     check_theory(theory)
     table = member_table(manipulator.links, theory)
+    check_shear(
+        table,
+        MAX_SHEAR,
+        "dynamic-stiffness",
+        "model the link as a rigid joint body, or use the Euler-Bernoulli theory",
+    )
     joint_k = tuple(None if j.is_rigid else float(j.stiffness) for j in manipulator.joints)
     spec = ChainSpec(
         table=table,
@@ -176,6 +237,13 @@ def make_plan(manipulator: Manipulator, theory: str) -> Plan:
         m1=m1,
         w_ref=static_reference_omega(table.L, table.EI, table.rhoS),
         zero=manipulator.n_pins,
+        breakpoints=np.unique(
+            np.concatenate([[]] + [regime_breakpoints(table.member(i)) for i in range(table.n)])
+        ),
+        floor=max(
+            ACCURACY_FLOOR,
+            SHEAR_FLOOR * np.finfo(float).eps * float(np.max(shear_parameter(table))) ** 0.25,
+        ),
     )
 
 
@@ -425,6 +493,24 @@ class Counter:
         needs (no J), from the dense matrix on short chains."""
         self.batches += 1
         self.frequencies += omega.size
+        # a bounded number of frequencies at a time, so that the work arrays stay within
+        # CHUNK_BYTES however many roots are wanted
+        per = frequency_bytes(self.plan.table.n, self.ps.g_hat.shape[-1], refine and self.dense)
+        step = max(1, int(CHUNK_BYTES // per))
+        if omega.size <= step:
+            return self._one(omega, post, mask, refine)
+        parts = [
+            self._one(
+                omega[a : a + step],
+                post[a : a + step],
+                None if mask is None else mask[a : a + step],
+                refine,
+            )
+            for a in range(0, omega.size, step)
+        ]
+        return {key: np.concatenate([part[key] for part in parts]) for key in parts[0]}
+
+    def _one(self, omega, post, mask, refine: bool) -> dict:
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             out = self._run(omega, post, mask, refine)
             bad = ~(np.isfinite(out["logabs"]) | (out["logabs"] == -np.inf))
@@ -433,6 +519,24 @@ class Counter:
                 omega = np.where(bad, omega * (1.0 + 4.0 * np.finfo(float).eps), omega)
                 out = self._run(omega, post, mask, refine)
         return out
+
+
+#: Work arrays of one batch of count or determinant evaluations are kept below about this
+#: many bytes: the batch is split into chunks of frequencies (:func:`frequency_bytes` each).
+CHUNK_BYTES = 64 * 2**20
+
+
+def frequency_bytes(n: int, n_dofs: int, dense: bool) -> int:
+    """Bytes of work arrays per trial frequency of one evaluation of an n-link chain with
+    ``n_dofs`` DOFs: the members (their stiffness, end matrices and basis states, about
+    3 kB a member) and the link-by-link factorisation (about 20 kB, one link at a time), or,
+    ``dense``, the assembled bordered matrix (at most N + 12 n square, a few copies) and the
+    members' gather operators (n x 6 x N)."""
+    members = 3072 * n
+    if dense:
+        total = n_dofs + 12 * n
+        return members + 8 * (4 * total * total + 2 * 6 * n * n_dofs)
+    return members + 20480
 
 
 # --------------------------------------------------------------------------------------------
@@ -902,6 +1006,97 @@ def _verified(counter, plan, ps, post, lo, hi, j_lo, roots, rel, x, err, s_lo, m
     return roots, rel
 
 
+def _root_free(points: Points, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each simple cell k (points k, k + 1), the evaluated points farthest below and
+    above it between which J and the member counts change only across the cell: no other
+    root and no member pole lies between them, shape (r,) each."""
+    om, pp, jj, mm = points.omega, points.post, points.j, points.members
+    same = (pp[1:] == pp[:-1]) & (jj[1:] == jj[:-1]) & np.all(mm[1:] == mm[:-1], axis=(1, 2))
+    idx = np.arange(om.size)
+    start = np.maximum.accumulate(np.where(np.r_[True, ~same], idx, 0))
+    end = np.minimum.accumulate(np.where(np.r_[~same, True], idx, om.size - 1)[::-1])[::-1]
+    return om[start[cells]], om[end[cells + 1]]
+
+
+def _probe_at(counter, plan, post, roots, j_lo, mask, room, steps):
+    """One batch of :func:`_probe` at the relative ``steps`` (k,): whether the count is wrong
+    at each (root, step), shape (r, k) bool (False where the step is not inside the
+    neighbourhood), and the secant's distance to the root, (r, k) (0 where not used).
+
+    Always on the link-by-link factorisation, the count's own: on short chains the assembled
+    matrix's determinant may be the noisier one (its roots are then the count's, refined
+    again on the chain by :func:`_verified`)."""
+    r = roots.size
+    use = steps[None, :] < 0.5 * room[:, None]
+    rows, cols = np.nonzero(use)
+    wrong = np.zeros((r, steps.size), dtype=bool)
+    err = np.zeros((r, steps.size))
+    if rows.size == 0:
+        return wrong, err
+    d = steps[cols]
+    x_lo, x_hi = roots[rows] * (1.0 - d), roots[rows] * (1.0 + d)
+    k = rows.size
+    ev = counter(
+        np.concatenate([x_lo, x_hi]),
+        np.concatenate([post[rows], post[rows]]),
+        np.concatenate([mask[rows], mask[rows]]),
+    )
+    j, sgn, la = ev["j"], ev["sign"], ev["logabs"]
+    wrong[rows, cols] = (j[:k] != j_lo[rows]) | (j[k:] != j_lo[rows] + 1)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        ratio = sgn[k:] * sgn[:k] * np.exp(la[k:] - la[:k])
+        x_sec = x_lo + (x_hi - x_lo) / (1.0 - ratio)
+    bracketing = np.isfinite(x_sec) & (ratio < 0)
+    bps = plan.breakpoints
+    straddle = np.searchsorted(bps, x_lo) != np.searchsorted(bps, x_hi)
+    secant = (d * d <= PROBE_BIAS * room[rows]) & ~straddle
+    dist = np.where(bracketing, np.abs(x_sec - roots[rows]) / roots[rows], 2.0 * d)
+    err[rows, cols] = np.where(secant, dist, 0.0)
+    return wrong, err
+
+
+def _probe(counter, plan, post, roots, j_lo, mask, below, above) -> np.ndarray:
+    """The accuracy of refined roots measured around them, relative, shape (r,).
+
+    At root (1 -/+ d) for d in PROBE_STEPS (those well inside (``below``, ``above``), the
+    neighbourhood free of other roots and poles) the count must be ``j_lo`` and
+    ``j_lo`` + 1. Where it is not, rounding decides the count within d of the root: the
+    steps between (PROBE_FILL) are checked too, and the root is known only to PROBE_GRADING
+    times the largest step at which the count is wrong. The secant of the determinant f
+    (every bending block bordered, as in the refinement) through each pair must meet at the
+    root: its distance from it (2 d where f does not change sign across the pair), times
+    PROBE_SCATTER, measures how far rounding moves f's zero (pairs whose truncation could
+    exceed PROBE_BIAS, or that straddle a regime breakpoint, where f jumps, are left out).
+    """
+    r = roots.size
+    if r == 0:
+        return np.zeros(0)
+    room = np.minimum(roots - below, above - roots) / roots
+    m = mask.copy()
+    m[:, :, 1] = True
+    steps = PROBE_STEPS
+    wrong, err = _probe_at(counter, plan, post, roots, j_lo, m, room, steps)
+    blurred = np.flatnonzero(wrong.any(axis=1))
+    if blurred.size:
+        w2, e2 = _probe_at(
+            counter,
+            plan,
+            post[blurred],
+            roots[blurred],
+            j_lo[blurred],
+            m[blurred],
+            room[blurred],
+            PROBE_FILL,
+        )
+        steps = np.concatenate([PROBE_STEPS, PROBE_FILL])
+        wrong = np.concatenate([wrong, np.zeros((r, PROBE_FILL.size), dtype=bool)], axis=1)
+        err = np.concatenate([err, np.zeros((r, PROBE_FILL.size))], axis=1)
+        wrong[blurred, PROBE_STEPS.size :] = w2
+        err[blurred, PROBE_STEPS.size :] = e2
+    band = np.max(np.where(wrong, steps[None, :], 0.0), axis=1)
+    return np.maximum(PROBE_GRADING * band, PROBE_SCATTER * err.max(axis=1))
+
+
 def _multisection_step(ev, k_ms, ms, pts, sign_lo, lo, hi, x, err, mask, accuracy, n):
     """The multisection of the brackets ``ms``: the cell where det K changes sign, and the
     estimates of :func:`_estimate` from the samples around it (one posture per bracket)."""
@@ -949,8 +1144,9 @@ class Roots:
         rad/s, ascending within each posture.
     multiplicity : ndarray of int, shape (R,)
     accuracy : ndarray, shape (R,)
-        Estimated relative accuracy (the refinement's, or the width of a repeated root's
-        bracket).
+        Estimated relative accuracy: the larger of the refinement's own estimate and the one
+        measured around the root (:func:`_probe`), or the width of a repeated root's
+        bracket.
     flags : list of list of (member, kind)
         The member blocks whose clamped-clamped count changes across a degenerate bracket
         (a root on a member pole); empty for refined roots.
@@ -970,9 +1166,12 @@ class Roots:
     estimated: bool
 
 
-def find_roots(plan: Plan, ps: Postures, wanted: int, rtol: float, dense: bool) -> Roots:
+def find_roots(
+    plan: Plan, ps: Postures, wanted: int, rtol: float, dense: bool, *, probe: bool = True
+) -> Roots:
     """Every natural frequency above 0 of each posture up to count ``wanted`` (rigid-body
-    modes included in the count), bracketed by the count and refined to ``rtol``.
+    modes included in the count), bracketed by the count and refined to ``rtol``; with
+    ``probe`` the accuracy of each root is also measured around it (:func:`_probe`).
 
     Raises
     ------
@@ -1012,6 +1211,10 @@ def find_roots(plan: Plan, ps: Postures, wanted: int, rtol: float, dense: bool) 
     roots, rel = _verified(
         counter, plan, ps, ps_simple, lo, hi, jj[simple], roots, rel, x, err, s_lo, mask, rtol
     )
+    measured = np.zeros(roots.size)
+    if probe:
+        below, above = _root_free(points, simple)
+        measured = _probe(counter, plan, ps_simple, roots, jj[simple], mask, below, above)
     limit = max(FAIL_RTOL, rtol)
     bad = ~(rel <= limit)
     if np.any(bad):
@@ -1036,7 +1239,7 @@ def find_roots(plan: Plan, ps: Postures, wanted: int, rtol: float, dense: bool) 
         multiplicity=np.concatenate(
             [np.ones(simple.size, dtype=int), (jj[degenerate + 1] - jj[degenerate])]
         )[order],
-        accuracy=np.concatenate([rel, d_acc])[order],
+        accuracy=np.maximum(np.concatenate([np.maximum(rel, measured), d_acc]), plan.floor)[order],
         flags=[flags[i] for i in order],
         batches=counter.batches,
         frequencies=counter.frequencies,

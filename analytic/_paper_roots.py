@@ -96,6 +96,13 @@ RESIDUAL_PER_RTOL = 1e4
 #: anywhere below the lowest root overestimates the slope at 0 and the bound stays a bound;
 #: a step this far below it leaves no room for a root beneath the step.
 MAX_STEP_RATIO = 0.25
+#: The lower bound's two secant slopes (over lambda in step [c0, 1/10] and [1/10, 1]) must
+#: agree to this (relative) to show that rounding is far below the rise; their true
+#: difference is of order step / lambda_1 <= 1e-2 at the accepted steps.
+SLOPE_RTOL = 0.05
+#: A probe pair's secant is used only where its truncation (about d^2 / room, room the
+#: relative distance to the nearest other root) is below this (as for the dynamic stiffness).
+PROBE_BIAS = 1e-16
 #: Extensions of the scan before giving up.
 MAX_EXTENSIONS = 60
 
@@ -208,6 +215,28 @@ def _signed_det(me: np.ndarray) -> np.ndarray:
         return sign * np.exp(logdet)
 
 
+#: Characteristic matrices of at most about this many bytes, with their work copies, are held
+#: at once: the scan, its zoom, the refinement and the null vectors go through their
+#: frequencies in chunks (:func:`_chunk`), so that memory grows linearly with the number of
+#: modes and stays a bounded multiple of one matrix (6 n x 6 n: 11.5 MB for 200 links).
+CHUNK_BYTES = 128 * 2**20
+
+#: Work copies of one characteristic matrix in an evaluation (the assembly, its column and
+#: row scalings, the subsystem, LU or eigenvalue workspace, the local linear model).
+MATRIX_COPIES = 10
+
+
+def sample_bytes(n: int) -> int:
+    """Bytes of work arrays per frequency of an n-link characteristic matrix."""
+    d = 6 * n
+    return 8 * MATRIX_COPIES * d * d + 4096 * n
+
+
+def _chunk(plan: Plan) -> int:
+    """Frequencies evaluated at once."""
+    return max(1, int(CHUNK_BYTES // sample_bytes(plan.n)))
+
+
 @dataclass
 class _Samples:
     """The characteristic matrix at a run of frequencies, for the tests of one subsystem.
@@ -218,38 +247,108 @@ class _Samples:
     det : ndarray, shape (m,)
         Determinant of the row-normalised, column-sized subsystem matrix (its sign is that of
         det M).
-    mc : ndarray, shape (m, d, d)
-        Column-sized subsystem matrix (:func:`_raw`).
-    size : ndarray, shape (m, d)
-        The column sizes.
+    pred : ndarray, shape (m, d), complex
+        The roots the local linear model of each node predicts (:func:`_predict`).
+    mc, size : ndarray, shape (t, d, d) and (t, d)
+        The column-sized subsystem matrix (:func:`_raw`) and its column sizes at the last
+        t <= 2 nodes only: the next extension's first predictions need them.
     """
 
     omega: np.ndarray
     interval: np.ndarray
     det: np.ndarray
+    pred: np.ndarray
     mc: np.ndarray
     size: np.ndarray
 
     def extend(self, other: _Samples) -> _Samples:
+        """These samples followed by ``other`` (whose ``pred`` of this run's last node, if it
+        has one more row than its own nodes, replaces this run's)."""
+        extra = other.pred.shape[0] - other.omega.size
+        pred = self.pred if extra == 0 else self.pred[:-extra]
         return _Samples(
-            *(np.concatenate([a, b]) for a, b in zip(self.astuple(), other.astuple(), strict=True))
+            np.concatenate([self.omega, other.omega]),
+            np.concatenate([self.interval, other.interval]),
+            np.concatenate([self.det, other.det]),
+            np.concatenate([pred, other.pred]),
+            other.mc,
+            other.size,
         )
 
-    def astuple(self) -> tuple[np.ndarray, ...]:
-        return (self.omega, self.interval, self.det, self.mc, self.size)
-
     def tail(self, start: int) -> _Samples:
-        return _Samples(*(a[start:] for a in self.astuple()))
+        return _Samples(
+            self.omega[start:],
+            self.interval[start:],
+            self.det[start:],
+            self.pred[start:],
+            self.mc,
+            self.size,
+        )
 
 
-def _sample(plan, systems, omega, interval, stats) -> list[_Samples]:
-    """:class:`_Samples` of every subsystem at the given frequencies."""
-    mc, size = _raw(plan, omega, interval, stats)
+def _dets(plan, systems, omega, interval, stats) -> list[np.ndarray]:
+    """det of every subsystem's equilibrated matrix at the given frequencies (in chunks)."""
+    out = [np.zeros(omega.size) for _ in systems]
+    step = _chunk(plan)
+    for a in range(0, omega.size, step):
+        part = slice(a, a + step)
+        mc, _ = _raw(plan, omega[part], interval[part], stats)
+        for si, system in enumerate(systems):
+            out[si][part] = _signed_det(_equilibrate(_sub(mc, system))[0])
+    return out
+
+
+def _sample(plan, systems, omega, interval, stats, previous=None) -> list[_Samples]:
+    """:class:`_Samples` of every subsystem at the given frequencies, in chunks.
+
+    ``previous`` (one per subsystem) are the samples these continue: their last nodes are
+    the new first node's left neighbours, and the prediction of their last node is redone
+    with its new right neighbour (returned as one extra leading row of ``pred``).
+    """
+    k = omega.size
+    step = _chunk(plan)
+    d_of = [system.cols.size for system in systems]
+    det = [np.zeros(k) for _ in systems]
+    pred = [np.full((k, d), np.nan + 0j) for d in d_of]
+    redo = [None] * len(systems)
+    # the nodes before the current chunk that its predictions need: (omega, interval, mc,
+    # size) of up to two
+    ctx = []
+    for si in range(len(systems)):
+        if previous is None or previous[si].omega.size == 0:
+            ctx.append(None)
+        else:
+            prev = previous[si]
+            t = prev.mc.shape[0]
+            ctx.append((prev.omega[-t:], prev.interval[-t:], prev.mc, prev.size))
+    for a in range(0, k, step):
+        b = min(a + step, k)
+        hi = min(b + 1, k)  # the next node, the last one's right neighbour
+        mc, size = _raw(plan, omega[a:hi], interval[a:hi], stats)
+        for si, system in enumerate(systems):
+            sub = _sub(mc, system)
+            sz = size[:, system.cols]
+            det[si][a:b] = _signed_det(_equilibrate(sub[: b - a])[0])
+            c = 0 if ctx[si] is None else ctx[si][0].size
+            if c:
+                bw = np.concatenate([ctx[si][0], omega[a:hi]])
+                bi = np.concatenate([ctx[si][1], interval[a:hi]])
+                bm = np.concatenate([ctx[si][2], sub])
+                bs = np.concatenate([ctx[si][3], sz])
+            else:
+                bw, bi, bm, bs = omega[a:hi], interval[a:hi], sub, sz
+            p = _predict(bw, bi, bm, bs)
+            pred[si][a:b] = p[c : c + b - a]
+            if a == 0 and c >= 2:
+                redo[si] = p[c - 1]
+            keep = slice(max(0, b - a - 2), b - a)
+            ctx[si] = (omega[a:b][keep], interval[a:b][keep], sub[keep], sz[keep])
     out = []
-    for system in systems:
-        sub = _sub(mc, system)
-        me, _ = _equilibrate(sub)
-        out.append(_Samples(omega, interval, _signed_det(me), sub, size[:, system.cols]))
+    for si in range(len(systems)):
+        rows = pred[si] if redo[si] is None else np.concatenate([redo[si][None], pred[si]])
+        d = d_of[si]
+        mc_t, sz_t = (np.zeros((0, d, d)), np.zeros((0, d))) if ctx[si] is None else ctx[si][2:]
+        out.append(_Samples(omega, interval, det[si], rows, mc_t, sz_t))
     return out
 
 
@@ -322,41 +421,57 @@ def _nodes(plan: Plan, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _lowest_root_bound(plan: Plan, system: _System, stats: _Stats) -> float:
-    """A lower bound on the lowest non-zero root of the subsystem, rad/s."""
+    """A lower bound on the lowest non-zero root of the subsystem, rad/s.
+
+    g(lambda) = log |det M / lambda^p| = const + sum_j log(1 - lambda / lambda_j) is concave
+    below the lowest root, so the secant slope over any interval there is steeper than
+    g'(0) = -sum_j 1 / lambda_j, and |slope|^-1 <= lambda_1. The slope is taken at three
+    points, lambda = step (c0, 1/10, 1) (c0 = 0, or 1/20 with pins), whose two secants must
+    agree (to SLOPE_RTOL: their true difference is of order step / lambda_1): a check that
+    the rounding of log |det| is far below the rise, which the worst-case bound N eps cond(M)
+    asserts only for well-scaled matrices (a link 1e-7 of the others' length makes cond(M)
+    1e13 at every frequency, yet log |det| is accurate to 1e-12 of its rise).
+    """
     lam_ref = min(m.EI / (m.rhoS * m.L**4) for m in plan.members)
     step = 1e-8 * lam_ref
     # the secant's truncation bias, ~ step / lambda_1, is on the safe side (the slope's
     # magnitude grows with lambda); its rounding is not, and grows like cond(M) / step (cond
     # itself ~ 1 / step per pin, whose near-null pivots are ~ step): a longer step, with the
-    # rounding bound added to the slope's magnitude
+    # rounding added to the slope's magnitude
     target = 1e-3
     eps = np.finfo(float).eps
-    bound = math.nan
+    frac = np.array([1.0 / 20.0 if system.pins else 0.0, 0.1, 1.0])
     raised = False  # the step was lengthened for the rounding: it cannot be much shorter
-    for _ in range(40):
-        lam = np.array([0.5 * step if system.pins else 0.0, step])
+    for _ in range(60):
+        lam = step * frac
         w = np.sqrt(lam)
         mc, size = _raw(plan, w, plan.interval_of(w), stats)
         # one fixed (frequency-independent) scaling keeps log det's slope exact
-        scaled = _sub(mc * (size / size[1:])[:, None, :], system)
-        scaled = scaled / np.linalg.norm(scaled[1], axis=-1)[None, :, None]
+        scaled = _sub(mc * (size / size[-1:])[:, None, :], system)
+        scaled = scaled / np.linalg.norm(scaled[-1], axis=-1)[None, :, None]
         sign, logdet = np.linalg.slogdet(scaled)
-        if sign[0] != sign[1] or sign[1] == 0:
+        if np.any(sign != sign[-1]) or sign[-1] == 0:
             step *= 1e-3  # a root below the step: look closer to 0
             continue
-        rise = logdet[1] - logdet[0]
+        g = logdet.copy()
         if system.pins:
-            rise -= system.pins * math.log(lam[1] / lam[0])
+            g[1:] -= system.pins * np.log(lam[1:])
+            g[0] -= system.pins * math.log(lam[0])
+        slopes = np.diff(g) / np.diff(lam)
+        rise = g[-1] - g[1]
         # log |det| moves by at most sum_i |d sigma_i| / sigma_i <= N cond eps at each point
-        cond = np.linalg.cond(scaled)
-        rounding = float(np.sum(np.minimum(cond, 1.0 / eps))) * scaled.shape[-1] * eps
-        if rise >= 0 or rounding > 0.1 * -rise:
+        cond = np.linalg.cond(scaled[1:])
+        worst = float(np.sum(np.minimum(cond, 1.0 / eps))) * scaled.shape[-1] * eps
+        agree = abs(slopes[1] - slopes[0]) <= SLOPE_RTOL * abs(slopes[1])
+        rounding = worst if worst <= 0.1 * -rise or not agree else 0.0
+        if rise >= 0 or slopes[0] >= 0 or rounding > 0.1 * -rise:
             # |det| cannot grow for a real-rooted product, or it falls by less than its
             # rounding: the step is too short
             step *= 10.0
             raised = True
             continue
-        bound = -(lam[1] - lam[0]) / (rise - rounding)
+        slope = max(-slopes[0], -slopes[1]) + rounding / (lam[-1] - lam[1])
+        bound = 1.0 / slope
         ratio = step / bound
         # the target ratio, or (where the rounding keeps the step long: a first root far
         # below the links' own frequencies, several pins) any step well below the bound: the
@@ -373,7 +488,7 @@ def _lowest_root_bound(plan: Plan, system: _System, stats: _Stats) -> float:
 # ---------------------------------------------------------------------------------------------
 
 
-def _predicted_roots(smp: _Samples) -> np.ndarray:
+def _predict(w, iv, mc, size) -> np.ndarray:
     """Roots predicted near each sample by the local linear model of the matrix.
 
     At node j, M(omega_j + delta) ~ M_j + delta M'_j, with M'_j the (second-order, on uneven
@@ -391,8 +506,7 @@ def _predicted_roots(smp: _Samples) -> np.ndarray:
     ndarray, shape (m, d), complex
         omega_j + delta (NaN where no model can be formed).
     """
-    w, iv = smp.omega, smp.interval
-    k, d = smp.mc.shape[:2]
+    k, d = mc.shape[:2]
     out = np.full((k, d), np.nan + 0j)
     if k < 2:
         return out
@@ -412,12 +526,12 @@ def _predicted_roots(smp: _Samples) -> np.ndarray:
         cl = np.where(both, -h2 / (h1 * (h1 + h2)), np.where(h1 > 0, -1.0 / h1, 0.0))
         cr = np.where(both, h1 / (h2 * (h1 + h2)), np.where(h2 > 0, 1.0 / h2, 0.0))
     cm = -(cl + cr)
-    raw = smp.mc * smp.size[:, None, :]  # M itself, column by column
-    scale = 1.0 / smp.size[j]  # node j's column sizes
+    raw = mc * size[:, None, :]  # M itself, column by column
+    scale = 1.0 / size[j]  # node j's column sizes
     deriv = (
         cl[:, None, None] * raw[jl] + cm[:, None, None] * raw[j] + cr[:, None, None] * raw[jr]
     ) * scale[:, None, :]
-    base = smp.mc[j]
+    base = mc[j]
     rn = _row_norms(base)[:, :, None]
     a, b = base / rn, deriv / rn
     try:
@@ -456,7 +570,7 @@ def _excess(smp: _Samples) -> tuple[np.ndarray, np.ndarray]:
     k = w.size
     if k < 2:
         return np.zeros(0, dtype=int), np.zeros(0)
-    pred = _predicted_roots(smp)
+    pred = smp.pred
     cell = (iv[1:] == iv[:-1]) & (w[1:] > w[:-1])
     h = np.where(cell, np.diff(w), 0.0)
     # half-cells owned by each node, and the imaginary reach (in cells) of its predictions
@@ -532,20 +646,10 @@ def _zoom(plan, systems, windows: list[_Window], stats: _Stats) -> None:
             return
         stats.zoom_rounds += 1
         grids = [np.linspace(a, b, ZOOM_CELLS * cells + 1) for _, a, b, cells in open_]
-        pts = np.concatenate(grids)
-        ivs = np.concatenate(
-            [np.full(g.size, w.interval) for g, (w, *_) in zip(grids, open_, strict=True)]
-        )
-        mc, size = _raw(plan, pts, ivs, stats)
         following = []
-        start = 0
         for g, (w, a, b, _) in zip(grids, open_, strict=True):
-            rows = slice(start, start + g.size)
-            start += g.size
-            system = systems[w.system]
-            sub = _sub(mc[rows], system)
-            me, _ = _equilibrate(sub)
-            smp = _Samples(g, ivs[rows], _signed_det(me), sub, size[rows][:, system.cols])
+            ivs = np.full(g.size, w.interval)
+            smp = _sample(plan, [systems[w.system]], g, ivs, stats)[0]
             changes = np.flatnonzero(np.sign(smp.det[1:]) * np.sign(smp.det[:-1]) < 0)
             for z in np.flatnonzero(smp.det == 0.0):
                 w.clusters.append((float(g[z]), 1))
@@ -583,8 +687,7 @@ def _det_function(plan: Plan, system: _System, stats: _Stats):
         ivf = np.broadcast_to(np.asarray(iv), shape).ravel().astype(int)
         if xf.size == 0:
             return np.zeros(shape)
-        me, _ = _equilibrate(_sub(_raw(plan, xf, ivf, stats)[0], system))
-        return _signed_det(me).reshape(shape)
+        return _dets(plan, [system], xf, ivf, stats)[0].reshape(shape)
 
     return f
 
@@ -730,7 +833,7 @@ def _search(plan, systems, needed, oversampling, stats, rtol=1e-12) -> tuple[lis
         g_target = _phase_count(plan, np.array([last]))[0] + max(1.0, 1.2 * (needed - count))
         w_new, iv_new = _nodes(plan, _grid(plan, last, g_target, r, r_log))
         # the first point repeats the old end
-        more = _sample(plan, systems, w_new[1:], iv_new[1:], stats)
+        more = _sample(plan, systems, w_new[1:], iv_new[1:], stats, previous=samples)
         samples = [old.extend(new) for old, new in zip(samples, more, strict=True)]
     raise SolverError(
         "analytic",
@@ -755,12 +858,12 @@ def _tighten(events: list[_Event], plan, systems, stats: _Stats) -> None:
     hi = np.minimum([e.hi for e in todo], guess + half)
     ivs = np.array([e.interval for e in todo])
     start = np.array([e.lo for e in todo])
-    samples = _sample(
+    dets = _dets(
         plan, systems, np.concatenate([lo, hi, start]), np.concatenate([ivs, ivs, ivs]), stats
     )
     n = len(todo)
     for k, e in enumerate(todo):
-        det = samples[e.system].det
+        det = dets[e.system]
         f_lo, f_hi, s_lo = np.sign(det[k]), np.sign(det[n + k]), np.sign(det[2 * n + k])
         if f_lo == 0.0 or f_hi == 0.0 or s_lo == 0.0:
             continue
@@ -805,6 +908,90 @@ def _finish(
                 continue
         merged.append((x, m, si, iv))
     return [(x, m, si) for x, m, si, _ in merged]
+
+
+# ---------------------------------------------------------------------------------------------
+# The accuracy of each root
+# ---------------------------------------------------------------------------------------------
+
+
+def _probe_at(plan, systems, stats, roots, system, room, steps):
+    """det at root (1 -/+ d) for the relative ``steps`` (k,) inside ``room`` (r,): whether it
+    fails to change sign across each pair, (r, k) bool, and the secant's relative distance
+    from the root, (r, k) (0 where the pair is not used)."""
+    r = roots.size
+    use = steps[None, :] < 0.5 * room[:, None]
+    rows, cols = np.nonzero(use)
+    same = np.zeros((r, steps.size), dtype=bool)
+    err = np.zeros((r, steps.size))
+    if rows.size == 0:
+        return same, err
+    d = steps[cols]
+    x_lo, x_hi = roots[rows] * (1.0 - d), roots[rows] * (1.0 + d)
+    bps = plan.breakpoints
+    inside = np.searchsorted(bps, x_lo, side="right") == np.searchsorted(bps, x_hi, side="left")
+    iv = plan.interval_of(roots[rows])
+    k = rows.size
+    f_lo, f_hi = np.zeros(k), np.zeros(k)
+    for si in np.unique(system[rows]):
+        sel = np.flatnonzero(system[rows] == si)
+        f = _det_function(plan, systems[si], stats)
+        vals = f(np.concatenate([x_lo[sel], x_hi[sel]]), np.concatenate([iv[sel], iv[sel]]))
+        f_lo[sel], f_hi[sel] = vals[: sel.size], vals[sel.size :]
+    change = np.sign(f_lo) * np.sign(f_hi) < 0
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        x_sec = x_lo - f_lo * (x_hi - x_lo) / (f_hi - f_lo)
+    dist = np.where(change & np.isfinite(x_sec), np.abs(x_sec - roots[rows]) / roots[rows], 2 * d)
+    secant = (d * d <= PROBE_BIAS * room[rows]) & inside
+    same[rows, cols] = ~change & inside
+    err[rows, cols] = np.where(secant, dist, 0.0)
+    return same, err
+
+
+def _accuracy(plan, systems, roots: list, stats: _Stats, rtol: float) -> np.ndarray:
+    """The estimated relative accuracy of each found root (omega, multiplicity, system).
+
+    As for the dynamic-stiffness method (:func:`analytic._ds_solve._probe`), measured around
+    the root: det changes sign across root (1 -/+ d) for each d of PROBE_STEPS (else rounding
+    decides its sign within d, and the root is known to PROBE_GRADING d), and the secants
+    through those pairs meet at the root (their largest distance from it, times
+    PROBE_SCATTER); at least the refinement's tolerance. A root several models located
+    within CLUSTER_RTOL (a multiple root) is known to that.
+    """
+    from analytic._ds_solve import PROBE_FILL, PROBE_GRADING, PROBE_SCATTER, PROBE_STEPS
+
+    omega = np.array([x for x, _, _ in roots], dtype=float)
+    mult = np.array([m for _, m, _ in roots], dtype=int)
+    system = np.array([si for _, _, si in roots], dtype=int)
+    out = np.full(omega.size, max(rtol, 4.0 * np.finfo(float).eps))
+    out[mult > 1] = np.maximum(out[mult > 1], CLUSTER_RTOL)
+    single = np.flatnonzero(mult == 1)
+    if single.size == 0:
+        return out
+    # the relative distance to the nearest other root (of any system): the secants'
+    # truncation is about d^2 / room
+    gaps = np.diff(np.sort(omega))
+    order = np.argsort(omega)
+    below = np.r_[np.inf, gaps]
+    above = np.r_[gaps, np.inf]
+    near = np.empty(omega.size)
+    near[order] = np.minimum(below, above)
+    near = np.where(np.isfinite(near), near, omega)
+    w, sy, room = omega[single], system[single], near[single] / omega[single]
+    same, err = _probe_at(plan, systems, stats, w, sy, room, PROBE_STEPS)
+    steps = PROBE_STEPS
+    blurred = np.flatnonzero(same.any(axis=1))
+    if blurred.size:
+        s2, e2 = _probe_at(plan, systems, stats, w[blurred], sy[blurred], room[blurred], PROBE_FILL)
+        steps = np.concatenate([PROBE_STEPS, PROBE_FILL])
+        same = np.concatenate([same, np.zeros((w.size, PROBE_FILL.size), dtype=bool)], axis=1)
+        err = np.concatenate([err, np.zeros((w.size, PROBE_FILL.size))], axis=1)
+        same[blurred, PROBE_STEPS.size :] = s2
+        err[blurred, PROBE_STEPS.size :] = e2
+    band = np.max(np.where(same, steps[None, :], 0.0), axis=1)
+    measured = np.maximum(PROBE_GRADING * band, PROBE_SCATTER * err.max(axis=1))
+    out[single] = np.maximum(out[single], measured)
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -854,46 +1041,63 @@ def find_modes(
         kept.append(root)
         total += root[1]
     roots = kept
+    accuracy = _accuracy(plan, systems, roots, stats, rtol)
     # (omega, multiplicity, system) of every distinct root, rigid-body modes first
     pinned = [i for i, s in enumerate(systems) if s.pins] or [len(systems) - 1]
     distinct = ([(0.0, plan.n_pins, pinned[0])] if n_zero else []) + roots
     omega_d = np.array([x for x, _, _ in distinct])
-    raw, size = _raw(plan, omega_d, plan.interval_of(omega_d), stats)
-    vectors = np.zeros((len(distinct), plan.size, plan.size))
-    sv_all = np.full((len(distinct), plan.size), np.inf)
-    for si, system in enumerate(systems):
-        idx = np.array([j for j, (_, _, s_) in enumerate(distinct) if s_ == si], dtype=int)
-        if idx.size == 0:
-            continue
-        me, cols = _equilibrate(_sub(raw[idx], system))
-        c, sv = _null_vectors(me, 1.0 / (cols * size[idx][:, system.cols]), system.cols.size)
-        full = np.zeros((idx.size, system.cols.size, plan.size))
-        full[:, :, system.cols] = c
-        vectors[idx, : system.cols.size] = full
-        sv_all[idx, : sv.shape[1]] = sv
-    omegas, coeff_list, smallest, gaps = [], [], [], []
+    mult_d = np.array([m for _, m, _ in distinct], dtype=int)
+    owner = np.repeat(np.arange(len(distinct)), mult_d)[:modes]
+    coeffs = np.zeros((owner.size, plan.size))
+    residuals = np.zeros(owner.size)
+    sv_low = np.full((len(distinct), 2), np.inf)  # sigma_mult and sigma_(mult + 1)
+    first = np.concatenate([[0], np.cumsum(mult_d)])
+    step = _chunk(plan)
+    # the null vectors root by root in chunks: one chunk's matrices and SVDs at a time
+    for a in range(0, len(distinct), step):
+        part = np.arange(a, min(a + step, len(distinct)))
+        raw, size = _raw(plan, omega_d[part], plan.interval_of(omega_d[part]), stats)
+        for si, system in enumerate(systems):
+            idx = np.array([j for j in part if distinct[j][2] == si], dtype=int)
+            if idx.size == 0:
+                continue
+            loc = idx - a
+            me, cols = _equilibrate(_sub(raw[loc], system))
+            count = int(mult_d[idx].max())
+            c, sv = _null_vectors(me, 1.0 / (cols * size[loc][:, system.cols]), count)
+            for r, j in enumerate(idx):
+                mult = int(mult_d[j])
+                sv_low[j] = [sv[r, mult - 1], sv[r, mult] if mult < sv.shape[1] else np.inf]
+                rows = np.arange(first[j], first[j] + mult)
+                rows = rows[rows < owner.size]
+                vec = np.zeros((rows.size, plan.size))
+                vec[:, system.cols] = c[r, : rows.size]
+                coeffs[rows] = vec
+                m_full = raw[loc[r]] * size[loc[r]][None, :]
+                norm = np.linalg.norm(m_full, ord=2)
+                residuals[rows] = np.linalg.norm(vec @ m_full.T, axis=1) / (
+                    norm * np.linalg.norm(vec, axis=1)
+                )
+    smallest, gaps = [], []
     for j, (x, mult, _) in enumerate(distinct):
-        if x == 0.0 and not sv_all[j, mult - 1] <= PIN_GAP * sv_all[j, mult]:
+        if x == 0.0 and not sv_low[j, 0] <= PIN_GAP * sv_low[j, 1]:
             raise SolverError(
                 "analytic",
                 f"the rigid-body null space at 0 Hz is not {mult}-dimensional "
-                f"(smallest singular values {sv_all[j, : mult + 1]})",
+                f"(smallest singular values {sv_low[j, 0]:.3e} and {sv_low[j, 1]:.3e})",
                 mode=1,
             )
-        for v in vectors[j, :mult]:
-            omegas.append(x)
-            coeff_list.append(v)
-            smallest.append(float(sv_all[j, mult - 1]))
-            nxt = sv_all[j, mult] if mult < plan.size else math.inf
+        for _ in range(mult):
+            smallest.append(float(sv_low[j, 0]))
+            nxt = sv_low[j, 1]
             gaps.append(float(nxt) if math.isfinite(nxt) else None)
     keep = slice(0, modes)
-    omega = np.array(omegas[keep])
+    omega = omega_d[owner]
     # coincident roots of the axial and bending determinants make one multiple root
     group = np.concatenate([[0], np.cumsum(np.diff(omega) > MERGE_RTOL * omega[1:])])
     mults = [int(np.sum(group == g)) for g in group]
-    coeffs = np.array(coeff_list[keep])
-    index = np.repeat(np.arange(len(distinct)), [m for _, m, _ in distinct])[keep]
-    residuals = _residuals(raw[index] * size[index][:, None, :], coeffs)
+    index = owner
+    acc_all = np.concatenate([[0.0] if n_zero else [], accuracy])[index]
     # a loose refinement tolerance leaves the null vector a residual of its order
     limit = max(RESIDUAL_LIMIT, RESIDUAL_PER_RTOL * rtol)
     bad = np.flatnonzero(residuals > limit)
@@ -908,6 +1112,7 @@ def find_modes(
         omega=omega,
         coefficients=coeffs.reshape(len(omega), plan.n, 6),
         details={
+            "accuracy": [float(x) for x in acc_all],
             "residuals": [float(x) for x in residuals],
             "max_residual": float(residuals.max()),
             "multiplicities": mults,

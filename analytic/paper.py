@@ -37,6 +37,7 @@ from analytic.fields import (
     Member,
     MemberTable,
     basis_states,
+    check_shear,
     exact_cos_sin_deg,
     member,
     member_table,
@@ -49,6 +50,13 @@ from flexmodes.model import Manipulator, check_theory
 __all__ = ["characteristic_matrix", "natural_modes"]
 
 _U, _V, _PSI, _N, _T, _M = range(6)
+
+#: A Timoshenko link whose shear parameter E I / (k G S L^2) exceeds this (a link shorter
+#: than about 2e-5 of its depth) is refused: the columns of its basis in the characteristic
+#: matrix lose about eps (sigma / 2e10)^2, an error smooth in frequency that no probe of the
+#: determinant sees (measured against mpmath roots, three 20 x 10 mm steel links, the middle
+#: one 1e-8, 1e-9, 1e-10 m long: 4e-12, 6.5e-8, 2.7e-4 while the roots' brackets were 1e-12).
+MAX_SHEAR = 1e10
 
 
 @dataclass(frozen=True)
@@ -124,6 +132,12 @@ def make_plan(manipulator: Manipulator, theory: str) -> Plan:
     """The omega-independent data of ``manipulator`` under ``theory``."""
     check_theory(theory)
     members = tuple(member(link, theory) for link in manipulator.links)
+    check_shear(
+        member_table(members, None),
+        MAX_SHEAR,
+        "paper",
+        "the dynamic-stiffness method serves it",
+    )
     distinct: list[Member] = []
     which = []
     for mem in members:
@@ -363,11 +377,14 @@ def natural_modes(
     -------
     ExactModes
         ``omega`` (rad/s, ascending, pins' rigid-body modes exactly 0.0) and the basis
-        coefficients; ``details`` holds ``residuals`` (||M c|| / (||M||_2 ||c||) of each
-        mode), ``max_residual``, ``multiplicities``, ``null_singular_value`` and
-        ``next_singular_value`` (of the scaled matrix at each root: the null direction and
-        the gap above it), ``decoupled`` (axial and bending searched apart),
-        ``grid_points``, ``evaluations`` (characteristic matrices formed),
+        coefficients; ``details`` holds ``accuracy`` (the estimated relative accuracy of
+        each frequency, measured around its root: see
+        :func:`analytic._paper_roots._accuracy`; 0 for a rigid-body mode, which is exact),
+        ``residuals`` (||M c|| / (||M||_2 ||c||) of each mode), ``max_residual``,
+        ``multiplicities``, ``null_singular_value`` and ``next_singular_value`` (of the
+        scaled matrix at each root: the null direction and the gap above it),
+        ``decoupled`` (axial and bending searched apart), ``grid_points``, ``evaluations``
+        (characteristic matrices formed),
         ``lowest_root_bound_rad_s`` (no root lies below it), ``suspect_windows`` and
         ``zoom_rounds`` (the close-pair search) and ``notes``.
 

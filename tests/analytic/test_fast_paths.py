@@ -182,11 +182,11 @@ def test_a_failing_batch_is_searched_posture_by_posture(monkeypatch: pytest.Monk
     real = ds.find_roots
     seen: list[np.ndarray] = []
 
-    def fussy(plan, ps, wanted, rtol, dense):
+    def fussy(plan, ps, wanted, rtol, dense, **options):
         seen.append(ps.angles.copy())
         if np.any(ps.angles[:, 0] == 33.0):
             raise SolverError("analytic", "refused for the test", mode=1)
-        return real(plan, ps, wanted, rtol, dense)
+        return real(plan, ps, wanted, rtol, dense, **options)
 
     monkeypatch.setattr(ds, "find_roots", fussy)
     angles = np.array([[0.0, 10.0], [20.0, 30.0], [33.0, 0.0]])

@@ -1,0 +1,440 @@
+"""The exact solver's statement of its own accuracy, checked against independent roots, and the
+arms on which the exact methods once failed.
+
+Reference roots come from a shooting determinant in multiple-precision arithmetic (mpmath): the
+equations of docs/FORMULATION.md as a first-order system per link, y' = A(omega) y with
+y = (U, V, Psi, N, T, M), whose transfer matrix expm(A L) is carried through the joints (their
+bodies, springs, pins and rotations) from the base to the end effector; the natural
+frequencies are the zeros of the 3 + p by 3 + p determinant of the end conditions (p pinned
+elbows, each a free rotation and a zero moment). It shares no code with either exact method.
+Each root is computed at two precisions that must agree to 1e-20, raised until they do.
+
+Every test here failed before the fix it names: the stated accuracy (``details["accuracy"]``,
+the result's ``accuracy.frequency_error``) must bound the true error, and where it cannot be
+the requested ``rtol`` the solver says so.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import replace
+
+import mpmath as mp
+import numpy as np
+import pytest
+from arm_strategies import MATERIALS
+
+import analytic
+from analytic._ds_chain import condense_joint
+from analytic.wittrick_williams import count, member_j0
+from flexmodes.errors import AccuracyWarning, SolverError
+from flexmodes.model import Circle, Joint, Link, Manipulator, Material, Rectangle, Tube
+
+#: Two precisions of the reference must agree to this (relative) before a root is used.
+REFERENCE_RTOL = 1e-20
+
+#: A root is accurate to its stated accuracy; the reference itself is exact to 1e-20, and a
+#: double holds the true root to half an ulp (1.1e-16), which the statement's floor of 4 ulps
+#: covers.
+STATED_MARGIN = 1.0
+
+
+# --------------------------------------------------------------------------------------------
+# The reference
+# --------------------------------------------------------------------------------------------
+
+
+def _transfer(link: Link, theory: str, w2: mp.mpf) -> mp.matrix:
+    """expm(A L) of one link on (U, V, Psi, N, T, M): the axial pair (U, N) and the bending
+    quadruple (V, Psi, T, M) apart (they decouple along a link)."""
+    length = mp.mpf(link.length)
+    rho_s = mp.mpf(link.rhoS)
+    axial = mp.matrix(2, 2)
+    if theory != "inextensible":
+        axial[0, 1] = 1 / mp.mpf(link.ES)  # U' = N / E S
+    axial[1, 0] = -w2 * rho_s  # N' = -omega^2 rho S U
+    bend = mp.matrix(4, 4)
+    bend[0, 1] = 1  # V' = Psi (+ T / k G S)
+    bend[1, 3] = 1 / mp.mpf(link.EI)  # Psi' = M / E I
+    bend[2, 0] = -w2 * rho_s  # T' = -omega^2 rho S V
+    bend[3, 2] = -1  # M' = -T (- omega^2 rho I Psi)
+    if theory == "timoshenko":
+        bend[0, 2] = 1 / mp.mpf(link.kGS)
+        bend[3, 1] = -w2 * mp.mpf(link.rhoI)
+    ta, tb = mp.expm(axial * length), mp.expm(bend * length)
+    out = mp.zeros(6, 6)
+    for i, si in enumerate((0, 3)):
+        for j, sj in enumerate((0, 3)):
+            out[si, sj] = ta[i, j]
+    for i, si in enumerate((1, 2, 4, 5)):
+        for j, sj in enumerate((1, 2, 4, 5)):
+            out[si, sj] = tb[i, j]
+    return out
+
+
+def shooting_determinant(arm: Manipulator, theory: str, omega) -> mp.mpf:
+    """The determinant of the end conditions (rows scaled to unit norm) at omega, rad/s."""
+    w2 = mp.mpf(omega) ** 2
+    joints = arm.joints
+    pins = [i for i in range(1, arm.n_links) if joints[i].is_pin]
+    size = 3 + len(pins)
+    state = mp.zeros(6, size)  # the state as a combination of the unknowns
+    if joints[0].is_rigid:
+        state[3, 0] = state[4, 1] = state[5, 2] = 1  # N, T, M free; U = V = Psi = 0
+    else:
+        state[3, 0] = state[4, 1] = state[2, 2] = 1
+        state[5, 2] = mp.mpf(joints[0].stiffness)  # M = k Psi
+    rows = []
+    for i, link in enumerate(arm.links):
+        if i > 0:
+            theta = mp.radians(mp.mpf(joints[i].angle_deg))
+            c, s = mp.cos(theta), mp.sin(theta)
+            prev = arm.links[i - 1]
+            mass, inertia = mp.mpf(prev.tip_mass), mp.mpf(prev.tip_inertia)
+            new = mp.zeros(6, size)
+            for col in range(size):
+                u, v, psi, n, t, m = (state[r, col] for r in range(6))
+                a, b = n - w2 * mass * u, t - w2 * mass * v
+                moment = m - w2 * inertia * psi
+                new[0, col], new[1, col] = c * u + s * v, -s * u + c * v
+                new[3, col], new[4, col] = c * a + s * b, -s * a + c * b
+                new[5, col] = moment
+                if joints[i].is_rigid or joints[i].is_pin:
+                    new[2, col] = psi
+                else:
+                    new[2, col] = psi + moment / mp.mpf(joints[i].stiffness)
+            if joints[i].is_pin:
+                rows.append([new[5, col] for col in range(size)])  # no moment passes
+                for col in range(size):
+                    new[5, col] = 0
+                new[2, 3 + pins.index(i)] = 1  # a free rotation
+            state = new
+        state = _transfer(link, theory, w2) * state
+    last = arm.links[-1]
+    mass, inertia = mp.mpf(last.tip_mass), mp.mpf(last.tip_inertia)
+    for force, disp, body in ((3, 0, mass), (4, 1, mass), (5, 2, inertia)):
+        rows.append([state[force, col] - w2 * body * state[disp, col] for col in range(size)])
+    mat = mp.matrix(rows)
+    for r in range(size):
+        norm = mp.sqrt(sum(abs(mat[r, c]) ** 2 for c in range(size)))
+        for c in range(size):
+            mat[r, c] /= norm
+    return mp.det(mat)
+
+
+def _root_at(arm: Manipulator, theory: str, omega: float, dps: int) -> mp.mpf | None:
+    with mp.workdps(dps):
+        w = mp.mpf(omega)
+        h = w * mp.mpf(10) ** -9
+        for _ in range(8):
+            a, b = w - h, w + h
+            fa, fb = (shooting_determinant(arm, theory, x) for x in (a, b))
+            if mp.sign(fa) != mp.sign(fb):
+                f = lambda x: shooting_determinant(arm, theory, x)  # noqa: E731
+                return mp.findroot(f, (a, b), solver="anderson", tol=mp.mpf(10) ** (10 - dps))
+            h *= 10
+    return None
+
+
+def reference_root(arm: Manipulator, theory: str, omega: float) -> float:
+    """The natural frequency next to ``omega`` (rad/s), to 1e-20 relative."""
+    previous = None
+    for dps in (50, 100, 200, 400):
+        root = _root_at(arm, theory, omega, dps)
+        if root is not None and previous is not None and abs(root / previous - 1) < 1e-20:
+            return float(root)
+        previous = root
+    raise AssertionError(f"no reference root settles near {omega!r} rad/s")
+
+
+# --------------------------------------------------------------------------------------------
+# Arms
+# --------------------------------------------------------------------------------------------
+
+
+def _material(i: int) -> Material:
+    e, rho, nu = MATERIALS[i]
+    return Material(youngs_modulus=e, density=rho, poisson_ratio=nu)
+
+
+def _link(length, material, section, tip_mass=0.0, tip_inertia=0.0) -> Link:
+    kind, *dims = section
+    sec = {"tube": Tube, "rect": Rectangle, "circle": Circle}[kind](*dims)
+    return Link(
+        length=length,
+        material=_material(material),
+        section=sec,
+        tip_mass=tip_mass,
+        tip_inertia=tip_inertia,
+    )
+
+
+def _arm(links, joints, name) -> Manipulator:
+    return Manipulator(
+        name=name,
+        links=tuple(_link(*link) for link in links),
+        joints=tuple(Joint(angle_deg=a, stiffness=k) for a, k in joints),
+    )
+
+
+def wire_arm(s: float = 1.0) -> Manipulator:
+    """A 0.1 mm polymer wire carrying a 1441 kg body (on a steel block) through a
+    5e-8 N m/rad shoulder spring and a pinned elbow, and its self-similar copies: lengths
+    times s, masses times s, inertias times s^3, springs over s (the section kept), whose
+    inextensible frequencies are the original's over s^2 (every term of the equations of
+    docs/FORMULATION.md scales so: E I V'''' ~ s^-4, omega^2 rho S V ~ s^-4 omega^2, the body
+    forces omega^2 M V ~ s^-3 omega^2 like the shear force E I V''' ~ s^-3, the moments
+    k Psi ~ omega^2 J Psi ~ s^-2; the axial field is rigid, so its wave speed never enters).
+    Found by a search over arms of that description; the issue's own arm is not recorded."""
+    return _arm(
+        [
+            (0.14448642064761483 * s, 5, ("tube", 1e-4, 3.719297799004427e-05)),
+            (
+                0.38396962732377216 * s,
+                0,
+                ("rect", 0.1507962993876319, 0.08219057154470866),
+                1441.0 * s,
+                6.482637499035837 * s**3,
+            ),
+        ],
+        [(179.48120063461346, 5e-8 / s), (-8.7505005291178, 0.0)],
+        f"wire arm x{s:g}",
+    )
+
+
+def pinned_behind_a_block() -> Manipulator:
+    """Six links: a nylon strip and a 0.13 mm steel tube before a stout steel block, then a
+    pin (found by the fuzz of tests/analytic/test_fuzz.py)."""
+    return _arm(
+        [
+            (0.1429483548858907, 5, ("rect", 0.0007558705386362395, 0.0001511741077272479)),
+            (0.2556170360020719, 0, ("tube", 0.0001278164610463581, 3.890371632781782e-06)),
+            (
+                0.6373884245966149,
+                0,
+                ("rect", 0.19062017438859505, 0.08777338217465701),
+                0.08318221308564845,
+                0.0008498705011853904,
+            ),
+            (0.1, 0, ("rect", 0.02499045199811484, 0.01898483686964224)),
+            (
+                0.1,
+                5,
+                ("tube", 0.003163588968281871, 0.0011120488637932971),
+                7.883996807426163e-07,
+                9.292109921866024e-11,
+            ),
+            (
+                0.7696136340726079,
+                0,
+                ("rect", 0.004903007012802937, 0.0017034830887353036),
+                0.021798056961541582,
+                0.0002492925898842916,
+            ),
+        ],
+        [
+            (-106.75592296191465, None),
+            (-0.5, 3082911.606238905),
+            (88.39850061622593, 0.0),
+            (-165.02334723488096, 0.8207284459587229),
+            (11.0, 57548829.92928582),
+            (0.0, None),
+        ],
+        "pinned behind a block",
+    )
+
+
+def short_link_arm(middle: float) -> Manipulator:
+    """Three steel links of 20 x 10 mm section, the middle one ``middle`` m long."""
+    steel = 0
+    sec = ("rect", 0.02, 0.01)
+    return _arm(
+        [(0.5, steel, sec, 0.5, 1e-3), (middle, steel, sec), (0.5, steel, sec, 0.2, 1e-4)],
+        [(0.0, None), (30.0, None), (30.0, None)],
+        f"middle link {middle:g} m",
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# The stated accuracy against the reference
+# --------------------------------------------------------------------------------------------
+
+#: (arm, theory, modes asked, modes checked against the reference, 1-based).
+CHECKED = [
+    # before the series condensation of a pin (analytic._ds_chain.condense_joint) the
+    # dynamic-stiffness root of mode 7 was 3.6e-4 off, mode 3 8e-9 (claimed 1e-11)
+    (wire_arm, "inextensible", 52, (3, 7)),
+    # 5e-8 off on mode 18 (claimed 5e-12), for the same reason
+    (pinned_behind_a_block, "timoshenko", 20, (18,)),
+]
+
+
+@pytest.mark.parametrize("make, theory, modes, checked", CHECKED, ids=["wire", "block"])
+@pytest.mark.parametrize("method", analytic.METHODS)
+def test_stated_accuracy_bounds_the_true_error(make, theory, modes, checked, method) -> None:
+    arm = make()
+    found = analytic.natural_modes(arm, theory=theory, modes=modes, method=method)
+    stated = np.array(found.details["accuracy"])
+    for k in checked:
+        true = reference_root(arm, theory, float(found.omega[k - 1]))
+        error = abs(found.omega[k - 1] / true - 1.0)
+        assert error <= STATED_MARGIN * stated[k - 1], (method, k, error, stated[k - 1])
+
+
+def test_self_similar_copies_agree_to_their_stated_accuracy() -> None:
+    """The wire arm and its copies x1/4 .. x4 (exact in binary), and the arm asked for 40, 52
+    and 60 modes: before the fix the roots moved by up to 3.6e-4."""
+    theory = "inextensible"
+    base = analytic.natural_modes(wire_arm(), theory=theory, modes=52)
+    acc = np.array(base.details["accuracy"])
+    assert base.omega[0] == 0.0  # the pinned elbow
+    for s in (0.25, 0.5, 2.0, 4.0):
+        copy = analytic.natural_modes(wire_arm(s), theory=theory, modes=52)
+        both = acc + np.array(copy.details["accuracy"])
+        rel = np.abs(copy.omega[1:] * s * s / base.omega[1:] - 1.0)
+        assert np.all(rel <= both[1:]), (s, rel.max())
+    for modes in (40, 60):
+        other = analytic.natural_modes(wire_arm(), theory=theory, modes=modes)
+        k = min(modes, 52)
+        both = acc[:k] + np.array(other.details["accuracy"])[:k]
+        rel = np.abs(other.omega[1:k] / base.omega[1:k] - 1.0)
+        assert np.all(rel <= both[1:]), (modes, rel.max())
+
+
+def test_an_unreachable_rtol_is_a_warning_naming_the_modes() -> None:
+    """Asked for 1e-15, below the rounding level of the determinant, the solver says which
+    modes it could not resolve that far instead of claiming it."""
+    arm = wire_arm()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = analytic.solve(arm, theory="inextensible", modes=12, rtol=1e-15)
+    issued = [w for w in caught if issubclass(w.category, AccuracyWarning)]
+    assert len(issued) == 1
+    warning = issued[0].message
+    error = result.accuracy.frequency_error
+    assert warning.modes == tuple(int(k) + 1 for k in np.flatnonzero(error > 1e-15))
+    assert result.accuracy.warnings == (str(warning),)
+    assert not result.accuracy.met
+    assert result.accuracy.promised == 1e-15
+    assert error[0] == 0.0  # the rigid-body mode is exact
+
+
+def test_the_default_rtol_is_met_without_warnings_on_a_case() -> None:
+    from pathlib import Path
+
+    from flexmodes import load_case
+
+    arm = load_case(Path(__file__).resolve().parents[2] / "cases" / "two_link_paper.toml")
+    for method in analytic.METHODS:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", AccuracyWarning)
+            result = analytic.solve(arm, modes=20, method=method)
+        assert result.accuracy.met
+        assert np.all(result.accuracy.frequency_error <= analytic.DEFAULT_RTOL)
+        doc = result.accuracy.to_dict()
+        assert doc["backward_error"] is None and doc["warnings"] == []
+
+
+# --------------------------------------------------------------------------------------------
+# Mechanisms
+# --------------------------------------------------------------------------------------------
+
+
+def four_pins() -> Manipulator:
+    """A four-link arm pinned at the shoulder and every elbow (a free four-bar chain, no
+    spring anywhere): four rigid-body modes."""
+    links = [
+        (0.8, 1, ("rect", 0.03, 0.02), 1.0, 0.01),
+        (0.6, 0, ("tube", 0.03, 0.003), 0.5, 0.002),
+        (0.5, 3, ("rect", 0.02, 0.01), 0.2, 0.001),
+        (0.4, 1, ("rect", 0.02, 0.015), 0.1, 0.0005),
+    ]
+    return _arm(links, [(0.0, 0.0), (30.0, 0.0), (-60.0, 0.0), (90.0, 0.0)], "four pins")
+
+
+@pytest.mark.parametrize("theory", ["timoshenko", "euler-bernoulli", "inextensible"])
+def test_both_methods_return_every_rigid_body_mode_of_a_mechanism(theory: str) -> None:
+    """Before the lower bound accepted a longer secant step (analytic._paper_roots) the
+    paper method refused such arms: 'no lower bound on the lowest natural frequency was
+    found'. The count of the dynamic-stiffness method starts at the mobility."""
+    arm = four_pins()
+    modes = 12
+    ds = analytic.natural_modes(arm, theory=theory, modes=modes)
+    pa = analytic.natural_modes(arm, theory=theory, modes=modes, method="paper")
+    for found in (ds, pa):
+        assert np.all(found.omega[:4] == 0.0) and np.all(found.omega[4:] > 0.0)
+    both = np.array(ds.details["accuracy"]) + np.array(pa.details["accuracy"])
+    assert np.all(np.abs(ds.omega[4:] / pa.omega[4:] - 1.0) <= both[4:])
+    # J counts the rigid-body modes below any positive frequency
+    first = ds.omega[4]
+    assert count(arm, theory, np.array([1e-6 * first]))[0] == 4
+    assert count(arm, theory, np.array([0.5 * (first + ds.omega[5])]))[0] == 5
+
+
+def test_a_pin_passes_no_moment_to_the_link_before_it() -> None:
+    """The condensation of an outer part through a pin: its rotation row and column are
+    exactly zero (a heavy body beyond the pin left eps times its rotational inertia there,
+    a spurious moment stiffness on the slender link before it)."""
+    rng = np.random.default_rng(7)
+    a = rng.standard_normal((5, 3, 3)) * np.array([1.0, 1.0, 1e7])
+    z = a + np.swapaxes(a, 1, 2)
+    out = condense_joint(z, z[:, 2, 2] + 0.0, 0.0)
+    assert np.all(out[:, 2, :] == 0.0) and np.all(out[:, :, 2] == 0.0)
+    # a spring: the Schur complement z - z_psi z_psi^T / (z_psi_psi + k)
+    k = 3.0
+    out = condense_joint(z, z[:, 2, 2] + k, k)
+    zp = z[:, :, 2]
+    expect = z - zp[:, :, None] * zp[:, None, :] / (z[:, 2, 2] + k)[:, None, None]
+    np.testing.assert_allclose(out, expect, rtol=1e-9, atol=1e-9 * np.abs(z).max())
+
+
+# --------------------------------------------------------------------------------------------
+# Degenerate geometry
+# --------------------------------------------------------------------------------------------
+
+
+def test_a_link_far_shorter_than_its_depth_has_no_clamped_clamped_mode_below_it() -> None:
+    """A 1e-8 m link 10 mm deep (Timoshenko, shear parameter 2e11): its end-rotation
+    determinant on (Psi0, PsiL) cancels to 12 / phi = 5e-11 of its terms, and its count came
+    out -1 at every frequency, which hid a natural frequency of the arm."""
+    link = short_link_arm(1e-8).links[1]
+    omega = np.geomspace(1.0, 1e5, 40)
+    np.testing.assert_array_equal(member_j0(link, "timoshenko", omega), 0)
+
+
+@pytest.mark.parametrize("theory", ["timoshenko", "euler-bernoulli", "inextensible"])
+def test_a_very_short_middle_link_misses_no_mode(theory: str) -> None:
+    """A middle link 1e-8 m long and 10 mm deep. The dynamic-stiffness method returned the
+    Timoshenko arm's modes 2, 3, 4 as its first three; the paper method refused the
+    Euler-Bernoulli and inextensible arms (no lower bound: the link makes the characteristic
+    matrix's condition 1e13 at every frequency) and was 4e-12 off on the Timoshenko arm
+    while claiming 1e-12. Now the count holds between the roots, the dynamic-stiffness roots
+    agree with the reference to their stated accuracy, and the paper method solves the
+    Euler-Bernoulli arms (agreeing with the other method to their stated accuracies) and
+    refuses the Timoshenko one with the reason."""
+    arm = short_link_arm(1e-8)
+    ds = analytic.natural_modes(arm, theory=theory, modes=4)
+    stated = np.array(ds.details["accuracy"])
+    mids = np.r_[0.5 * ds.omega[0], 0.5 * (ds.omega[:-1] + ds.omega[1:])]
+    np.testing.assert_array_equal(count(arm, theory, mids), np.arange(4))
+    for k in range(4):
+        true = reference_root(arm, theory, float(ds.omega[k]))
+        assert abs(ds.omega[k] / true - 1.0) <= stated[k], (k, stated[k])
+    if theory == "timoshenko":
+        with pytest.raises(SolverError, match=r"link 2 \(1e-08 m\).*shear parameter"):
+            analytic.natural_modes(arm, theory=theory, modes=4, method="paper")
+    else:
+        pa = analytic.natural_modes(arm, theory=theory, modes=4, method="paper")
+        both = stated + np.array(pa.details["accuracy"])
+        assert np.all(np.abs(ds.omega / pa.omega - 1.0) <= both)
+    # the limit of a vanishing link: a 60 degree elbow (a link 2e-8 of the others' length
+    # moves the first frequency by about that much)
+    kink = replace(arm, links=(arm.links[0], arm.links[2]), joints=(arm.joints[0], Joint(60.0)))
+    limit = analytic.natural_modes(kink, theory=theory, modes=1).omega[0]
+    assert abs(ds.omega[0] / limit - 1.0) < 1e-6
+
+
+def test_a_link_too_short_for_the_dynamic_stiffness_method_is_refused() -> None:
+    """1e-12 m and 10 mm deep: the factorisation broke down with numpy's LinAlgError."""
+    with pytest.raises(SolverError, match=r"link 2 .* exceeds 1e\+18"):
+        analytic.natural_modes(short_link_arm(1e-12), theory="timoshenko", modes=2)
