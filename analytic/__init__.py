@@ -22,13 +22,22 @@ import numpy as np
 from threadpoolctl import ThreadpoolController
 
 from analytic.shapes import ExactModes, axial_energy_fraction, sample_modes
+from analytic.units import Scaled, scaled
 from flexmodes.errors import AccuracyWarning
 from flexmodes.model import Manipulator, check_theory
 from flexmodes.results import Accuracy, ModalResult, make_result
 
 METHODS: tuple[str, ...] = ("dynamic-stiffness", "paper")
 
-__all__ = ["DEFAULT_RTOL", "METHODS", "accuracy_of", "natural_modes", "solve", "sweep"]
+__all__ = [
+    "DEFAULT_RTOL",
+    "METHODS",
+    "accuracy_of",
+    "memory_estimate",
+    "natural_modes",
+    "solve",
+    "sweep",
+]
 
 
 @functools.cache
@@ -79,11 +88,35 @@ def natural_modes(
 ) -> ExactModes:
     """The ``modes`` lowest natural frequencies and member coefficients, without shapes.
 
-    See :func:`solve` for the parameters.
+    See :func:`solve` for the parameters. The frequencies are those of the arm expressed in
+    its own units (:func:`analytic.units.scaled`), converted back: the same to rounding,
+    and free of overflow at any scale; the coefficients (in the basis of
+    :func:`analytic.fields.member_states`, whose functions scale with the units) are the
+    same in either.
     """
     _check(theory, modes, method, rtol)
-    with _one_blas_thread():
-        return _runner(method)(manipulator, theory=theory, modes=modes, rtol=rtol)
+    units = scaled(manipulator, theory)
+    return _in_si(_solve_scaled(units, theory, modes, method, rtol), units)
+
+
+def _solve_scaled(units: Scaled, theory: str, modes: int, method: str, rtol: float):
+    with _one_blas_thread(), np.errstate(all="ignore"):
+        # (every floating-point exception of the kernels is handled where it can occur: a
+        # trial frequency on a pole is stepped off, an overflowing ratio is a NaN the callers
+        # test for; none is the user's concern)
+        return _runner(method)(units.manipulator, theory=theory, modes=modes, rtol=rtol)
+
+
+def _in_si(found: ExactModes, units: Scaled) -> ExactModes:
+    """Exact modes of the scaled arm as those of the original: frequencies over the time
+    unit (and the one detail in rad/s)."""
+    details = dict(found.details)
+    bound = details.get("lowest_root_bound_rad_s")
+    if bound is not None:
+        details["lowest_root_bound_rad_s"] = float(units.frequency(bound))
+    return ExactModes(
+        omega=units.frequency(found.omega), coefficients=found.coefficients, details=details
+    )
 
 
 def sweep(
@@ -126,18 +159,20 @@ def sweep(
             f"angles must be a finite array of shape (P, {want}) (theta_2 ... theta_n in "
             f"degrees); got shape {a.shape}"
         )
+    units = scaled(manipulator, theory)
     if method == "dynamic-stiffness":
         from analytic.dynamic_stiffness import sweep_frequencies
 
-        omega = sweep_frequencies(manipulator, a, theory=theory, modes=modes, rtol=rtol)
-        return omega / (2.0 * math.pi)
+        with np.errstate(all="ignore"):
+            omega = sweep_frequencies(units.manipulator, a, theory=theory, modes=modes, rtol=rtol)
+        return units.frequency(omega) / (2.0 * math.pi)
     run = _runner(method)
     out = np.empty((a.shape[0], modes))
-    with _one_blas_thread():
+    with _one_blas_thread(), np.errstate(all="ignore"):
         for p, row in enumerate(a):
-            arm = manipulator.with_angles(row.tolist())
+            arm = units.manipulator.with_angles(row.tolist())
             out[p] = run(arm, theory=theory, modes=modes, rtol=rtol).omega
-    return out / (2.0 * math.pi)
+    return units.frequency(out) / (2.0 * math.pi)
 
 
 def solve(
@@ -183,10 +218,15 @@ def solve(
         ``accuracy.warnings``).
     """
     start = time.perf_counter()
-    found = natural_modes(manipulator, theory=theory, modes=modes, method=method, rtol=rtol)
-    with _one_blas_thread():
-        u, v = sample_modes(manipulator, theory, found)
-        fraction = axial_energy_fraction(manipulator, theory, found)
+    _check(theory, modes, method, rtol)
+    units = scaled(manipulator, theory)
+    own = _solve_scaled(units, theory, modes, method, rtol)
+    with _one_blas_thread(), np.errstate(all="ignore"):
+        # the shapes in the arm's own units too (the common stations scale with them; the
+        # shapes are normalised, the energy shares dimensionless)
+        u, v = sample_modes(units.manipulator, theory, own)
+        fraction = axial_energy_fraction(units.manipulator, theory, own)
+    found = _in_si(own, units)
     accuracy, issued = _accuracy(found, method, rtol)
     for warning in issued:
         warnings.warn(warning, stacklevel=2)
@@ -203,6 +243,56 @@ def solve(
         details={"method": method, "rtol": rtol, **found.details},
         accuracy=accuracy,
     )
+
+
+#: Bytes of a solve that do not depend on the request: the arrays every solve makes (the
+#: plan, the members' tables, the result) beyond the interpreter and its imports.
+BASE_BYTES = 24 * 2**20
+
+
+def memory_estimate(
+    manipulator: Manipulator, *, theory: str, modes: int, method: str = "dynamic-stiffness"
+) -> int:
+    """Estimated peak memory of ``solve(manipulator, theory=theory, modes=modes,
+    method=method)``, bytes, beyond the interpreter and the imported libraries.
+
+    Linear in the number of modes and (for the dynamic-stiffness method) links: every array
+    whose size grows with the mode count is formed in chunks of bounded size
+    (:data:`analytic._ds_solve.CHUNK_BYTES`, :data:`analytic._paper_roots.CHUNK_BYTES`,
+    :data:`analytic.shapes.CHUNK_BYTES`), and no matrix has the square of the mode count as
+    its size. The paper method holds at least one 6 n x 6 n characteristic matrix with its
+    work copies (80 (6 n)^2 bytes: 115 MB for 200 links). Within a factor of 2 of the
+    measured peaks of tests/analytic/test_memory.py (ten links, 10 to 2000 modes; 50 and 200
+    links).
+
+    Parameters
+    ----------
+    manipulator : Manipulator
+    theory : {"timoshenko", "euler-bernoulli", "inextensible"}
+    modes : int
+        >= 1.
+    method : {"dynamic-stiffness", "paper"}
+
+    Returns
+    -------
+    int
+        Bytes.
+    """
+    check_theory(theory)
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
+    if isinstance(modes, bool) or not isinstance(modes, int) or modes < 1:
+        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
+    from analytic import _ds_solve, _paper_roots, shapes
+
+    n = manipulator.n_links
+    if method == "paper":
+        search = _paper_roots.memory_bytes(n, modes)
+    else:
+        per_link = 2 if theory == "inextensible" else 3
+        elastic = sum(1 for j in manipulator.joints if not j.is_rigid)
+        search = _ds_solve.memory_bytes(n, per_link * n + elastic, modes)
+    return int(BASE_BYTES + search + shapes.memory_bytes(n, modes))
 
 
 def accuracy_of(found: ExactModes, *, method: str, rtol: float) -> Accuracy:

@@ -307,9 +307,9 @@ def check_shear(table: MemberTable, limit: float, method: str, remedy: str) -> N
         i = int(over[0])
         raise SolverError(
             "analytic",
-            f"link {i + 1} ({float(table.L[i]):.3g} m) is so short for its depth that its "
-            f"shear parameter E I / (k G S L^2) = {float(sigma[i]):.3g} exceeds {limit:g}, "
-            f"beyond which the {method} method cannot state its accuracy; {remedy}",
+            f"link {i + 1} is so short for its depth that its shear parameter "
+            f"E I / (k G S L^2) = {float(sigma[i]):.3g} exceeds {limit:g}, beyond which the "
+            f"{method} method cannot state its accuracy; {remedy}",
         )
 
 
