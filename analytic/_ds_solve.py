@@ -526,6 +526,30 @@ class Counter:
 CHUNK_BYTES = 64 * 2**20
 
 
+def memory_bytes(n: int, n_dofs: int, modes: int) -> int:
+    """Estimated peak bytes of the root search for ``modes`` of an n-link chain with
+    ``n_dofs`` DOFs (one posture; shapes not included, see
+    :func:`analytic.shapes.memory_bytes`).
+
+    The terms: a counter chunk (CHUNK_BYTES at most); the trial frequencies a batch holds
+    (about 16 a mode: clusters, refinement, probes) with their counts, member counts and
+    masks; the Rayleigh-Ritz estimates where they are built (their pencils up to
+    RITZ_MAX_DOFS square, ten work copies, and the pieces' operators); the posture's
+    operators (n x 6 x N, six copies) and bodies (N x N, three); the roots' members, end
+    states and stages (about 12 kB a member and mode).
+    """
+    dense = n_dofs <= 60
+    chunk = min(CHUNK_BYTES, 16 * modes * frequency_bytes(n, n_dofs, dense))
+    batch = 16 * modes * (40 * n + 96)
+    ritz = 0
+    if 2.0 * DOFS_PER_MODE * (modes + 2) <= RITZ_MAX_DOFS:
+        dofs = min(RITZ_MAX_DOFS, 8 * (modes + 2) + 3 * n)
+        ritz = 8 * (10 * dofs * dofs + 3 * 6 * dofs * dofs // 3)
+    geometry = 8 * (6 * 6 * n * n_dofs + 3 * n_dofs * n_dofs)
+    roots = 12288 * n * modes
+    return int(chunk + batch + ritz + geometry + roots)
+
+
 def frequency_bytes(n: int, n_dofs: int, dense: bool) -> int:
     """Bytes of work arrays per trial frequency of one evaluation of an n-link chain with
     ``n_dofs`` DOFs: the members (their stiffness, end matrices and basis states, about

@@ -81,6 +81,11 @@ CLUSTER_RTOL = 1e-12
 #: of the rigid-body modes is p-dimensional (sigma_p ~ 1e-16; a stiff arm with a very flexible
 #: link can bring sigma_{p+1} down to ~1e-9, so no absolute threshold is used).
 PIN_GAP = 1e-5
+#: ... or, where sigma_p is at the rounding level (below PIN_ROUNDING), at least this much
+#: smaller: a stout link beside a slender one brought sigma_{p+1} down to 1.6e-13 (10 of 400
+#: fuzzed arms), an exact null space all the same; the null vectors' residual is checked.
+PIN_GAP_AT_ROUNDING = 1e-2
+PIN_ROUNDING = 64.0 * np.finfo(float).eps
 #: Half-width, in cells, of the bracket placed around a predicted root before refinement.
 TIGHT_BRACKET = 4e-3
 #: Roots from the two bases of one breakpoint closer than this (relative) are one root.
@@ -96,6 +101,8 @@ RESIDUAL_PER_RTOL = 1e4
 #: anywhere below the lowest root overestimates the slope at 0 and the bound stays a bound;
 #: a step this far below it leaves no room for a root beneath the step.
 MAX_STEP_RATIO = 0.25
+#: Steps of the lower bound's search before it gives up.
+BOUND_STEPS = 200
 #: The lower bound's two secant slopes (over lambda in step [c0, 1/10] and [1/10, 1]) must
 #: agree to this (relative) to show that rounding is far below the rise; their true
 #: difference is of order step / lambda_1 <= 1e-2 at the accepted steps.
@@ -230,6 +237,20 @@ def sample_bytes(n: int) -> int:
     """Bytes of work arrays per frequency of an n-link characteristic matrix."""
     d = 6 * n
     return 8 * MATRIX_COPIES * d * d + 4096 * n
+
+
+def memory_bytes(n: int, modes: int) -> int:
+    """Estimated peak bytes of the paper method's root search and null vectors for ``modes``
+    of an n-link arm (shapes not included, see :func:`analytic.shapes.memory_bytes`): a chunk
+    of characteristic matrices (CHUNK_BYTES, or one matrix with its copies where that is
+    more), the scan's grid (about 8 nodes a mode and 400 more, each with its predicted
+    roots, 6 n complex, for up to two subsystems) and the lower bound's three matrices and
+    their SVD."""
+    d = 6 * n
+    chunk = max(CHUNK_BYTES, sample_bytes(n))
+    grid = (8 * modes + 400) * 2 * (16 * d + 64)
+    bound = 3 * 12 * 8 * d * d
+    return int(chunk + grid + bound + 64 * d * modes)
 
 
 def _chunk(plan: Plan) -> int:
@@ -442,7 +463,9 @@ def _lowest_root_bound(plan: Plan, system: _System, stats: _Stats) -> float:
     eps = np.finfo(float).eps
     frac = np.array([1.0 / 20.0 if system.pins else 0.0, 0.1, 1.0])
     raised = False  # the step was lengthened for the rounding: it cannot be much shorter
-    for _ in range(60):
+    # (enough iterations to walk the step down by 1e-3 from the links' own frequencies to a
+    # first root 1e-300 below them: a joint spring of 1e-300 of the arm's scale)
+    for _ in range(BOUND_STEPS):
         lam = step * frac
         w = np.sqrt(lam)
         mc, size = _raw(plan, w, plan.interval_of(w), stats)
@@ -1080,7 +1103,8 @@ def find_modes(
                 )
     smallest, gaps = [], []
     for j, (x, mult, _) in enumerate(distinct):
-        if x == 0.0 and not sv_low[j, 0] <= PIN_GAP * sv_low[j, 1]:
+        gap = PIN_GAP_AT_ROUNDING if sv_low[j, 0] <= PIN_ROUNDING else PIN_GAP
+        if x == 0.0 and not sv_low[j, 0] <= gap * sv_low[j, 1]:
             raise SolverError(
                 "analytic",
                 f"the rigid-body null space at 0 Hz is not {mult}-dimensional "

@@ -101,6 +101,13 @@ CHUNK_BYTES = 64 * 2**20
 STATE_BYTES = 1024
 
 
+def memory_bytes(n: int, modes: int) -> int:
+    """Estimated peak bytes of the shapes and energy shares of ``modes`` modes of an n-link
+    arm: a chunk of basis states (CHUNK_BYTES) and the sampled shapes (STATIONS_PER_LINK per
+    link, local and global, a few copies: about 3 kB a link and mode)."""
+    return int(CHUNK_BYTES + 3072 * n * modes)
+
+
 def _fit(count: int, per_mode: int) -> int:
     """How many of ``count`` modes of ``per_mode`` bytes each fit in CHUNK_BYTES (>= 1)."""
     return min(count, max(1, int(CHUNK_BYTES // max(per_mode, 1))))
