@@ -11,7 +11,7 @@ path: ``pythonpath`` in pyproject.toml).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from hypothesis import strategies as st
 
@@ -112,3 +112,86 @@ def problems(
         theory=draw(st.sampled_from(theories)),
         modes=draw(st.integers(1, max_modes)),
     )
+
+
+# --------------------------------------------------------------------------------------------
+# Transformations whose effect on the natural frequencies is known exactly
+# --------------------------------------------------------------------------------------------
+
+
+def turned(arm: Manipulator, angle_deg: float) -> Manipulator:
+    """The arm with its shoulder angle theta_1 set to ``angle_deg``: it turns the whole arm
+    about O_1 (no gravity), so no frequency changes."""
+    return replace(arm, joints=(replace(arm.joints[0], angle_deg=angle_deg), *arm.joints[1:]))
+
+
+def mirrored(arm: Manipulator) -> Manipulator:
+    """Every joint angle negated: the arm's mirror image in its base axis, with the same
+    frequencies."""
+    return replace(arm, joints=tuple(replace(j, angle_deg=-j.angle_deg) for j in arm.joints))
+
+
+def similar(arm: Manipulator, s: float) -> Manipulator:
+    """The geometrically similar arm: every length (links and sections) times ``s``, the
+    materials kept, bodies' masses times s^3 and inertias times s^5, springs times s^3. Every
+    natural frequency of every theory is the original's over ``s``.
+
+    (E I ~ s^4, rho S ~ s^2 and L ~ s in E I V'''' = omega^2 rho S V give omega ~ 1 / s, as do
+    the bar's c / L and the Timoshenko cut-off sqrt(k G S / (rho I)); the bodies and springs
+    keep their ratios to the links' mass rho S L, rotary mass rho S L^3 and stiffness E I / L.)
+    With s a power of two every scaled input is exact. Sections: rectangles and tubes (those
+    :func:`links` draws)."""
+
+    def section(sec):
+        if isinstance(sec, Rectangle):
+            return replace(sec, width=sec.width * s, thickness=sec.thickness * s)
+        if isinstance(sec, Tube):
+            return replace(sec, diameter=sec.diameter * s, wall=sec.wall * s)
+        raise TypeError(f"similar: no scaling for a {type(sec).__name__} section")
+
+    chain = tuple(
+        replace(
+            link,
+            length=link.length * s,
+            section=section(link.section),
+            tip_mass=link.tip_mass * s**3,
+            tip_inertia=link.tip_inertia * s**5,
+        )
+        for link in arm.links
+    )
+    joints = tuple(
+        j if j.stiffness is None or j.stiffness == 0.0 else replace(j, stiffness=j.stiffness * s**3)
+        for j in arm.joints
+    )
+    return replace(arm, links=chain, joints=joints)
+
+
+def heavier(arm: Manipulator, k: int) -> Manipulator:
+    """Link k's body made heavier: twice its mass and inertia plus 1 % of the link's mass
+    (that at a fifth of the link's length): no frequency can rise (a larger mass matrix,
+    Rayleigh's principle)."""
+    link = arm.links[k]
+    extra = 0.01 * link.mass
+    body = replace(
+        link,
+        tip_mass=2.0 * link.tip_mass + extra,
+        tip_inertia=2.0 * link.tip_inertia + extra * (0.2 * link.length) ** 2,
+    )
+    return replace(arm, links=(*arm.links[:k], body, *arm.links[k + 1 :]))
+
+
+def stiffer(arm: Manipulator, k: int) -> Manipulator | None:
+    """Joint k (0 the shoulder) made stiffer: a pin gets a spring of 1 N m/rad, a spring ten
+    times its stiffness (a rigid joint beyond 1e11 N m/rad); no frequency can fall. None where
+    the joint is rigid already."""
+    joint = arm.joints[k]
+    if joint.is_rigid:
+        return None
+    if joint.stiffness == 0.0:
+        stiffness = 1.0
+    elif joint.stiffness > 1e11:
+        stiffness = None
+    else:
+        stiffness = 10.0 * joint.stiffness
+    joints = (*arm.joints[:k], replace(joint, stiffness=stiffness), *arm.joints[k + 1 :])
+    return replace(arm, joints=joints)

@@ -421,7 +421,7 @@ def test_a_very_short_middle_link_misses_no_mode(theory: str) -> None:
         true = reference_root(arm, theory, float(ds.omega[k]))
         assert abs(ds.omega[k] / true - 1.0) <= stated[k], (k, stated[k])
     if theory == "timoshenko":
-        with pytest.raises(SolverError, match=r"link 2 \(1e-08 m\).*shear parameter"):
+        with pytest.raises(SolverError, match=r"link 2 is so short .*shear parameter"):
             analytic.natural_modes(arm, theory=theory, modes=4, method="paper")
     else:
         pa = analytic.natural_modes(arm, theory=theory, modes=4, method="paper")
