@@ -109,7 +109,10 @@ BOUND_STEPS = 200
 SLOPE_RTOL = 0.05
 #: A probe pair's secant is used only where its truncation (about d^2 / room, room the
 #: relative distance to the nearest other root) is below this (as for the dynamic stiffness).
-PROBE_BIAS = 1e-16
+#: (it adds at most 3e-13 to a statement, below any that warns; at 1e-16 the pairs at 1e-10
+#: were left out next to close roots, and with them the only sign of a smooth error of
+#: 1.2e-11, mode 38 of a fuzzed four-link arm, stated 7.8e-12).
+PROBE_BIAS = 1e-13
 #: Extensions of the scan before giving up.
 MAX_EXTENSIONS = 60
 

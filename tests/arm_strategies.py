@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+import numpy as np
 from hypothesis import strategies as st
 
 from flexmodes.model import THEORIES, Joint, Link, Manipulator, Material, Rectangle, Tube
@@ -195,3 +196,31 @@ def stiffer(arm: Manipulator, k: int) -> Manipulator | None:
         stiffness = 10.0 * joint.stiffness
     joints = (*arm.joints[:k], replace(joint, stiffness=stiffness), *arm.joints[k + 1 :])
     return replace(arm, joints=joints)
+
+
+# --------------------------------------------------------------------------------------------
+# A fixed long chain
+# --------------------------------------------------------------------------------------------
+
+
+def ten_link_chain(seed: int = 2024) -> Manipulator:
+    """Ten aluminium links, slenderness 5 to 500 in a random order, random lengths (the two
+    thickest doubled, so that their cut-offs fall within 200 modes), bodies and postures."""
+    rng = np.random.default_rng(seed)
+    alu = Material(youngs_modulus=70e9, density=2700.0, poisson_ratio=0.33)
+    slender = np.geomspace(5.0, 500.0, 10)
+    rng.shuffle(slender)
+    links = []
+    for s in slender:
+        length = float(rng.uniform(0.4, 1.0)) * (2.0 if s < 10 else 1.0)
+        links.append(
+            Link(
+                length=length,
+                material=alu,
+                section=Rectangle(width=0.04, thickness=length / float(s)),
+                tip_mass=float(rng.uniform(0.05, 1.0)),
+                tip_inertia=float(rng.uniform(1e-5, 1e-3)),
+            )
+        )
+    joints = [Joint()] + [Joint(angle_deg=float(rng.uniform(-150, 150))) for _ in range(9)]
+    return Manipulator(name="ten-link chain", links=tuple(links), joints=tuple(joints))
