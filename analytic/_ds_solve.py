@@ -48,6 +48,7 @@ from analytic._ds_structure import (
     member_pencil,
     static_reference_omega,
 )
+from analytic._probes import measured, pairs, secant_distance
 from analytic.fields import (
     MemberTable,
     check_shear,
@@ -81,35 +82,6 @@ FAIL_RTOL = 1e-8
 #: sign wandered over 1e-8 of the root while the count stayed exact); the count decides. At
 #: 1e-11 the count's pivot is far above its rounding for any root the refinement resolves.
 VERIFY_RTOL = 1e-11
-
-#: The stated accuracy of a refined root is measured around it (:func:`_probe`): the count
-#: must be J0 at root (1 - d) and J0 + 1 at root (1 + d) for each relative step d here
-#: (within the root's pole-free, root-free neighbourhood), and the determinant's secant
-#: through each pair must meet at the root. Where rounding blurs the determinant (a
-#: stiffness or mass contrast the coordinates cannot carry) the count is wrong within some
-#: band around the root, and the secants scatter over it: the band, not the last refinement
-#: step, is the root's accuracy.
-PROBE_STEPS = np.array([1e-12, 1e-10, 1e-8, 1e-6])
-
-#: The steps between, checked where the count is wrong at some step; the root is then known
-#: to PROBE_GRADING times the largest step at which the count is wrong (the next step up,
-#: with a margin: that step's two counts are only a sample of a band in which rounding decides
-#: the count; checked against mpmath roots on fuzzed arms, where the root's error reached 13
-#: times the largest wrong step).
-PROBE_FILL = np.array([1e-11, 1e-9, 1e-7])
-PROBE_GRADING = 30.0
-
-#: The secants' largest distance from the root, times this, is a measure of the root's error:
-#: each is one sample of how far rounding moves the determinant's zero (the root's own error
-#: reached 2.6 times the largest sample on fuzzed arms).
-PROBE_SCATTER = 3.0
-
-#: A probe pair's secant is used only where its truncation (about d^2 / room, room the
-#: relative distance to the nearest other root or pole) is below this.
-#: (it adds at most 3e-13 to a statement, below any that warns; at 1e-16 the pairs at 1e-10
-#: were left out next to close roots, and with them the only sign of a smooth error of
-#: 1.2e-11, mode 38 of a fuzzed four-link arm, stated 7.8e-12).
-PROBE_BIAS = 1e-13
 
 #: No root is stated more accurate than this (relative): a few ulps of the frequency.
 ACCURACY_FLOOR = 4.0 * np.finfo(float).eps
@@ -1045,83 +1017,44 @@ def _root_free(points: Points, cells: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return om[start[cells]], om[end[cells + 1]]
 
 
-def _probe_at(counter, plan, post, roots, j_lo, mask, room, steps):
-    """One batch of :func:`_probe` at the relative ``steps`` (k,): whether the count is wrong
-    at each (root, step), shape (r, k) bool (False where the step is not inside the
-    neighbourhood), and the secant's distance to the root, (r, k) (0 where not used).
-
-    Always on the link-by-link factorisation, the count's own: on short chains the assembled
-    matrix's determinant may be the noisier one (its roots are then the count's, refined
-    again on the chain by :func:`_verified`)."""
-    r = roots.size
-    use = steps[None, :] < 0.5 * room[:, None]
-    rows, cols = np.nonzero(use)
-    wrong = np.zeros((r, steps.size), dtype=bool)
-    err = np.zeros((r, steps.size))
-    if rows.size == 0:
-        return wrong, err
-    d = steps[cols]
-    x_lo, x_hi = roots[rows] * (1.0 - d), roots[rows] * (1.0 + d)
-    k = rows.size
-    ev = counter(
-        np.concatenate([x_lo, x_hi]),
-        np.concatenate([post[rows], post[rows]]),
-        np.concatenate([mask[rows], mask[rows]]),
-    )
-    j, sgn, la = ev["j"], ev["sign"], ev["logabs"]
-    wrong[rows, cols] = (j[:k] != j_lo[rows]) | (j[k:] != j_lo[rows] + 1)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        ratio = sgn[k:] * sgn[:k] * np.exp(la[k:] - la[:k])
-        x_sec = x_lo + (x_hi - x_lo) / (1.0 - ratio)
-    bracketing = np.isfinite(x_sec) & (ratio < 0)
-    bps = plan.breakpoints
-    straddle = np.searchsorted(bps, x_lo) != np.searchsorted(bps, x_hi)
-    secant = (d * d <= PROBE_BIAS * room[rows]) & ~straddle
-    dist = np.where(bracketing, np.abs(x_sec - roots[rows]) / roots[rows], 2.0 * d)
-    err[rows, cols] = np.where(secant, dist, 0.0)
-    return wrong, err
-
-
 def _probe(counter, plan, post, roots, j_lo, mask, below, above) -> np.ndarray:
-    """The accuracy of refined roots measured around them, relative, shape (r,).
+    """The accuracy of refined roots measured around them (:mod:`analytic._probes`),
+    relative, shape (r,).
 
-    At root (1 -/+ d) for d in PROBE_STEPS (those well inside (``below``, ``above``), the
-    neighbourhood free of other roots and poles) the count must be ``j_lo`` and
-    ``j_lo`` + 1. Where it is not, rounding decides the count within d of the root: the
-    steps between (PROBE_FILL) are checked too, and the root is known only to PROBE_GRADING
-    times the largest step at which the count is wrong. The secant of the determinant f
-    (every bending block bordered, as in the refinement) through each pair must meet at the
-    root: its distance from it (2 d where f does not change sign across the pair), times
-    PROBE_SCATTER, measures how far rounding moves f's zero (pairs whose truncation could
-    exceed PROBE_BIAS, or that straddle a regime breakpoint, where f jumps, are left out).
+    The sign test is the count, which must be ``j_lo`` at root (1 - d) and ``j_lo`` + 1 at
+    root (1 + d), within (``below``, ``above``), the neighbourhood free of other roots and
+    poles; f is the determinant of the refinement (every bending block bordered). Always on
+    the link-by-link factorisation, the count's own: on short chains the assembled matrix's
+    determinant may be the noisier one (its roots are then the count's, refined again on the
+    chain by :func:`_verified`).
     """
-    r = roots.size
-    if r == 0:
-        return np.zeros(0)
     room = np.minimum(roots - below, above - roots) / roots
     m = mask.copy()
     m[:, :, 1] = True
-    steps = PROBE_STEPS
-    wrong, err = _probe_at(counter, plan, post, roots, j_lo, m, room, steps)
-    blurred = np.flatnonzero(wrong.any(axis=1))
-    if blurred.size:
-        w2, e2 = _probe_at(
-            counter,
-            plan,
-            post[blurred],
-            roots[blurred],
-            j_lo[blurred],
-            m[blurred],
-            room[blurred],
-            PROBE_FILL,
+
+    def probe(index: np.ndarray, steps: np.ndarray):
+        rows, cols, d, x_lo, x_hi = pairs(roots[index], room[index], steps)
+        fails = np.zeros((index.size, steps.size), dtype=bool)
+        dist = np.zeros((index.size, steps.size))
+        if rows.size == 0:
+            return fails, dist
+        at = index[rows]
+        k = rows.size
+        ev = counter(
+            np.concatenate([x_lo, x_hi]),
+            np.concatenate([post[at], post[at]]),
+            np.concatenate([m[at], m[at]]),
         )
-        steps = np.concatenate([PROBE_STEPS, PROBE_FILL])
-        wrong = np.concatenate([wrong, np.zeros((r, PROBE_FILL.size), dtype=bool)], axis=1)
-        err = np.concatenate([err, np.zeros((r, PROBE_FILL.size))], axis=1)
-        wrong[blurred, PROBE_STEPS.size :] = w2
-        err[blurred, PROBE_STEPS.size :] = e2
-    band = np.max(np.where(wrong, steps[None, :], 0.0), axis=1)
-    return np.maximum(PROBE_GRADING * band, PROBE_SCATTER * err.max(axis=1))
+        j, sgn, la = ev["j"], ev["sign"], ev["logabs"]
+        fails[rows, cols] = (j[:k] != j_lo[at]) | (j[k:] != j_lo[at] + 1)
+        with np.errstate(over="ignore", invalid="ignore"):
+            ratio = sgn[k:] * sgn[:k] * np.exp(la[k:] - la[:k])
+        dist[rows, cols] = secant_distance(
+            roots[at], d, room[at], x_lo, x_hi, ratio, plan.breakpoints
+        )
+        return fails, dist
+
+    return measured(roots.size, probe)
 
 
 def _multisection_step(ev, k_ms, ms, pts, sign_lo, lo, hi, x, err, mask, accuracy, n):

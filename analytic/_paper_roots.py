@@ -50,6 +50,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import elementwise
 
+from analytic._probes import measured, pairs, secant_distance
 from analytic.fields import wavenumbers
 from analytic.paper import Plan, assemble, end_states, term_weights
 from analytic.shapes import ExactModes
@@ -107,12 +108,6 @@ BOUND_STEPS = 200
 #: agree to this (relative) to show that rounding is far below the rise; their true
 #: difference is of order step / lambda_1 <= 1e-2 at the accepted steps.
 SLOPE_RTOL = 0.05
-#: A probe pair's secant is used only where its truncation (about d^2 / room, room the
-#: relative distance to the nearest other root) is below this (as for the dynamic stiffness).
-#: (it adds at most 3e-13 to a statement, below any that warns; at 1e-16 the pairs at 1e-10
-#: were left out next to close roots, and with them the only sign of a smooth error of
-#: 1.2e-11, mode 38 of a fuzzed four-link arm, stated 7.8e-12).
-PROBE_BIAS = 1e-13
 #: Extensions of the scan before giving up.
 MAX_EXTENSIONS = 60
 
@@ -941,51 +936,14 @@ def _finish(
 # ---------------------------------------------------------------------------------------------
 
 
-def _probe_at(plan, systems, stats, roots, system, room, steps):
-    """det at root (1 -/+ d) for the relative ``steps`` (k,) inside ``room`` (r,): whether it
-    fails to change sign across each pair, (r, k) bool, and the secant's relative distance
-    from the root, (r, k) (0 where the pair is not used)."""
-    r = roots.size
-    use = steps[None, :] < 0.5 * room[:, None]
-    rows, cols = np.nonzero(use)
-    same = np.zeros((r, steps.size), dtype=bool)
-    err = np.zeros((r, steps.size))
-    if rows.size == 0:
-        return same, err
-    d = steps[cols]
-    x_lo, x_hi = roots[rows] * (1.0 - d), roots[rows] * (1.0 + d)
-    bps = plan.breakpoints
-    inside = np.searchsorted(bps, x_lo, side="right") == np.searchsorted(bps, x_hi, side="left")
-    iv = plan.interval_of(roots[rows])
-    k = rows.size
-    f_lo, f_hi = np.zeros(k), np.zeros(k)
-    for si in np.unique(system[rows]):
-        sel = np.flatnonzero(system[rows] == si)
-        f = _det_function(plan, systems[si], stats)
-        vals = f(np.concatenate([x_lo[sel], x_hi[sel]]), np.concatenate([iv[sel], iv[sel]]))
-        f_lo[sel], f_hi[sel] = vals[: sel.size], vals[sel.size :]
-    change = np.sign(f_lo) * np.sign(f_hi) < 0
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        x_sec = x_lo - f_lo * (x_hi - x_lo) / (f_hi - f_lo)
-    dist = np.where(change & np.isfinite(x_sec), np.abs(x_sec - roots[rows]) / roots[rows], 2 * d)
-    secant = (d * d <= PROBE_BIAS * room[rows]) & inside
-    same[rows, cols] = ~change & inside
-    err[rows, cols] = np.where(secant, dist, 0.0)
-    return same, err
-
-
 def _accuracy(plan, systems, roots: list, stats: _Stats, rtol: float) -> np.ndarray:
     """The estimated relative accuracy of each found root (omega, multiplicity, system).
 
-    As for the dynamic-stiffness method (:func:`analytic._ds_solve._probe`), measured around
-    the root: det changes sign across root (1 -/+ d) for each d of PROBE_STEPS (else rounding
-    decides its sign within d, and the root is known to PROBE_GRADING d), and the secants
-    through those pairs meet at the root (their largest distance from it, times
-    PROBE_SCATTER); at least the refinement's tolerance. A root several models located
-    within CLUSTER_RTOL (a multiple root) is known to that.
+    Measured around the root as for the dynamic-stiffness method (:mod:`analytic._probes`),
+    the sign test being det's (it must change across root (1 -/+ d)); at least the
+    refinement's tolerance. A root several models located within CLUSTER_RTOL (a multiple
+    root) is known to that.
     """
-    from analytic._ds_solve import PROBE_FILL, PROBE_GRADING, PROBE_SCATTER, PROBE_STEPS
-
     omega = np.array([x for x, _, _ in roots], dtype=float)
     mult = np.array([m for _, m, _ in roots], dtype=int)
     system = np.array([si for _, _, si in roots], dtype=int)
@@ -996,27 +954,37 @@ def _accuracy(plan, systems, roots: list, stats: _Stats, rtol: float) -> np.ndar
         return out
     # the relative distance to the nearest other root (of any system): the secants'
     # truncation is about d^2 / room
-    gaps = np.diff(np.sort(omega))
     order = np.argsort(omega)
-    below = np.r_[np.inf, gaps]
-    above = np.r_[gaps, np.inf]
+    gaps = np.diff(omega[order])
     near = np.empty(omega.size)
-    near[order] = np.minimum(below, above)
+    near[order] = np.minimum(np.r_[np.inf, gaps], np.r_[gaps, np.inf])
     near = np.where(np.isfinite(near), near, omega)
     w, sy, room = omega[single], system[single], near[single] / omega[single]
-    same, err = _probe_at(plan, systems, stats, w, sy, room, PROBE_STEPS)
-    steps = PROBE_STEPS
-    blurred = np.flatnonzero(same.any(axis=1))
-    if blurred.size:
-        s2, e2 = _probe_at(plan, systems, stats, w[blurred], sy[blurred], room[blurred], PROBE_FILL)
-        steps = np.concatenate([PROBE_STEPS, PROBE_FILL])
-        same = np.concatenate([same, np.zeros((w.size, PROBE_FILL.size), dtype=bool)], axis=1)
-        err = np.concatenate([err, np.zeros((w.size, PROBE_FILL.size))], axis=1)
-        same[blurred, PROBE_STEPS.size :] = s2
-        err[blurred, PROBE_STEPS.size :] = e2
-    band = np.max(np.where(same, steps[None, :], 0.0), axis=1)
-    measured = np.maximum(PROBE_GRADING * band, PROBE_SCATTER * err.max(axis=1))
-    out[single] = np.maximum(out[single], measured)
+    bps = plan.breakpoints
+
+    def probe(index: np.ndarray, steps: np.ndarray):
+        rows, cols, d, x_lo, x_hi = pairs(w[index], room[index], steps)
+        fails = np.zeros((index.size, steps.size), dtype=bool)
+        dist = np.zeros((index.size, steps.size))
+        if rows.size == 0:
+            return fails, dist
+        at = index[rows]
+        iv = plan.interval_of(w[at])
+        f_lo, f_hi = np.zeros(rows.size), np.zeros(rows.size)
+        for si in np.unique(sy[at]):
+            sel = np.flatnonzero(sy[at] == si)
+            f = _det_function(plan, systems[si], stats)
+            vals = f(np.concatenate([x_lo[sel], x_hi[sel]]), np.concatenate([iv[sel], iv[sel]]))
+            f_lo[sel], f_hi[sel] = vals[: sel.size], vals[sel.size :]
+        # (signs are compared within one regime interval only)
+        inside = np.searchsorted(bps, x_lo, side="right") == np.searchsorted(bps, x_hi)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = f_hi / f_lo
+        fails[rows, cols] = ~(ratio < 0) & inside
+        dist[rows, cols] = secant_distance(w[at], d, room[at], x_lo, x_hi, ratio, bps)
+        return fails, dist
+
+    out[single] = np.maximum(out[single], measured(single.size, probe))
     return out
 
 
