@@ -284,6 +284,7 @@ def memory_estimate(
     if isinstance(modes, bool) or not isinstance(modes, int) or modes < 1:
         raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
     from analytic import _ds_solve, _paper_roots, shapes
+    from analytic.dynamic_stiffness import DENSE_DOFS
 
     n = manipulator.n_links
     if method == "paper":
@@ -291,7 +292,8 @@ def memory_estimate(
     else:
         per_link = 2 if theory == "inextensible" else 3
         elastic = sum(1 for j in manipulator.joints if not j.is_rigid)
-        search = _ds_solve.memory_bytes(n, per_link * n + elastic, modes)
+        n_dofs = per_link * n + elastic
+        search = _ds_solve.memory_bytes(n, n_dofs, modes, n_dofs <= DENSE_DOFS)
     return int(BASE_BYTES + search + shapes.memory_bytes(n, modes))
 
 

@@ -501,10 +501,10 @@ class Counter:
 CHUNK_BYTES = 64 * 2**20
 
 
-def memory_bytes(n: int, n_dofs: int, modes: int) -> int:
+def memory_bytes(n: int, n_dofs: int, modes: int, dense: bool) -> int:
     """Estimated peak bytes of the root search for ``modes`` of an n-link chain with
-    ``n_dofs`` DOFs (one posture; shapes not included, see
-    :func:`analytic.shapes.memory_bytes`).
+    ``n_dofs`` DOFs, refined on the assembled matrix where ``dense`` (one posture; shapes not
+    included, see :func:`analytic.shapes.memory_bytes`).
 
     The terms: a counter chunk (CHUNK_BYTES at most); the trial frequencies a batch holds
     (about 16 a mode: clusters, refinement, probes) with their counts, member counts and
@@ -513,11 +513,10 @@ def memory_bytes(n: int, n_dofs: int, modes: int) -> int:
     operators (n x 6 x N, six copies) and bodies (N x N, three); the roots' members, end
     states and stages (about 12 kB a member and mode).
     """
-    dense = n_dofs <= 60
     chunk = min(CHUNK_BYTES, 16 * modes * frequency_bytes(n, n_dofs, dense))
     batch = 16 * modes * (40 * n + 96)
     ritz = 0
-    if 2.0 * DOFS_PER_MODE * (modes + 2) <= RITZ_MAX_DOFS:
+    if _ritz_small_enough(modes):
         dofs = min(RITZ_MAX_DOFS, 8 * (modes + 2) + 3 * n)
         ritz = 8 * (10 * dofs * dofs + 3 * 6 * dofs * dofs // 3)
     geometry = 8 * (6 * 6 * n * n_dofs + 3 * n_dofs * n_dofs)
@@ -614,7 +613,7 @@ def _clusters(plan: Plan, ps: Postures, wanted: int) -> tuple[np.ndarray, np.nda
     posture), or None when the finer Ritz model would be too large."""
     spec = plan.spec
     count = wanted
-    if 2.0 * DOFS_PER_MODE * (count + 2) > RITZ_MAX_DOFS:
+    if not _ritz_small_enough(count):
         return None
     shift = (plan.w_ref / 8.0) ** 2
     est = estimates(spec, ps.angles, count, shift, max_dofs=RITZ_MAX_DOFS)
@@ -630,6 +629,12 @@ def _clusters(plan: Plan, ps: Postures, wanted: int) -> tuple[np.ndarray, np.nda
     pts = np.maximum(pts, 1e-3 * top[:, :, None])
     post = np.broadcast_to(np.arange(ps.count)[:, None, None], pts.shape)
     return pts.reshape(-1), post.reshape(-1)
+
+
+def _ritz_small_enough(count: int) -> bool:
+    """Whether the coarser Ritz model for ``count`` modes fits in RITZ_MAX_DOFS (the finer
+    one is at least twice its size)."""
+    return 2.0 * DOFS_PER_MODE * (count + 2) <= RITZ_MAX_DOFS
 
 
 def _ladder(counter: Counter, points: Points, wanted: int, start: np.ndarray) -> Points:
