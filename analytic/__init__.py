@@ -8,7 +8,11 @@
 - ``"paper"``: the block characteristic matrix M(omega) of the seed paper, whose determinant's
   roots are the natural frequencies (:mod:`analytic.paper`).
 
-Both describe the link fields in the bounded basis of :mod:`analytic.fields`.
+Both describe the link fields in the bounded basis of :mod:`analytic.fields`, run on the arm
+expressed in its own units (:mod:`analytic.units`), state the accuracy of every root measured
+around it (:mod:`analytic._probes`; :func:`solve` puts it in the result's ``accuracy`` and
+warns where it exceeds ``rtol``), and hold memory linear in the number of modes
+(:func:`memory_estimate`).
 """
 
 from __future__ import annotations
