@@ -391,7 +391,7 @@ def member_counts(
         )
         a11, a22, a12 = bending[..., 1, 1], bending[..., 3, 3], bending[..., 1, 3]
         if bending_rel is not None:
-            phi = 12.0 * table.EI / (table.kGS * table.L**2)
+            phi = np.real(12.0 * table.EI / (table.kGS * table.L**2))  # (a complex modulus)
             shear = np.broadcast_to(phi > SHEAR_DOMINATED, a11.shape)
             br, inv_l = bending_rel, 1.0 / table.L
             b11 = br[..., 2, 2] - 2.0 * inv_l * br[..., 1, 2] + inv_l**2 * br[..., 1, 1]
