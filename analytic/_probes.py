@@ -6,8 +6,9 @@ for each relative step d of PROBE_STEPS inside the root's neighbourhood free of 
 and poles, and so is its determinant f:
 
 - the sign test must say "below the root" at r (1 - d) and "above" at r (1 + d); where it does
-  not, rounding decides it within d of the root, the steps between (PROBE_FILL) are checked
-  too, and the root is known only to PROBE_GRADING times the largest step at which it fails;
+  not, rounding decides it within d of the root, the test is repeated at four steps a decade
+  (PROBE_FILL), and the root is known only to PROBE_GRADING times the largest step at which
+  it fails;
 - the secant of f through each pair must meet at r: its distance from r (2 d where f does not
   change sign across the pair), times PROBE_SCATTER, measures how far rounding moves f's
   zero. A pair whose truncation (about d^2 / room) could exceed PROBE_BIAS, or that straddles
@@ -28,12 +29,14 @@ import numpy as np
 #: Relative steps of the first probes.
 PROBE_STEPS = np.array([1e-12, 1e-10, 1e-8, 1e-6])
 
-#: The steps between, checked where the sign test fails at some step; the root is then known
-#: to PROBE_GRADING times the largest step at which it fails (the next step up, with a margin:
-#: that step's two tests are only a sample of a band in which rounding decides them; against
-#: mpmath roots of fuzzed arms the root's error reached 13 times the largest failing step).
-PROBE_FILL = np.array([1e-11, 1e-9, 1e-7])
-PROBE_GRADING = 30.0
+#: The steps checked where the sign test fails at some step of PROBE_STEPS: four a decade
+#: over the same range, so that the band in which rounding decides the test is sampled
+#: densely (its failures are sporadic: a three-link arm's count failed at 1e-10 but not at
+#: 1e-9, 1e-8, 1e-7, with its root 4.3e-8 off); the root is then known to PROBE_GRADING times
+#: the largest step at which the test fails (against mpmath roots of fuzzed arms the root's
+#: error stayed below half that step).
+PROBE_FILL = np.geomspace(1e-12, 1e-6, 25)
+PROBE_GRADING = 10.0
 
 #: The secants' largest distance from the root, times this, is a measure of the root's error:
 #: each is one sample of how far rounding moves the determinant's zero (the root's own error
