@@ -26,6 +26,7 @@ import numpy as np
 from threadpoolctl import ThreadpoolController
 
 from analytic.shapes import ExactModes, axial_energy_fraction, sample_modes
+from analytic.stiffness_sweep import sweep_stiffness
 from analytic.units import Scaled, scaled
 from flexmodes.errors import AccuracyWarning
 from flexmodes.model import Manipulator, check_theory
@@ -41,6 +42,7 @@ __all__ = [
     "natural_modes",
     "solve",
     "sweep",
+    "sweep_stiffness",
 ]
 
 
