@@ -12,6 +12,7 @@ import math
 from dataclasses import replace
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -129,3 +130,37 @@ def test_base_angle_changes_nothing(case, theory, turn) -> None:
     for method in METHODS_UNDER_TEST:
         a, b = _modes(case, theory, method).omega, _modes(turned, theory, method).omega
         np.testing.assert_allclose(b, a, rtol=SAME_STRUCTURE_RTOL, atol=0.0)
+
+
+def _wire_and_three_blocks() -> Manipulator:
+    """The example hypothesis shrank ``test_base_angle_changes_nothing`` to on main: a 1 mm
+    square steel wire carrying a 0.1 m round bar and two square blocks of side 1/sqrt(10) m
+    (slenderness 1000, 10, sqrt(10)), all 1 m long, rigid joints. Its first root (2.06e-4 Hz)
+    lies far below the blocks' own frequencies, and the paper method's lower bound gave up
+    ('no lower bound on the lowest natural frequency was found') before the secant step was
+    allowed to stay long where the rounding of log det forces it."""
+    steel = MATERIALS[0]
+    side = 10**-0.5
+    sections = (
+        Rectangle(width=1e-3, thickness=1e-3),
+        Circle(diameter=0.1),
+        Rectangle(width=side, thickness=side),
+        Rectangle(width=side, thickness=side),
+    )
+    return Manipulator(
+        name="wire and three blocks",
+        links=tuple(Link(length=1.0, material=steel, section=s) for s in sections),
+        joints=tuple(Joint() for _ in sections),
+    )
+
+
+@pytest.mark.parametrize("turn", [90.0, -137.5])
+def test_base_angle_changes_nothing_on_a_wire_carrying_three_blocks(turn) -> None:
+    case = _wire_and_three_blocks()
+    turned = replace(case, joints=(replace(case.joints[0], angle_deg=turn), *case.joints[1:]))
+    reference = _modes(case, "timoshenko", "dynamic-stiffness").omega
+    for method in METHODS_UNDER_TEST:
+        a, b = _modes(case, "timoshenko", method).omega, _modes(turned, "timoshenko", method).omega
+        np.testing.assert_allclose(b, a, rtol=SAME_STRUCTURE_RTOL, atol=0.0)
+        # and the two methods agree on it (both at the default rtol 1e-12 on its roots)
+        np.testing.assert_allclose(a, reference, rtol=SAME_STRUCTURE_RTOL, atol=0.0)
