@@ -142,7 +142,10 @@ def geometry(
     # is included, an exclusive sum of the bending rotations before it
     psi0 = np.cumsum(j_row, axis=0)
     psi0[1:] += np.cumsum(r_row[:-1], axis=0)
-    cum = np.concatenate([np.zeros((p, 1)), np.cumsum(angles, axis=1)], axis=1)  # (P, n)
+    # each angle reduced modulo a turn before the sum (np.fmod is exact): a sum of raw
+    # degrees loses the smaller angles to the rounding of a large one
+    turns = np.cumsum(np.fmod(angles, 360.0), axis=1)
+    cum = np.concatenate([np.zeros((p, 1)), turns], axis=1)  # (P, n)
     c, s = exact_cos_sin_deg(cum)
     axis = np.stack([c, s], axis=-1)  # (P, n, 2)
     normal = np.stack([-s, c], axis=-1)

@@ -315,11 +315,15 @@ def check_shear(table: MemberTable, limit: float, method: str, remedy: str) -> N
 
 def exact_cos_sin_deg(angles_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """cos and sin of angles in degrees, exact at multiples of 90 degrees (so that the axial and
-    bending motions of a straight or folded chain stay exactly decoupled). Any shape."""
-    a = np.asarray(angles_deg, dtype=float)
-    r = np.mod(a, 360.0)
+    bending motions of a straight or folded chain stay exactly decoupled). Any shape.
+
+    The angles are reduced to (-360, 360) degrees first (``np.fmod`` is exact), so that an
+    angle of any size keeps its value modulo a turn: ``np.radians(1e20)`` has lost it.
+    """
+    reduced = np.fmod(np.asarray(angles_deg, dtype=float), 360.0)
+    r = np.mod(reduced, 360.0)
     quarter = np.isin(r, (0.0, 90.0, 180.0, 270.0))
-    rad = np.radians(a)
+    rad = np.radians(reduced)
     c, s = np.cos(rad), np.sin(rad)
     k = np.where(quarter, r / 90.0, 0.0).astype(int)
     exact_c = np.array([1.0, 0.0, -1.0, 0.0])[k]

@@ -16,11 +16,13 @@ import numpy as np
 import pytest
 from scipy.linalg import subspace_angles
 
+import analytic
 from analytic.fields import (
     TAU,
     Z2_HYBRID,
     basis_states,
     end_states,
+    exact_cos_sin_deg,
     expm_batch,
     member,
     member_states,
@@ -30,7 +32,7 @@ from analytic.fields import (
     strain_energies,
     wavenumbers,
 )
-from flexmodes import Box, Link, Material, Rectangle, load_case
+from flexmodes import Box, Joint, Link, Manipulator, Material, Rectangle, load_case
 
 CASES = Path(__file__).resolve().parents[2] / "cases"
 
@@ -233,3 +235,40 @@ def test_batched_expm_against_closed_forms() -> None:
     rot = np.array([[math.cos(700.0), math.sin(700.0)], [-math.sin(700.0), math.cos(700.0)]])
     np.testing.assert_allclose(e[2, :2, :2], rot, atol=1e-12)
     np.testing.assert_allclose(e[3], np.eye(4), rtol=0.0, atol=1e-15)
+
+
+#: 1e20 degrees modulo a turn (1e20 is exact in binary64): 10^3 = 1000 = 280 (mod 360) and
+#: 280 * 10 = 2800 = 280 (mod 360), so 10^n = 280 (mod 360) for every n >= 3.
+HUGE_ANGLE_DEG, HUGE_ANGLE_MOD_360 = 1e20, 280.0
+#: The same arm in the same posture, its angle given two ways that reduce to the same double:
+#: the same matrices, the same roots to the refinement's few ulps.
+SAME_POSTURE_RTOL = 1e-12
+
+
+def test_huge_angles_keep_their_value_modulo_a_turn() -> None:
+    c, s = exact_cos_sin_deg(np.array([HUGE_ANGLE_DEG, -HUGE_ANGLE_DEG, 3.6e21]))
+    rad = math.radians(HUGE_ANGLE_MOD_360)
+    np.testing.assert_array_equal(c[:2], [math.cos(rad), math.cos(rad)])
+    np.testing.assert_array_equal(s[:2], [math.sin(rad), -math.sin(rad)])
+    # 3.6e21 = 360 * 1e19 (exact in binary64) is a whole number of turns: exactly straight
+    assert (c[2], s[2]) == (1.0, 0.0)
+
+
+@pytest.mark.parametrize("method", ["dynamic-stiffness", "paper"])
+def test_a_sweep_at_1e20_degrees_is_the_sweep_at_280(method) -> None:
+    """Every angle enters modulo a turn, also in the sum of the joint angles along the chain
+    (a raw sum 1e20 + 30 has lost the 30)."""
+    link = Link(length=1.0, material=STEEL, section=Rectangle(width=0.02, thickness=0.01))
+    three = Manipulator(name="three", links=(link,) * 3, joints=(Joint(),) * 3)
+    huge = [[HUGE_ANGLE_DEG, 30.0], [HUGE_ANGLE_DEG, HUGE_ANGLE_DEG], [30.0, HUGE_ANGLE_DEG]]
+    reduced = [[HUGE_ANGLE_MOD_360, 30.0], [HUGE_ANGLE_MOD_360] * 2, [30.0, HUGE_ANGLE_MOD_360]]
+    got = analytic.sweep(three, huge, modes=4, method=method)
+    want = analytic.sweep(three, reduced, modes=4, method=method)
+    np.testing.assert_allclose(got, want, rtol=SAME_POSTURE_RTOL, atol=0.0)
+    two = Manipulator(name="two", links=(link,) * 2, joints=(Joint(),) * 2)
+    np.testing.assert_allclose(
+        analytic.sweep(two, [[HUGE_ANGLE_DEG]], modes=4, method=method),
+        analytic.sweep(two, [[HUGE_ANGLE_MOD_360]], modes=4, method=method),
+        rtol=SAME_POSTURE_RTOL,
+        atol=0.0,
+    )
