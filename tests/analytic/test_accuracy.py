@@ -304,6 +304,37 @@ def test_the_methods_agree_on_a_six_link_inextensible_arm() -> None:
     assert np.all(gap <= both[2:]), (int(np.argmax(gap - both[2:])) + 3, gap.max())
 
 
+def soft_springs_behind_a_stout_tube() -> Manipulator:
+    """Five links: a stout carbon tube on a 1846 N m/rad shoulder, a 58 um polymer tube,
+    a thin glass-fibre strip, then two titanium and carbon blocks on 0.01 N m/rad springs
+    (found by the fuzz of tests/analytic/test_fuzz.py, long profile): mode 1 is at 7.1e-6
+    rad/s. The paper method's root is 9.5e-9 off the reference while it states 3.3e-9 (its
+    determinant's zero moves smoothly, so no sign test around the root sees it); the
+    dynamic-stiffness root is 1e-13 off (stated 3e-13)."""
+    return _arm(
+        [
+            (2.999897965813753, 3, ("tube", 0.5265251967435198, 0.1755083989145066)),
+            (0.1, 5, ("tube", 5.7512260359724124e-05, 7.549683521023461e-06)),
+            (
+                2.5744855072231756,
+                4,
+                ("rect", 0.004292779000022316, 0.0015813912881405385),
+                0.01914560618079374,
+            ),
+            (1.849320399316872, 2, ("rect", 0.017544546378569722, 0.035089092757139444)),
+            (1.0054274689815619, 3, ("rect", 0.08649845625721268, 0.028558032365962147)),
+        ],
+        [
+            (0.0, 1846.7630846712964),
+            (105.19135691390318, 22881643.47239171),
+            (-1e-05, 483804672987.9954),
+            (-179.0, 0.01),
+            (143.50529987842407, 0.01),
+        ],
+        "soft springs behind a stout tube",
+    )
+
+
 def short_link_arm(middle: float) -> Manipulator:
     """Three steel links of 20 x 10 mm section, the middle one ``middle`` m long."""
     steel = 0
@@ -327,11 +358,28 @@ CHECKED = [
     (wire_arm, "inextensible", 52, (3, 7), "paper"),
     # 5e-8 off on mode 18 (claimed 5e-12), for the same reason
     (pinned_behind_a_block, "timoshenko", 20, (18,), "dynamic-stiffness"),
+    (soft_springs_behind_a_stout_tube, "timoshenko", 3, (1,), "dynamic-stiffness"),
+    pytest.param(
+        soft_springs_behind_a_stout_tube,
+        "timoshenko",
+        3,
+        (1,),
+        "paper",
+        marks=pytest.mark.xfail(
+            strict=True,
+            reason="known limit, not fixed: the paper method's mode 1 is 9.5e-9 off, stated "
+            "3.3e-9 (a smooth error of its determinant that no probe around the root sees; "
+            "the entrywise condition number of the root is 2e-15, so the error is in the "
+            "entries themselves)",
+        ),
+    ),
 ]
 
 
 @pytest.mark.parametrize(
-    "make, theory, modes, checked, method", CHECKED, ids=["wire-ds", "wire-paper", "block-ds"]
+    "make, theory, modes, checked, method",
+    CHECKED,
+    ids=["wire-ds", "wire-paper", "block-ds", "soft-springs-ds", "soft-springs-paper"],
 )
 def test_stated_accuracy_bounds_the_true_error(make, theory, modes, checked, method) -> None:
     arm = make()
