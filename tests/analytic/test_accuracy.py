@@ -304,6 +304,28 @@ def test_the_methods_agree_on_a_six_link_inextensible_arm() -> None:
     assert np.all(gap <= both[2:]), (int(np.argmax(gap - both[2:])) + 3, gap.max())
 
 
+def three_link_euler_bernoulli() -> Manipulator:
+    """A 0.17 mm polymer tube on a pinned shoulder carrying a 2.7 m steel tube and a carbon
+    strip on a 4.3e5 N m/rad spring (found by the targeted fuzz of both methods on three-link
+    Euler-Bernoulli arms): the band in which rounding decides the count around mode 33 is
+    sporadic (it failed at 1e-10 but not at 1e-9, 1e-8, 1e-7), and the root, 4.3e-8 off, was
+    stated to 3e-9 before the failing sign test was sampled at four steps a decade."""
+    return _arm(
+        [
+            (
+                0.2668289778607531,
+                5,
+                ("tube", 0.0001665037638748593, 4.995112916245779e-06),
+                3.620422858241334e-08,
+            ),
+            (2.658242367324639, 0, ("tube", 0.030961316358200475, 0.0028361202278527763)),
+            (0.9586996199342871, 3, ("rect", 0.004046118577604882, 0.008092237155209764)),
+        ],
+        [(25.157473286643267, 0.0), (-9.992206007193886, None), (0.0, 429726.079898311)],
+        "three-link Euler-Bernoulli",
+    )
+
+
 def soft_springs_behind_a_stout_tube() -> Manipulator:
     """Five links: a stout carbon tube on a 1846 N m/rad shoulder, a 58 um polymer tube,
     a thin glass-fibre strip, then two titanium and carbon blocks on 0.01 N m/rad springs
@@ -358,6 +380,8 @@ CHECKED = [
     (wire_arm, "inextensible", 52, (3, 7), "paper"),
     # 5e-8 off on mode 18 (claimed 5e-12), for the same reason
     (pinned_behind_a_block, "timoshenko", 20, (18,), "dynamic-stiffness"),
+    # 4.3e-8 off on mode 33, stated 3e-9 (a sporadic band of failing counts)
+    (three_link_euler_bernoulli, "euler-bernoulli", 58, (33,), "dynamic-stiffness"),
     (soft_springs_behind_a_stout_tube, "timoshenko", 3, (1,), "dynamic-stiffness"),
     pytest.param(
         soft_springs_behind_a_stout_tube,
@@ -379,7 +403,14 @@ CHECKED = [
 @pytest.mark.parametrize(
     "make, theory, modes, checked, method",
     CHECKED,
-    ids=["wire-ds", "wire-paper", "block-ds", "soft-springs-ds", "soft-springs-paper"],
+    ids=[
+        "wire-ds",
+        "wire-paper",
+        "block-ds",
+        "three-link-eb-ds",
+        "soft-springs-ds",
+        "soft-springs-paper",
+    ],
 )
 def test_stated_accuracy_bounds_the_true_error(make, theory, modes, checked, method) -> None:
     arm = make()
