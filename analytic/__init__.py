@@ -314,9 +314,9 @@ def memory_estimate(
     (:data:`analytic._ds_solve.CHUNK_BYTES`, :data:`analytic._paper_roots.CHUNK_BYTES`,
     :data:`analytic.shapes.CHUNK_BYTES`), and no matrix has the square of the mode count as
     its size. The paper method holds at least one 6 n x 6 n characteristic matrix with its
-    work copies (80 (6 n)^2 bytes: 115 MB for 200 links). Within a factor of 2 of the
-    measured peaks of tests/analytic/test_memory.py (ten links, 10 to 2000 modes; 50 and 200
-    links).
+    work copies (80 (6 n)^2 bytes: 115 MB for 200 links). Never below the measured peaks of
+    tests/analytic/test_memory.py and at most twice them plus 300 MB (the work chunks are
+    counted at their full budget, which small requests do not fill).
 
     Parameters
     ----------
@@ -330,6 +330,19 @@ def memory_estimate(
     -------
     int
         Bytes.
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> import analytic
+    >>> for modes in (6, 2000):
+    ...     peak = analytic.memory_estimate(arm, theory="timoshenko", modes=modes)
+    ...     print(f"{modes} modes: {peak / 2**20:.0f} MiB")
+    6 modes: 90 MiB
+    2000 modes: 185 MiB
     """
     check_theory(theory)
     if method not in METHODS:
@@ -357,6 +370,18 @@ def accuracy_of(found: ExactModes, *, method: str, rtol: float) -> Accuracy:
     Where some estimate exceeds ``rtol`` the statement carries one warning line naming
     those modes (an :class:`~flexmodes.errors.AccuracyWarning`'s text; :func:`solve` also
     issues it).
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> import analytic
+    >>> found = analytic.natural_modes(arm, theory="euler-bernoulli", modes=3)
+    >>> statement = analytic.accuracy_of(found, method="dynamic-stiffness", rtol=1e-12)
+    >>> statement.met, bool(statement.frequency_error.max() < 1e-14), statement.warnings
+    (True, True, ())
     """
     return _accuracy(found, method, rtol)[0]
 
