@@ -199,17 +199,28 @@ def test_more_modes_than_the_mesh_has_is_status_2_with_both_discretisations(caps
     assert line.startswith("flexmodes: error: <command line>: --modes: found 100")
 
 
-def test_extreme_moduli_warn_in_two_lines_and_fail_in_one(capsys, tmp_path) -> None:
-    """E = 1e300 Pa: the plausibility warning, numpy's RuntimeWarnings gathered in one line,
-    then the solver's failure (status 1), not '<command line>: options: ...' (status 2)."""
+def _printed_hz(out: str) -> np.ndarray:
+    """The frequency column of a solve's mode table."""
+    rows = [line.split() for line in out.splitlines()]
+    return np.array([float(r[1]) for r in rows if len(r) > 1 and r[0].isdigit()])
+
+
+def test_extreme_moduli_warn_once_and_solve(capsys, tmp_path) -> None:
+    """E = 1e300 Pa: the plausibility warning, then the solution (status 0). The analytic
+    solver works in the arm's own units (analytic.units), so nothing overflows and no
+    RuntimeWarning reaches the user; every stiffness scales with E (G from E and nu), so the
+    frequencies are those at 70 GPa times sqrt(1e300 / 70e9)."""
     case = tmp_path / "huge_e.toml"
     case.write_text(THREE.read_text().replace("youngs_modulus = 70.0e9", "youngs_modulus = 1e300"))
     code, out, err = run(capsys, "solve", case, "--modes", "3")
-    assert code == EXIT_SOLVER and out == ""
-    assert len(err) == 3, err
+    assert code == EXIT_OK
+    assert len(err) == 1, err
     assert err[0].startswith(f"flexmodes: warning: {case}: material.youngs_modulus: found 1e300")
-    assert err[1].startswith("flexmodes: warning: solver analytic: RuntimeWarning: overflow")
-    assert err[2].startswith("flexmodes: solver analytic: ")
+    _, plain, _ = run(capsys, "solve", THREE, "--modes", "3")
+    want = _printed_hz(plain) * np.sqrt(1e300 / 70.0e9)
+    # (the table prints 10 significant digits)
+    np.testing.assert_allclose(_printed_hz(out), want, rtol=1e-9)
+    assert want.size == 3
 
 
 # -------------------------------------------------------------------------------------------
