@@ -1079,7 +1079,10 @@ def find_modes(
             raise SolverError(
                 "analytic",
                 f"the rigid-body null space at 0 Hz is not {mult}-dimensional "
-                f"(smallest singular values {sv_low[j, 0]:.3e} and {sv_low[j, 1]:.3e})",
+                f"(smallest singular values {sv_low[j, 0]:.3e} and {sv_low[j, 1]:.3e}): an "
+                f"elastic mode far below the links' own frequencies is too close to the "
+                f"rigid-body modes for this method's determinant; the dynamic-stiffness "
+                f"method, which counts the pins, separates them",
                 mode=1,
             )
         for _ in range(mult):

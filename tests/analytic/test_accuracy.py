@@ -667,6 +667,65 @@ def stout_beside_slender() -> Manipulator:
     )
 
 
+def soft_mode_beside_the_pin() -> Manipulator:
+    """Five links, a pinned second joint: three sub-millimetre links (glass fibre, polymer,
+    carbon) carrying a 0.41 m aluminium tube with a 5.5 kg body and a titanium block (found
+    by the fuzz of tests/analytic/test_fuzz.py). Its first elastic mode, 1.8e-4 rad/s, lies
+    so far below the links' own frequencies that at 0 Hz the paper method's second singular
+    value (2.3e-14) is only 32 times its null one (7.3e-16): no clean null space."""
+    return _arm(
+        [
+            (
+                0.20683194915544934,
+                4,
+                ("rect", 0.000695044982025736, 0.0008229242897019801),
+                1.6562216366568143e-07,
+                1.3479126502676323e-12,
+            ),
+            (
+                0.15555580519674067,
+                5,
+                ("rect", 0.00038666323088315643, 0.0001500501133722945),
+                9.927687811354845e-09,
+                3.3621649372941567e-12,
+            ),
+            (
+                0.10000000034011974,
+                3,
+                ("rect", 6.044845727028223e-05, 7.776407241806632e-05),
+                1.4581373994468278e-08,
+                2.650756727898138e-12,
+            ),
+            (
+                1.6446191481172143,
+                1,
+                ("tube", 0.4111547870293036, 0.13705159567643452),
+                5.53317018369141,
+                1.4965964571751138e-07,
+            ),
+            (1.4920487183665478, 2, ("rect", 0.18650608979581848, 0.37301217959163696)),
+        ],
+        [
+            (-6.0357959566185556e-127, None),
+            (-2.8032560244706614e-85, 0.0),
+            (133.63088577690962, None),
+            (-76.89060615314338, None),
+            (-2.325595663359994e-190, None),
+        ],
+        "soft mode beside the pin",
+    )
+
+
+def test_a_soft_mode_beside_the_rigid_body_mode_is_refused_with_the_reason() -> None:
+    """The paper method refuses (a SolverError naming the cause and the other method); the
+    dynamic-stiffness method, whose count knows the pin, returns 0 Hz and the soft mode."""
+    arm = soft_mode_beside_the_pin()
+    with pytest.raises(SolverError, match=r"not 1-dimensional .*dynamic-stiffness method"):
+        analytic.natural_modes(arm, theory="euler-bernoulli", modes=3, method="paper")
+    found = analytic.natural_modes(arm, theory="euler-bernoulli", modes=3)
+    assert found.omega[0] == 0.0 and 0.0 < found.omega[1] < 1e-3
+
+
 @pytest.mark.parametrize(
     "make, theory, modes",
     [(singular_pivot_arm, "euler-bernoulli", 40), (stout_beside_slender, "timoshenko", 10)],
