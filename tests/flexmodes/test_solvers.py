@@ -95,16 +95,24 @@ def test_the_solvers_own_classes_pass_unchanged(monkeypatch, exc) -> None:
     assert info.value is exc
 
 
-def test_extreme_moduli_end_as_a_solver_failure_not_an_options_error() -> None:
-    """E = 1e300 Pa (accepted, and warned about as implausible): numpy overflows inside the
-    exact solver; that is the solver failing on this model (exit 1), not bad options."""
+def test_extreme_moduli_solve_without_runtime_warnings() -> None:
+    """E = 1e300 Pa (accepted, and warned about as implausible by the case reader): the exact
+    solver works in the arm's own units (analytic.units), so nothing overflows and no
+    RuntimeWarning escapes; every stiffness scales with E (G from E and nu), so the
+    frequencies are those at the arm's own E times sqrt(1e300 / E)."""
     import dataclasses
+    import warnings
 
     link = THREE.links[0]
     material = dataclasses.replace(link.material, youngs_modulus=1e300)
     arm = dataclasses.replace(
         THREE, links=tuple(dataclasses.replace(k, material=material) for k in THREE.links)
     )
-    with pytest.warns(RuntimeWarning), pytest.raises(SolverError) as info:
-        solve(arm, modes=3)
-    assert info.value.solver == "analytic" and not isinstance(info.value, ValueError)
+    assert all(k.material == link.material for k in THREE.links)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        huge = solve(arm, modes=3)
+    plain = solve(THREE, modes=3)
+    scale = np.sqrt(1e300 / link.material.youngs_modulus)
+    # (both roots refined to the default rtol 1e-12)
+    np.testing.assert_allclose(huge.frequencies_hz, plain.frequencies_hz * scale, rtol=1e-10)
