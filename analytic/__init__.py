@@ -8,25 +8,41 @@
 - ``"paper"``: the block characteristic matrix M(omega) of the seed paper, whose determinant's
   roots are the natural frequencies (:mod:`analytic.paper`).
 
-Both describe the link fields in the bounded basis of :mod:`analytic.fields`.
+Both describe the link fields in the bounded basis of :mod:`analytic.fields`, run on the arm
+expressed in its own units (:mod:`analytic.units`), state the accuracy of every root measured
+around it (:mod:`analytic._probes`; :func:`solve` puts it in the result's ``accuracy`` and
+warns where it exceeds ``rtol``), and hold memory linear in the number of modes
+(:func:`memory_estimate`).
 """
 
 from __future__ import annotations
 
 import math
 import time
+import warnings
 
 import numpy as np
 
 from analytic import _lazy
 from analytic.shapes import ExactModes, axial_energy_fraction, sample_modes
 from analytic.stiffness_sweep import sweep_stiffness
+from analytic.units import Scaled, scaled
+from flexmodes.errors import AccuracyWarning
 from flexmodes.model import Manipulator, check_theory
-from flexmodes.results import ModalResult, make_result
+from flexmodes.results import Accuracy, ModalResult, make_result
 
 METHODS: tuple[str, ...] = ("dynamic-stiffness", "paper")
 
-__all__ = ["DEFAULT_RTOL", "METHODS", "natural_modes", "solve", "sweep", "sweep_stiffness"]
+__all__ = [
+    "DEFAULT_RTOL",
+    "METHODS",
+    "accuracy_of",
+    "memory_estimate",
+    "natural_modes",
+    "solve",
+    "sweep",
+    "sweep_stiffness",
+]
 
 
 def _one_blas_thread():
@@ -88,7 +104,11 @@ def natural_modes(
 ) -> ExactModes:
     """The ``modes`` lowest natural frequencies and member coefficients, without shapes.
 
-    See :func:`solve` for the parameters.
+    See :func:`solve` for the parameters. The frequencies are those of the arm expressed in
+    its own units (:func:`analytic.units.scaled`), converted back: the same to rounding,
+    and free of overflow at any scale; the coefficients (in the basis of
+    :func:`analytic.fields.member_states`, whose functions scale with the units) are the
+    same in either.
 
     Examples
     --------
@@ -102,8 +122,28 @@ def natural_modes(
     6.2669
     """
     _check(theory, modes, method, rtol)
-    with _one_blas_thread():
-        return _runner(method)(manipulator, theory=theory, modes=modes, rtol=rtol)
+    units = scaled(manipulator, theory)
+    return _in_si(_solve_scaled(units, theory, modes, method, rtol), units)
+
+
+def _solve_scaled(units: Scaled, theory: str, modes: int, method: str, rtol: float):
+    with _one_blas_thread(), np.errstate(all="ignore"):
+        # (every floating-point exception of the kernels is handled where it can occur: a
+        # trial frequency on a pole is stepped off, an overflowing ratio is a NaN the callers
+        # test for; none is the user's concern)
+        return _runner(method)(units.manipulator, theory=theory, modes=modes, rtol=rtol)
+
+
+def _in_si(found: ExactModes, units: Scaled) -> ExactModes:
+    """Exact modes of the scaled arm as those of the original: frequencies over the time
+    unit (and the one detail in rad/s)."""
+    details = dict(found.details)
+    bound = details.get("lowest_root_bound_rad_s")
+    if bound is not None:
+        details["lowest_root_bound_rad_s"] = float(units.frequency(bound))
+    return ExactModes(
+        omega=units.frequency(found.omega), coefficients=found.coefficients, details=details
+    )
 
 
 def sweep(
@@ -163,19 +203,20 @@ def sweep(
             f"angles must be a finite array of shape (P, {want}) (theta_2 ... theta_n in "
             f"degrees); got shape {a.shape}"
         )
+    units = scaled(manipulator, theory)
     if method == "dynamic-stiffness":
         from analytic.dynamic_stiffness import sweep_frequencies
 
-        with _one_blas_thread():  # also scipy's BLAS once it is loaded
-            omega = sweep_frequencies(manipulator, a, theory=theory, modes=modes, rtol=rtol)
-        return omega / (2.0 * math.pi)
+        with _one_blas_thread(), np.errstate(all="ignore"):  # also scipy's BLAS once loaded
+            omega = sweep_frequencies(units.manipulator, a, theory=theory, modes=modes, rtol=rtol)
+        return units.frequency(omega) / (2.0 * math.pi)
     run = _runner(method)
     out = np.empty((a.shape[0], modes))
-    with _one_blas_thread():
+    with _one_blas_thread(), np.errstate(all="ignore"):
         for p, row in enumerate(a):
-            arm = manipulator.with_angles(row.tolist())
+            arm = units.manipulator.with_angles(row.tolist())
             out[p] = run(arm, theory=theory, modes=modes, rtol=rtol).omega
-    return out / (2.0 * math.pi)
+    return units.frequency(out) / (2.0 * math.pi)
 
 
 def solve(
@@ -202,7 +243,10 @@ def solve(
     Returns
     -------
     ModalResult
-        ``solver="analytic"``; frequencies in Hz; mode shapes at the common stations.
+        ``solver="analytic"``; frequencies in Hz; mode shapes at the common stations;
+        ``accuracy`` (:func:`accuracy_of`): ``promised`` is ``rtol``, ``frequency_error`` the
+        estimated relative error of each frequency, measured around its root (0 for a
+        rigid-body mode, which is exact).
 
     Raises
     ------
@@ -210,6 +254,12 @@ def solve(
         For an unknown theory or method, ``modes`` < 1 or ``rtol`` outside (0, 1e-2].
     flexmodes.errors.SolverError
         When a mode cannot be resolved.
+
+    Warns
+    -----
+    flexmodes.errors.AccuracyWarning
+        When the estimated error of some frequency exceeds ``rtol`` (the same text is in
+        ``accuracy.warnings``).
 
     Examples
     --------
@@ -236,11 +286,18 @@ def solve(
     _prepare(method)
     imports = _lazy.IMPORT_TIME.seconds
     start = time.perf_counter()
-    found = natural_modes(manipulator, theory=theory, modes=modes, method=method, rtol=rtol)
-    with _one_blas_thread():
-        u, v = sample_modes(manipulator, theory, found)
-        fraction = axial_energy_fraction(manipulator, theory, found)
+    units = scaled(manipulator, theory)
+    own = _solve_scaled(units, theory, modes, method, rtol)
+    with _one_blas_thread(), np.errstate(all="ignore"):
+        # the shapes in the arm's own units too (the common stations scale with them; the
+        # shapes are normalised, the energy shares dimensionless)
+        u, v = sample_modes(units.manipulator, theory, own)
+        fraction = axial_energy_fraction(units.manipulator, theory, own)
+    found = _in_si(own, units)
+    accuracy, issued = _accuracy(found, method, rtol)
     elapsed = time.perf_counter() - start - (_lazy.IMPORT_TIME.seconds - imports)
+    for warning in issued:
+        warnings.warn(warning, stacklevel=2)
     return make_result(
         manipulator,
         solver="analytic",
@@ -251,4 +308,115 @@ def solve(
         elapsed_s=elapsed,
         axial_energy_fraction=fraction,
         details={"method": method, "rtol": rtol, **found.details},
+        accuracy=accuracy,
     )
+
+
+#: Bytes of a solve that do not depend on the request: the arrays every solve makes (the
+#: plan, the members' tables, the result) beyond the interpreter and its imports.
+BASE_BYTES = 24 * 2**20
+
+
+def memory_estimate(
+    manipulator: Manipulator, *, theory: str, modes: int, method: str = "dynamic-stiffness"
+) -> int:
+    """Estimated peak memory of ``solve(manipulator, theory=theory, modes=modes,
+    method=method)``, bytes, beyond the interpreter and the imported libraries.
+
+    Linear in the number of modes and (for the dynamic-stiffness method) links: every array
+    whose size grows with the mode count is formed in chunks of bounded size
+    (:data:`analytic._ds_solve.CHUNK_BYTES`, :data:`analytic._paper_roots.CHUNK_BYTES`,
+    :data:`analytic.shapes.CHUNK_BYTES`), and no matrix has the square of the mode count as
+    its size. The paper method holds at least one 6 n x 6 n characteristic matrix with its
+    work copies (80 (6 n)^2 bytes: 115 MB for 200 links). Never below the measured peaks of
+    tests/analytic/test_memory.py and at most twice them plus 300 MB (the work chunks are
+    counted at their full budget, which small requests do not fill).
+
+    Parameters
+    ----------
+    manipulator : Manipulator
+    theory : {"timoshenko", "euler-bernoulli", "inextensible"}
+    modes : int
+        >= 1.
+    method : {"dynamic-stiffness", "paper"}
+
+    Returns
+    -------
+    int
+        Bytes.
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> import analytic
+    >>> for modes in (6, 2000):
+    ...     peak = analytic.memory_estimate(arm, theory="timoshenko", modes=modes)
+    ...     print(f"{modes} modes: {peak / 2**20:.0f} MiB")
+    6 modes: 90 MiB
+    2000 modes: 185 MiB
+    """
+    check_theory(theory)
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
+    if isinstance(modes, bool) or not isinstance(modes, int) or modes < 1:
+        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
+    from analytic import _ds_solve, _paper_roots, shapes
+    from analytic.dynamic_stiffness import DENSE_DOFS
+
+    n = manipulator.n_links
+    if method == "paper":
+        search = _paper_roots.memory_bytes(n, modes)
+    else:
+        per_link = 2 if theory == "inextensible" else 3
+        elastic = sum(1 for j in manipulator.joints if not j.is_rigid)
+        n_dofs = per_link * n + elastic
+        search = _ds_solve.memory_bytes(n, n_dofs, modes, n_dofs <= DENSE_DOFS)
+    return int(BASE_BYTES + search + shapes.memory_bytes(n, modes))
+
+
+def accuracy_of(found: ExactModes, *, method: str, rtol: float) -> Accuracy:
+    """The accuracy statement of exact modes: each frequency's estimated relative error
+    (``found.details["accuracy"]``) against the promised ``rtol``.
+
+    Where some estimate exceeds ``rtol`` the statement carries one warning line naming
+    those modes (an :class:`~flexmodes.errors.AccuracyWarning`'s text; :func:`solve` also
+    issues it).
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> import analytic
+    >>> found = analytic.natural_modes(arm, theory="euler-bernoulli", modes=3)
+    >>> statement = analytic.accuracy_of(found, method="dynamic-stiffness", rtol=1e-12)
+    >>> statement.met, bool(statement.frequency_error.max() < 1e-14), statement.warnings
+    (True, True, ())
+    """
+    return _accuracy(found, method, rtol)[0]
+
+
+def _accuracy(found: ExactModes, method: str, rtol: float) -> tuple[Accuracy, list]:
+    error = np.asarray(found.details["accuracy"], dtype=float)
+    over = np.flatnonzero(error > rtol)
+    issued: list[AccuracyWarning] = []
+    if over.size:
+        other = "paper" if method == "dynamic-stiffness" else "dynamic-stiffness"
+        reason = (
+            f"estimated relative frequency error up to {float(error[over].max()):.1e} "
+            f"exceeds the requested rtol {rtol:g}: rounding in the {method} method's "
+            f"determinant blurs these roots (a stiffness or mass contrast its coordinates "
+            f"cannot carry); the {other} method is an independent check"
+        )
+        issued.append(AccuracyWarning("analytic", reason, tuple(int(k) + 1 for k in over)))
+    accuracy = Accuracy(
+        promised=rtol,
+        frequency_error=error,
+        backward_error=None,
+        warnings=tuple(str(w) for w in issued),
+    )
+    return accuracy, issued

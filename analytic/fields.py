@@ -287,13 +287,43 @@ class MemberTable:
         )
 
 
+def shear_parameter(table: MemberTable) -> np.ndarray:
+    """sigma = E I / (k G S L^2) of each member, shape (n,) (0 for the Euler-Bernoulli
+    theories): about (h / L)^2 E / (12 k G) for a section of depth h, so a link far shorter
+    than its depth has a huge one (2.6e12 for a 1e-8 m steel link 10 mm deep)."""
+    if not table.timoshenko:
+        return np.zeros(table.n)
+    return table.EI / (table.kGS * table.L**2)
+
+
+def check_shear(table: MemberTable, limit: float, method: str, remedy: str) -> None:
+    """Raise :class:`flexmodes.errors.SolverError` naming the first link whose
+    :func:`shear_parameter` exceeds ``limit``, for the exact ``method`` (with ``remedy``)."""
+    from flexmodes.errors import SolverError
+
+    sigma = shear_parameter(table)
+    over = np.flatnonzero(sigma > limit)
+    if over.size:
+        i = int(over[0])
+        raise SolverError(
+            "analytic",
+            f"link {i + 1} is so short for its depth that its shear parameter "
+            f"E I / (k G S L^2) = {float(sigma[i]):.3g} exceeds {limit:g}, beyond which the "
+            f"{method} method cannot state its accuracy; {remedy}",
+        )
+
+
 def exact_cos_sin_deg(angles_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """cos and sin of angles in degrees, exact at multiples of 90 degrees (so that the axial and
-    bending motions of a straight or folded chain stay exactly decoupled). Any shape."""
-    a = np.asarray(angles_deg, dtype=float)
-    r = np.mod(a, 360.0)
+    bending motions of a straight or folded chain stay exactly decoupled). Any shape.
+
+    The angles are reduced to (-360, 360) degrees first (``np.fmod`` is exact), so that an
+    angle of any size keeps its value modulo a turn: ``np.radians(1e20)`` has lost it.
+    """
+    reduced = np.fmod(np.asarray(angles_deg, dtype=float), 360.0)
+    r = np.mod(reduced, 360.0)
     quarter = np.isin(r, (0.0, 90.0, 180.0, 270.0))
-    rad = np.radians(a)
+    rad = np.radians(reduced)
     c, s = np.cos(rad), np.sin(rad)
     k = np.where(quarter, r / 90.0, 0.0).astype(int)
     exact_c = np.array([1.0, 0.0, -1.0, 0.0])[k]
