@@ -48,7 +48,14 @@ from analytic._ds_structure import (
     member_pencil,
     static_reference_omega,
 )
-from analytic.fields import MemberTable, member_table
+from analytic._probes import measured, pairs, secant_distance
+from analytic.fields import (
+    MemberTable,
+    check_shear,
+    member_table,
+    regime_breakpoints,
+    shear_parameter,
+)
 from flexmodes.errors import SolverError
 from flexmodes.model import Manipulator, check_theory
 
@@ -75,6 +82,21 @@ FAIL_RTOL = 1e-8
 #: sign wandered over 1e-8 of the root while the count stayed exact); the count decides. At
 #: 1e-11 the count's pivot is far above its rounding for any root the refinement resolves.
 VERIFY_RTOL = 1e-11
+
+#: No root is stated more accurate than this (relative): a few ulps of the frequency.
+ACCURACY_FLOOR = 4.0 * np.finfo(float).eps
+
+#: A Timoshenko link far shorter than its depth (shear parameter sigma = E I / (k G S L^2)
+#: huge) leaves the roots an error that varies smoothly with frequency, which the probes
+#: around a root cannot see: measured against mpmath roots (three 20 x 10 mm steel links,
+#: the middle one 1e-8 to 1e-11 m long: sigma 2.6e12 to 2.6e18), 1.4e-13, 1.9e-12, 8e-12 and
+#: 1.6e-7, where SHEAR_FLOOR eps sigma^(1/4) is 8.4e-13, 2.7e-12, 8.4e-12 and 2.7e-11 (and the
+#: probes state 3e-6 for the last). No root is stated more accurate than that.
+SHEAR_FLOOR = 3.0
+
+#: Beyond this shear parameter the dynamic-stiffness method refuses the arm (at 2.6e20, a
+#: 1e-12 m link 10 mm deep, its factorisation broke down).
+MAX_SHEAR = 1e18
 
 #: Smallest relative spacing of the refinement points: well above the rounding level of det B
 #: (a few ulps of omega for a well-conditioned root), so that their polynomial is not noise.
@@ -139,6 +161,12 @@ class Plan:
         The links' smallest first clamped-free bending frequency, rad/s.
     zero : int
         Rigid-body modes (pins).
+    breakpoints : ndarray
+        Where some member's bending basis changes regime, rad/s (the determinant of the
+        refinement jumps there by a positive factor).
+    floor : float
+        No root is stated more accurate than this (relative): ACCURACY_FLOOR, or more for a
+        link far shorter than its depth (SHEAR_FLOOR).
     """
 
     manipulator: Manipulator
@@ -150,12 +178,20 @@ class Plan:
     m1: np.ndarray
     w_ref: float
     zero: int
+    breakpoints: np.ndarray
+    floor: float
 
 
 def make_plan(manipulator: Manipulator, theory: str) -> Plan:
     """The :class:`Plan` of ``manipulator`` under ``theory``."""
     check_theory(theory)
     table = member_table(manipulator.links, theory)
+    check_shear(
+        table,
+        MAX_SHEAR,
+        "dynamic-stiffness",
+        "model the link as a rigid joint body, or use the Euler-Bernoulli theory",
+    )
     joint_k = tuple(None if j.is_rigid else float(j.stiffness) for j in manipulator.joints)
     spec = ChainSpec(
         table=table,
@@ -176,6 +212,13 @@ def make_plan(manipulator: Manipulator, theory: str) -> Plan:
         m1=m1,
         w_ref=static_reference_omega(table.L, table.EI, table.rhoS),
         zero=manipulator.n_pins,
+        breakpoints=np.unique(
+            np.concatenate([[]] + [regime_breakpoints(table.member(i)) for i in range(table.n)])
+        ),
+        floor=max(
+            ACCURACY_FLOOR,
+            SHEAR_FLOOR * np.finfo(float).eps * float(np.max(shear_parameter(table))) ** 0.25,
+        ),
     )
 
 
@@ -425,6 +468,24 @@ class Counter:
         needs (no J), from the dense matrix on short chains."""
         self.batches += 1
         self.frequencies += omega.size
+        # a bounded number of frequencies at a time, so that the work arrays stay within
+        # CHUNK_BYTES however many roots are wanted
+        per = frequency_bytes(self.plan.table.n, self.ps.g_hat.shape[-1], refine and self.dense)
+        step = max(1, int(CHUNK_BYTES // per))
+        if omega.size <= step:
+            return self._one(omega, post, mask, refine)
+        parts = [
+            self._one(
+                omega[a : a + step],
+                post[a : a + step],
+                None if mask is None else mask[a : a + step],
+                refine,
+            )
+            for a in range(0, omega.size, step)
+        ]
+        return {key: np.concatenate([part[key] for part in parts]) for key in parts[0]}
+
+    def _one(self, omega, post, mask, refine: bool) -> dict:
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             out = self._run(omega, post, mask, refine)
             bad = ~(np.isfinite(out["logabs"]) | (out["logabs"] == -np.inf))
@@ -433,6 +494,47 @@ class Counter:
                 omega = np.where(bad, omega * (1.0 + 4.0 * np.finfo(float).eps), omega)
                 out = self._run(omega, post, mask, refine)
         return out
+
+
+#: Work arrays of one batch of count or determinant evaluations are kept below about this
+#: many bytes: the batch is split into chunks of frequencies (:func:`frequency_bytes` each).
+CHUNK_BYTES = 64 * 2**20
+
+
+def memory_bytes(n: int, n_dofs: int, modes: int, dense: bool) -> int:
+    """Estimated peak bytes of the root search for ``modes`` of an n-link chain with
+    ``n_dofs`` DOFs, refined on the assembled matrix where ``dense`` (one posture; shapes not
+    included, see :func:`analytic.shapes.memory_bytes`).
+
+    The terms: a counter chunk (CHUNK_BYTES at most); the trial frequencies a batch holds
+    (about 16 a mode: clusters, refinement, probes) with their counts, member counts and
+    masks; the Rayleigh-Ritz estimates where they are built (their pencils up to
+    RITZ_MAX_DOFS square, ten work copies, and the pieces' operators); the posture's
+    operators (n x 6 x N, six copies) and bodies (N x N, three); the roots' members, end
+    states and stages (about 12 kB a member and mode).
+    """
+    chunk = min(CHUNK_BYTES, 16 * modes * frequency_bytes(n, n_dofs, dense))
+    batch = 16 * modes * (40 * n + 96)
+    ritz = 0
+    if _ritz_small_enough(modes):
+        dofs = min(RITZ_MAX_DOFS, 8 * (modes + 2) + 3 * n)
+        ritz = 8 * (10 * dofs * dofs + 3 * 6 * dofs * dofs // 3)
+    geometry = 8 * (6 * 6 * n * n_dofs + 3 * n_dofs * n_dofs)
+    roots = 12288 * n * modes
+    return int(chunk + batch + ritz + geometry + roots)
+
+
+def frequency_bytes(n: int, n_dofs: int, dense: bool) -> int:
+    """Bytes of work arrays per trial frequency of one evaluation of an n-link chain with
+    ``n_dofs`` DOFs: the members (their stiffness, end matrices and basis states, about
+    3 kB a member) and the link-by-link factorisation (about 20 kB, one link at a time), or,
+    ``dense``, the assembled bordered matrix (at most N + 12 n square, a few copies) and the
+    members' gather operators (n x 6 x N)."""
+    members = 3072 * n
+    if dense:
+        total = n_dofs + 12 * n
+        return members + 8 * (4 * total * total + 2 * 6 * n * n_dofs)
+    return members + 20480
 
 
 # --------------------------------------------------------------------------------------------
@@ -511,7 +613,7 @@ def _clusters(plan: Plan, ps: Postures, wanted: int) -> tuple[np.ndarray, np.nda
     posture), or None when the finer Ritz model would be too large."""
     spec = plan.spec
     count = wanted
-    if 2.0 * DOFS_PER_MODE * (count + 2) > RITZ_MAX_DOFS:
+    if not _ritz_small_enough(count):
         return None
     shift = (plan.w_ref / 8.0) ** 2
     est = estimates(spec, ps.angles, count, shift, max_dofs=RITZ_MAX_DOFS)
@@ -527,6 +629,12 @@ def _clusters(plan: Plan, ps: Postures, wanted: int) -> tuple[np.ndarray, np.nda
     pts = np.maximum(pts, 1e-3 * top[:, :, None])
     post = np.broadcast_to(np.arange(ps.count)[:, None, None], pts.shape)
     return pts.reshape(-1), post.reshape(-1)
+
+
+def _ritz_small_enough(count: int) -> bool:
+    """Whether the coarser Ritz model for ``count`` modes fits in RITZ_MAX_DOFS (the finer
+    one is at least twice its size)."""
+    return 2.0 * DOFS_PER_MODE * (count + 2) <= RITZ_MAX_DOFS
 
 
 def _ladder(counter: Counter, points: Points, wanted: int, start: np.ndarray) -> Points:
@@ -902,6 +1010,58 @@ def _verified(counter, plan, ps, post, lo, hi, j_lo, roots, rel, x, err, s_lo, m
     return roots, rel
 
 
+def _root_free(points: Points, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each simple cell k (points k, k + 1), the evaluated points farthest below and
+    above it between which J and the member counts change only across the cell: no other
+    root and no member pole lies between them, shape (r,) each."""
+    om, pp, jj, mm = points.omega, points.post, points.j, points.members
+    same = (pp[1:] == pp[:-1]) & (jj[1:] == jj[:-1]) & np.all(mm[1:] == mm[:-1], axis=(1, 2))
+    idx = np.arange(om.size)
+    start = np.maximum.accumulate(np.where(np.r_[True, ~same], idx, 0))
+    end = np.minimum.accumulate(np.where(np.r_[~same, True], idx, om.size - 1)[::-1])[::-1]
+    return om[start[cells]], om[end[cells + 1]]
+
+
+def _probe(counter, plan, post, roots, j_lo, mask, below, above) -> np.ndarray:
+    """The accuracy of refined roots measured around them (:mod:`analytic._probes`),
+    relative, shape (r,).
+
+    The sign test is the count, which must be ``j_lo`` at root (1 - d) and ``j_lo`` + 1 at
+    root (1 + d), within (``below``, ``above``), the neighbourhood free of other roots and
+    poles; f is the determinant of the refinement (every bending block bordered). Always on
+    the link-by-link factorisation, the count's own: on short chains the assembled matrix's
+    determinant may be the noisier one (its roots are then the count's, refined again on the
+    chain by :func:`_verified`).
+    """
+    room = np.minimum(roots - below, above - roots) / roots
+    m = mask.copy()
+    m[:, :, 1] = True
+
+    def probe(index: np.ndarray, steps: np.ndarray):
+        rows, cols, d, x_lo, x_hi = pairs(roots[index], room[index], steps)
+        fails = np.zeros((index.size, steps.size), dtype=bool)
+        dist = np.zeros((index.size, steps.size))
+        if rows.size == 0:
+            return fails, dist
+        at = index[rows]
+        k = rows.size
+        ev = counter(
+            np.concatenate([x_lo, x_hi]),
+            np.concatenate([post[at], post[at]]),
+            np.concatenate([m[at], m[at]]),
+        )
+        j, sgn, la = ev["j"], ev["sign"], ev["logabs"]
+        fails[rows, cols] = (j[:k] != j_lo[at]) | (j[k:] != j_lo[at] + 1)
+        with np.errstate(over="ignore", invalid="ignore"):
+            ratio = sgn[k:] * sgn[:k] * np.exp(la[k:] - la[:k])
+        dist[rows, cols] = secant_distance(
+            roots[at], d, room[at], x_lo, x_hi, ratio, plan.breakpoints
+        )
+        return fails, dist
+
+    return measured(roots.size, probe)
+
+
 def _multisection_step(ev, k_ms, ms, pts, sign_lo, lo, hi, x, err, mask, accuracy, n):
     """The multisection of the brackets ``ms``: the cell where det K changes sign, and the
     estimates of :func:`_estimate` from the samples around it (one posture per bracket)."""
@@ -949,8 +1109,9 @@ class Roots:
         rad/s, ascending within each posture.
     multiplicity : ndarray of int, shape (R,)
     accuracy : ndarray, shape (R,)
-        Estimated relative accuracy (the refinement's, or the width of a repeated root's
-        bracket).
+        Estimated relative accuracy: the larger of the refinement's own estimate and the one
+        measured around the root (:func:`_probe`), or the width of a repeated root's
+        bracket.
     flags : list of list of (member, kind)
         The member blocks whose clamped-clamped count changes across a degenerate bracket
         (a root on a member pole); empty for refined roots.
@@ -970,9 +1131,12 @@ class Roots:
     estimated: bool
 
 
-def find_roots(plan: Plan, ps: Postures, wanted: int, rtol: float, dense: bool) -> Roots:
+def find_roots(
+    plan: Plan, ps: Postures, wanted: int, rtol: float, dense: bool, *, probe: bool = True
+) -> Roots:
     """Every natural frequency above 0 of each posture up to count ``wanted`` (rigid-body
-    modes included in the count), bracketed by the count and refined to ``rtol``.
+    modes included in the count), bracketed by the count and refined to ``rtol``; with
+    ``probe`` the accuracy of each root is also measured around it (:func:`_probe`).
 
     Raises
     ------
@@ -1012,6 +1176,10 @@ def find_roots(plan: Plan, ps: Postures, wanted: int, rtol: float, dense: bool) 
     roots, rel = _verified(
         counter, plan, ps, ps_simple, lo, hi, jj[simple], roots, rel, x, err, s_lo, mask, rtol
     )
+    measured = np.zeros(roots.size)
+    if probe:
+        below, above = _root_free(points, simple)
+        measured = _probe(counter, plan, ps_simple, roots, jj[simple], mask, below, above)
     limit = max(FAIL_RTOL, rtol)
     bad = ~(rel <= limit)
     if np.any(bad):
@@ -1036,7 +1204,7 @@ def find_roots(plan: Plan, ps: Postures, wanted: int, rtol: float, dense: bool) 
         multiplicity=np.concatenate(
             [np.ones(simple.size, dtype=int), (jj[degenerate + 1] - jj[degenerate])]
         )[order],
-        accuracy=np.concatenate([rel, d_acc])[order],
+        accuracy=np.maximum(np.concatenate([np.maximum(rel, measured), d_acc]), plan.floor)[order],
         flags=[flags[i] for i in order],
         batches=counter.batches,
         frequencies=counter.frequencies,
