@@ -363,13 +363,18 @@ def memory_estimate(
         raise ValueError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
     if isinstance(modes, bool) or not isinstance(modes, int) or modes < 1:
         raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
-    from analytic import _ds_solve, _paper_roots, shapes
-    from analytic.dynamic_stiffness import DENSE_DOFS
+    from analytic import shapes
 
     n = manipulator.n_links
     if method == "paper":
+        # imported here only: the paper method's module imports scipy.optimize
+        from analytic import _paper_roots
+
         search = _paper_roots.memory_bytes(n, modes)
     else:
+        from analytic import _ds_solve
+        from analytic.dynamic_stiffness import DENSE_DOFS
+
         per_link = 2 if theory == "inextensible" else 3
         elastic = sum(1 for j in manipulator.joints if not j.is_rigid)
         n_dofs = per_link * n + elastic

@@ -75,14 +75,13 @@ def loaded_packages(argv: list[str] | None) -> set[str]:
         pytest.param(
             ["check", str(CASES / "two_link_paper.toml")], ("scipy", "analytic", "fem"), id="check"
         ),
-        # the two- and three-link arms at 10 modes meet no trial frequency near a member's
-        # pole, the only place the exact solver uses scipy (LAPACK dsytrf, analytic._lazy)
-        pytest.param(
-            ["solve", str(CASES / "two_link_paper.toml")], ("scipy", "fem"), id="analytic"
-        ),
+        # the exact solver imports scipy.linalg on first use (LAPACK dsytrf, analytic._lazy):
+        # at a trial frequency near a member's pole, which the accuracy probes beside each
+        # root reach on most arms; it never needs fem
+        pytest.param(["solve", str(CASES / "two_link_paper.toml")], ("fem",), id="analytic"),
         pytest.param(
             ["solve", str(CASES / "three_link_industrial.toml"), "--json", "--shapes"],
-            ("scipy", "fem"),
+            ("fem",),
             id="analytic-json",
         ),
         pytest.param(
@@ -124,8 +123,9 @@ _CLOCK = textwrap.dedent(
 @pytest.mark.parametrize(
     ("solver", "case", "deferred"),
     [
-        ("analytic", "two_link_paper", False),
-        # a pivot near a member's pole: scipy.linalg is imported inside the solve
+        # a pivot near a member's pole (the accuracy probes beside the roots reach one on
+        # both arms): scipy.linalg is imported inside the solve
+        ("analytic", "two_link_paper", True),
         ("analytic", "cantilever_slender", True),
         ("fem", "three_link_industrial", False),
     ],
@@ -140,8 +140,7 @@ def test_first_solve_in_a_process_times_the_solve_without_imports(solver, case, 
     its first module belongs to its import) is imported inside the clock and its import
     time subtracted, at least the span of its find_spec calls: elapsed <= end - (last
     start before it) - (its span). Before this was so, the first solve's elapsed_s included
-    importing the solver's modules (0.1 to 1 s, issue measurements: 1069 ms printed for a
-    79 ms solve).
+    importing the solver's modules (0.1 to 1 s; 1069 ms was printed for a 79 ms solve).
     """
     out = subprocess.run(
         [sys.executable, "-c", _CLOCK, solver, str(CASES / f"{case}.toml")],
