@@ -2,9 +2,9 @@
 
 The three-link industrial arm (cases/three_link_industrial.toml) at theta = (45, 90) deg, each
 theory; medians of repeated runs after a warm-up, on one thread (BLAS limited to one thread
-through threadpoolctl). ``natural_modes`` is the root search with its null vectors and
-residuals; ``solve`` adds the mode shapes at the stations and the energy shares
-(analytic.shapes). The aim of issue 2: 10 modes in under 20 ms on one core.
+by :func:`flexmodes.blas.one_blas_thread`). ``natural_modes`` is the root search with its null
+vectors and residuals; ``solve`` adds the mode shapes at the stations and the energy shares
+(analytic.shapes). The aim: 10 modes in under 20 ms on one core.
 
 Run with ``python -m benchmarks.analytic_paper``; :func:`measure` returns the numbers as a dict.
 """
@@ -14,11 +14,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from threadpoolctl import threadpool_limits
-
 import analytic
 from analytic.paper import natural_modes
 from benchmarks.timing import median_call
+from flexmodes.blas import one_blas_thread
 from flexmodes.cases import load_case
 from flexmodes.model import THEORIES, Manipulator
 
@@ -50,7 +49,7 @@ def measure(
     """
     arm = _arm()
     runs = []
-    with threadpool_limits(limits=1):
+    with one_blas_thread():
         for theory in theories:
             for n in modes:
                 t_modes, found = median_call(

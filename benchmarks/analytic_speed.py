@@ -40,11 +40,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 import analytic
 from benchmarks.timing import median_call, time_call
 from flexmodes import Joint, Link, Manipulator, Material, Rectangle, load_case
+from flexmodes.blas import one_blas_thread
 
 CASE = Path(__file__).resolve().parents[1] / "cases" / "three_link_industrial.toml"
 THEORIES = ("timoshenko", "euler-bernoulli", "inextensible")
@@ -118,7 +118,7 @@ def measure(
     """
     out: dict[str, Any] = {"three_link": {}, "chain": {}, "sweep": {}}
     base = load_case(CASE)
-    with threadpool_limits(limits=1, user_api="blas"):
+    with one_blas_thread():
         for theory in THEORIES:
             row = {}
             for angle in POSTURES:
@@ -213,7 +213,7 @@ def profile(*, runs: int = 50) -> str:
 
     arm = load_case(CASE).with_angles([45.0, 90.0])
     text = io.StringIO()
-    with threadpool_limits(limits=1, user_api="blas"):
+    with one_blas_thread():
         for label, call in (
             (
                 "dynamic-stiffness natural_modes",

@@ -38,7 +38,7 @@ from typing import Any
 
 from benchmarks.timing import Timing, ratio
 from benchmarks.workloads import ROOT, Setting, Workload
-from validation.runner import BLAS_THREAD_VARIABLES
+from flexmodes.blas import BLAS_THREAD_VARIABLES
 
 #: The last commit of fem/ before the benchmark suite's performance fix of fem.
 BEFORE_FEM_COMMIT = "55f5c05"

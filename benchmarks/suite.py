@@ -18,10 +18,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from threadpoolctl import threadpool_limits
-
 from benchmarks import dask_sweeps, profiling, scaling, sweeps, work_precision
 from benchmarks.workloads import ROOT
+from flexmodes.blas import blas_threads
 
 SECTIONS: tuple[str, ...] = ("work_precision", "scaling", "sweeps", "distributed", "profile")
 
@@ -264,7 +263,7 @@ def run(
             wait_for_quiet(limit_s=wait_quiet_s, log=log)
         log(f"{name}: running")
         t0 = _cpu_snapshot()
-        with threadpool_limits(limits=BLAS_THREADS, user_api="blas"):
+        with blas_threads(BLAS_THREADS):
             results[name] = steps[name]()
         t1 = _cpu_snapshot()
         durations[name] = t1[0] - t0[0]

@@ -23,7 +23,7 @@ import numpy as np
 
 from benchmarks.timing import paired, ratio
 from benchmarks.workloads import three_link
-from validation.runner import single_threaded_blas
+from flexmodes.blas import one_blas_thread_in_children
 
 
 @dataclass(frozen=True)
@@ -97,7 +97,7 @@ def measure(config: SweepConfig) -> dict[str, Any]:
     postures = grid(config.angles_deg)
     n = len(postures)
     start = time.perf_counter()
-    with single_threaded_blas():
+    with one_blas_thread_in_children():
         pool = ProcessPoolExecutor(
             max_workers=config.jobs, mp_context=multiprocessing.get_context("spawn")
         )

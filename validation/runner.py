@@ -31,6 +31,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from flexmodes.blas import one_blas_thread_in_children
 from flexmodes.errors import SolverError
 from flexmodes.model import Manipulator
 from flexmodes.results import ModalResult
@@ -231,31 +232,6 @@ def _worker_start(parent: int) -> None:
     sys.stdout = open(os.devnull, "w")  # lives as long as the worker
 
 
-#: The environment variables that set the BLAS thread count of a process at its start-up.
-BLAS_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-
-
-@contextmanager
-def single_threaded_blas() -> Iterator[None]:
-    """Within: processes started (spawned) get one BLAS thread each.
-
-    Each worker of a pool already has a core of its own; BLAS threads on top would
-    oversubscribe the cores. Spawned workers read these variables at start-up, before numpy
-    loads its BLAS; the environment is restored on exit.
-    """
-    names = BLAS_THREAD_VARIABLES
-    saved = {n: os.environ.get(n) for n in names}
-    os.environ.update({n: "1" for n in names})
-    try:
-        yield
-    finally:
-        for n, v in saved.items():
-            if v is None:
-                os.environ.pop(n, None)
-            else:
-                os.environ[n] = v
-
-
 class Progress:
     """Progress bars on standard error: one per stage, each with a fixed total.
 
@@ -347,7 +323,7 @@ def pool_runner(*, jobs: int, progress: Progress | None = None) -> Iterator[Runn
         yield serial_runner(progress)
         return
     cache: dict[Task, Outcome] = {}
-    with single_threaded_blas():
+    with one_blas_thread_in_children():
         executor = ProcessPoolExecutor(
             max_workers=jobs,
             mp_context=multiprocessing.get_context("spawn"),
@@ -373,7 +349,7 @@ def pool_runner(*, jobs: int, progress: Progress | None = None) -> Iterator[Runn
         return [cache[t] for t in tasks]
 
     try:
-        with single_threaded_blas():
+        with one_blas_thread_in_children():
             # spawn the workers now, while the environment says one BLAS thread
             list(executor.map(math.isfinite, range(jobs)))
         yield run
