@@ -6,7 +6,7 @@ U, V, Psi at L) in the link frame. With the end states of the bounded basis of
 :mod:`analytic.fields`, d = D c and f = F c, so K = F D^{-1} (solved on reference-scaled rows,
 never inverted); the axial and bending blocks decouple. The members are rotated by the
 posture's angles and assembled with the lumped joint bodies (-omega^2 M, -omega^2 J), the
-joint springs and the shoulder condition of shared/FORMULATION.md on deformation coordinates
+joint springs and the shoulder condition of docs/FORMULATION.md on deformation coordinates
 (link extensions, deflections and bending rotations, joint rotations), on which every
 stiffness acts on coordinates of its own and no stiffness contrast costs precision
 (:mod:`analytic._ds_assembly`); an inextensible link's axial rigidity is an exact constraint

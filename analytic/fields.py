@@ -1,7 +1,7 @@
 """Exact harmonic solutions of one link: a numerically bounded basis of the member's fields.
 
 For a link vibrating at circular frequency omega, every solution of the field equations of
-``shared/FORMULATION.md`` is a combination of six basis functions (two axial, four bending).
+``docs/FORMULATION.md`` is a combination of six basis functions (two axial, four bending).
 :func:`member_states` evaluates the six *states* (U, V, Psi, N, T, M) of each basis function at
 given abscissae, vectorised over frequencies and stations. Both exact methods (the paper's
 characteristic matrix and the dynamic stiffness) and the mode shapes are built on it.

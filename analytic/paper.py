@@ -1,7 +1,7 @@
 """The seed paper's exact method: the block characteristic matrix M(omega) and its roots.
 
 With the six basis coefficients of every link (:func:`analytic.fields.member_states`) as
-unknowns, the section conditions of ``shared/FORMULATION.md`` are 6 n linear homogeneous
+unknowns, the section conditions of ``docs/FORMULATION.md`` are 6 n linear homogeneous
 equations M(omega) c = 0. :func:`characteristic_matrix` assembles M block by block for any n:
 
 - rows 0..2, the base O_1 (a 3 x 6 block on link 1): U_1(0) / L_1, V_1(0) / L_1 and, for a

@@ -1021,7 +1021,7 @@ def link_wavenumbers(manipulator: Manipulator, *, theory: str, omega: float) -> 
     The larger of the bending and the axial wavenumber: Euler-Bernoulli
     alpha = (omega^2 rho S / (E I))^(1/4); Timoshenko lambda_2, the root of the oscillating
     pair, lambda_2^2 = (omega^2 rho I (1 + a) + sqrt(D)) / (2 E I), a = E / (k G),
-    D = omega^4 rho^2 I^2 (1 - a)^2 + 4 omega^2 rho S E I (shared/FORMULATION.md; real at
+    D = omega^4 rho^2 I^2 (1 - a)^2 + 4 omega^2 rho S E I (docs/FORMULATION.md; real at
     every frequency, below and above the cut-off); axial omega / c, c = sqrt(E / rho).
 
     Parameters

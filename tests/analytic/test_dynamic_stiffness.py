@@ -4,7 +4,7 @@ References: the classical static stiffness matrices (Przemieniecki, Theory of Ma
 Structural Analysis, 1968, eqs. 5.116 and 11.39 for the consistent mass), the closed form of
 the axial dynamic stiffness, the energy identity -dK/d(omega^2) = int rho (U_i U_j + V_i V_j)
 + rho I Psi_i Psi_j of exact member shape functions (Richards & Leung, J. Sound Vib. 55 (1977)
-363), member subdivision, the conditions of shared/FORMULATION.md written out here
+363), member subdivision, the conditions of docs/FORMULATION.md written out here
 independently of the assembly, and closed-form frequency equations (FORMULATION.md: the
 Euler-Bernoulli cantilever; Blevins, Formulas for Natural Frequency and Mode Shape, Table 8-1
 case 4, for the tip body) solved with mpmath at 40 digits.
@@ -374,7 +374,7 @@ def _arms() -> dict[str, Manipulator]:
 
 
 def _condition_residuals(arm: Manipulator, theory: str, omega: float, coef: np.ndarray):
-    """The conditions of shared/FORMULATION.md evaluated on one mode, written out here
+    """The conditions of docs/FORMULATION.md evaluated on one mode, written out here
     independently of the assembly: (displacement residuals, force residuals), each relative
     to the largest end displacement / end force of the mode."""
     ends = [

@@ -26,7 +26,7 @@ CASES = Path(__file__).resolve().parents[2] / "cases"
 #: Relative agreement with a closed form whose roots are computed here to ~1e-15: both sides
 #: are refined to a few ulps; 1e-11 leaves room for the conditioning of the higher modes.
 CLOSED_FORM_RTOL = 1e-11
-#: The cantilever roots quoted in shared/FORMULATION.md carry 11 significant digits.
+#: The cantilever roots quoted in docs/FORMULATION.md carry 11 significant digits.
 QUOTED_RTOL = 1e-9
 #: Two computations of the same structure by two routes (one link against two collinear
 #: halves, a posture against its mirror image): equal up to rounding in the matrices.
@@ -85,7 +85,7 @@ def _cantilever_beta(count: int) -> np.ndarray:
 @pytest.mark.parametrize("theory", ["euler-bernoulli", "inextensible"])
 def test_euler_bernoulli_cantilever(method: str, theory: str) -> None:
     """Bending: roots b of 1 + cos b cosh b = 0, f = b^2 / (2 pi L^2) sqrt(EI / (rho S))
-    (shared/FORMULATION.md; Blevins, Formulas for Natural Frequency and Mode Shape, Table 8-1)."""
+    (docs/FORMULATION.md; Blevins, Formulas for Natural Frequency and Mode Shape, Table 8-1)."""
     case = load_case(CASES / "cantilever_slender.toml")
     result = analytic.solve(case, theory=theory, modes=14, method=method)
     bending, _ = _split(result)
@@ -99,7 +99,7 @@ def test_euler_bernoulli_cantilever(method: str, theory: str) -> None:
 @pytest.mark.parametrize("method", METHODS_UNDER_TEST)
 @pytest.mark.parametrize("theory", ["euler-bernoulli", "timoshenko"])
 def test_clamped_free_bar(method: str, theory: str) -> None:
-    """Axial: f = (2m - 1) c / (4 L), c = sqrt(E / rho) (shared/FORMULATION.md)."""
+    """Axial: f = (2m - 1) c / (4 L), c = sqrt(E / rho) (docs/FORMULATION.md)."""
     case = load_case(CASES / "cantilever_thick.toml")
     result = analytic.solve(case, theory=theory, modes=16, method=method)
     _, axial = _split(result)
@@ -120,7 +120,7 @@ def _tip_body_equation(mu: float, j: float):
 
     With V = A (cosh - cos) + B (sinh - sin) (clamped at x = 0; arguments b x / L) and, at
     x = L, the shear balance E I V''' = -omega^2 M V and the moment balance
-    E I V'' = omega^2 J V' (the end conditions of shared/FORMULATION.md with T = -E I V''',
+    E I V'' = omega^2 J V' (the end conditions of docs/FORMULATION.md with T = -E I V''',
     M = E I V'', Psi = V'), the 2 x 2 determinant of the two conditions expands to
 
         1 + cos b cosh b + b mu (cos b sinh b - sin b cosh b)

@@ -1,7 +1,7 @@
 """The bounded member basis of analytic.fields against the field equations themselves.
 
 Reference: the first-order form y' = A(omega) y of the field equations of
-shared/FORMULATION.md, state y = (U, V, Psi, N, T, M), integrated exactly over a short step by
+docs/FORMULATION.md, state y = (U, V, Psi, N, T, M), integrated exactly over a short step by
 mpmath's matrix exponential at 50 digits. A step at most half a wavelength long keeps the
 growth over the step below e, so the comparison measures the basis and not the propagation.
 """

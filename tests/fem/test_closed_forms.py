@@ -26,7 +26,7 @@ CASES = Path(__file__).resolve().parents[2] / "cases"
 #: of converged (tests/fem/test_default_mesh.py); closed forms are checked to that accuracy.
 DEFAULT_MESH_TOL = 1e-6
 
-#: Roots printed to 11 significant digits in shared/FORMULATION.md: b^2 carries ~1e-10.
+#: Roots printed to 11 significant digits in docs/FORMULATION.md: b^2 carries ~1e-10.
 PRINTED_ROOT_TOL = 1e-9
 
 #: brentq to xtol 1e-14 on b ~ 1..30: the root itself is good to ~1e-14 relative.
@@ -49,7 +49,7 @@ def _bending_hz(link: Link, b: np.ndarray) -> np.ndarray:
 
 
 def _clamped_free_bar_hz(link: Link, n: int) -> np.ndarray:
-    """f = (2m - 1) c / (4 L), m = 1..n (shared/FORMULATION.md)."""
+    """f = (2m - 1) c / (4 L), m = 1..n (docs/FORMULATION.md)."""
     return (2 * np.arange(1, n + 1) - 1) * link.material.wave_speed / (4 * link.length)
 
 
@@ -96,7 +96,7 @@ def test_euler_bernoulli_cantilever_mode_shapes(slender):
 def _timoshenko_cantilever_det(link: Link, omega: float) -> float:
     """Frequency function of the clamped-free Timoshenko beam, valid below and above cut-off.
 
-    The field equations of shared/FORMULATION.md as a first-order system in
+    The field equations of docs/FORMULATION.md as a first-order system in
     y = (V, Psi, M, T), M = E I Psi', T = k G S (V' - Psi):
     V' = Psi + T / (k G S), Psi' = M / (E I), M' = -T - omega^2 rho I Psi, T' = -omega^2 rho S V.
     With y(0) = (0, 0, M0, T0) (clamped), the free end M(L) = T(L) = 0 asks for

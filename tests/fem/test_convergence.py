@@ -100,7 +100,7 @@ def _bar_errors(axial: str) -> np.ndarray:
 
 
 def test_axial_field_is_fourth_order_and_the_linear_bar_second():
-    """The clamped-free bar, f = (2m - 1) c / (4L) (shared/FORMULATION.md)."""
+    """The clamped-free bar, f = (2m - 1) c / (4L) (docs/FORMULATION.md)."""
     meshes = np.array([4, 8, 16, 32])
     quadratic = _slopes(_bar_errors("quadratic"), meshes)
     linear = _slopes(_bar_errors("linear"), meshes)

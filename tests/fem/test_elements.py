@@ -4,7 +4,7 @@ References: the interdependent-interpolation Timoshenko stiffness (Friedman and 
 Computers & Structures 47(3), 473-481, eq. 18), the consistent mass of the cubic Hermite beam
 (Przemieniecki, Theory of Matrix Structural Analysis, 1968, eq. 11.42: rho S h / 420 [156, 22h,
 54, -13h; ...]) and of the linear bar (rho S h / 6 [2, 1; 1, 2]); the static field equations of
-shared/FORMULATION.md; zero strain energy of a rigid motion.
+docs/FORMULATION.md; zero strain energy of a rigid motion.
 """
 
 from __future__ import annotations

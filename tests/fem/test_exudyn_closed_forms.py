@@ -3,7 +3,7 @@
 Reference values are computed here from frequency equations written out in full:
 
 - Euler-Bernoulli cantilever: 1 + cos b cosh b = 0, f = b^2 / (2 pi L^2) sqrt(E I / (rho S))
-  (shared/FORMULATION.md, "Reference values worth knowing"), roots checked against the table
+  (docs/FORMULATION.md, "Reference values worth knowing"), roots checked against the table
   b = 1.8751040687, 4.6940911330, 7.8547574382, 10.9955407349, 14.1371683910.
 - Clamped-free bar: f = (2m - 1) c / (4 L), c = sqrt(E / rho); with a tip mass M the axial
   frequencies solve a tan a = rho S L / M, a = omega L / c (U = sin(omega x / c) with

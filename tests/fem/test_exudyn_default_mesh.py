@@ -159,7 +159,7 @@ def test_links_of_different_stiffness_get_different_meshes():
 @pytest.mark.parametrize("omega", [10.0, 1e3, 1e5])
 def test_wavenumbers_solve_the_dispersion_relations(case, omega):
     """Timoshenko: mu = -lambda_2^2 solves E I mu^2 + omega^2 rho I (1 + a) mu
-    + omega^2 (omega^2 rho^2 I / (k G) - rho S) = 0, a = E / (k G) (shared/FORMULATION.md),
+    + omega^2 (omega^2 rho^2 I / (k G) - rho S) = 0, a = E / (k G) (docs/FORMULATION.md),
     and is its more negative root; Euler-Bernoulli: alpha^4 = omega^2 rho S / (E I); the
     axial omega / c where it is the larger."""
     arm = load_case(CASES / case)

@@ -30,7 +30,7 @@ STIFFNESSES = tuple(10.0**e for e in range(2, 12))
 #: Joints given the spring (1-based; 1 is the shoulder).
 JOINT_SETS = {"shoulder": (1,), "elbow": (2,), "both": (1, 2)}
 
-#: Issue 4's promise for the default mesh: the first ten frequencies within 1e-6 of exact.
+#: The default mesh's promise: the first ten frequencies within 1e-6 of exact.
 DEFAULT_MESH_TOL = 1e-6
 
 #: The rigid joint as the limit, fem against fem on one mesh: to first order in its compliance
