@@ -19,10 +19,11 @@ import os
 import resource
 from collections.abc import Callable
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 from flexmodes.errors import BudgetError, OptionError
-from flexmodes.model import STATIONS_PER_LINK, Manipulator
+from flexmodes.model import STATIONS_PER_LINK, Manipulator, Theory
 
 #: Share of the available memory (or address space) a solve may use by default. Half leaves
 #: room for the interpreter, the libraries and whatever else runs on the machine.
@@ -108,13 +109,20 @@ def result_memory(manipulator: Manipulator, *, modes: int) -> int:
 def solver_estimator(solver: str) -> Estimator | None:
     """The ``memory_estimate`` of ``solver``'s package, or ``None`` if it has none (yet) or
     cannot be imported (the solve then says why)."""
+    package: ModuleType
     try:
         if solver == "analytic":
-            import analytic as package
+            import analytic
+
+            package = analytic
         elif solver == "fem":
-            import fem as package
+            import fem
+
+            package = fem
         else:
-            from fem import exudyn_model as package
+            from fem import exudyn_model
+
+            package = exudyn_model
     except ImportError:
         return None
     return getattr(package, "memory_estimate", None)
@@ -124,7 +132,7 @@ def estimate_memory(
     manipulator: Manipulator,
     *,
     solver: str,
-    theory: str,
+    theory: Theory,
     modes: int,
     elements: int | None = None,
     method: str | None = None,
@@ -146,7 +154,7 @@ def check_budget(
     manipulator: Manipulator,
     *,
     solver: str,
-    theory: str,
+    theory: Theory,
     modes: int,
     elements: int | None,
     method: str | None,
@@ -164,11 +172,11 @@ def check_budget(
     BudgetError
         When the estimate exceeds ``budget``.
     """
-    request = {"modes": modes, "elements": elements, "method": method}
+    request: dict[str, Any] = {"modes": modes, "elements": elements, "method": method}
     need = estimate_memory(manipulator, solver=solver, theory=theory, **request)
     if need <= budget:
         return need
-    smallest = {"modes": 1, "elements": None, "method": None}
+    smallest: dict[str, Any] = {"modes": 1, "elements": None, "method": None}
     moved = [k for k in ("elements", "modes", "method") if request[k] != smallest[k]]
 
     def need_at(reset: list[str]) -> int:

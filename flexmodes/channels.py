@@ -197,7 +197,9 @@ def parse_output(spec: str, manipulator: Manipulator, *, option: str = "--output
     if parts[0] in ("disp", "acc") and len(parts) == 3:
         allowed = f"{parts[0]}:P:x or {parts[0]}:P:y with P in 2..{n + 1} or tip"
         p = _point(parts[1], n, option, spec, allowed)
-        kind = "displacement" if parts[0] == "disp" else "acceleration"
+        kind: Literal["displacement", "acceleration"] = (
+            "displacement" if parts[0] == "disp" else "acceleration"
+        )
         return PointMotion(p, _direction(parts[2], option, spec, allowed), kind)
     if parts[0] == "strain" and 2 <= len(parts) <= 4:
         allowed = f"strain:I[:X[:Y]] with I in 1..{n}, X in [0, L_I] m, Y a fibre distance in m"

@@ -318,7 +318,8 @@ def _warning_lines(texts: Iterable[str]) -> None:
 def _recorded(caught: Iterable[warnings.WarningMessage], solver: str) -> list[str]:
     """Our warnings as they are; any other (numpy's RuntimeWarnings on an overflow) one line
     per category, its distinct messages joined."""
-    ours, others = [], {}
+    ours: list[str] = []
+    others: dict[str, dict[str, None]] = {}  # an ordered set of messages per category
     for w in caught:
         if issubclass(w.category, AccuracyWarning | PlausibilityWarning):
             ours.append(str(w.message))

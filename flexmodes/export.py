@@ -20,6 +20,7 @@ from __future__ import annotations
 import csv
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import scipy.io
@@ -123,7 +124,9 @@ def modes_arrays(data: ModalData) -> dict[str, np.ndarray]:
 
 def write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> None:
     """numpy .npz (compressed)."""
-    np.savez_compressed(path, **arrays)
+    # as Any: numpy's stubs would match a key against the keyword allow_pickle
+    named: dict[str, Any] = dict(arrays)
+    np.savez_compressed(path, **named)
 
 
 def write_mat(path: str | Path, arrays: dict[str, np.ndarray]) -> None:

@@ -28,12 +28,13 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy import optimize, stats
 
 from flexmodes.errors import CaseError
-from flexmodes.model import Manipulator
+from flexmodes.model import Manipulator, Theory
 
 #: A Jacobian (of weighted residuals, scaled parameters) whose smallest singular value is
 #: below this fraction of its largest leaves a parameter combination that the frequencies do
@@ -203,7 +204,7 @@ def pair_by_mac(
     measured: Measured,
     shapes: MeasuredShapes,
     *,
-    theory: str = "timoshenko",
+    theory: Theory = "timoshenko",
     candidates: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Pair each measured mode with a model mode by the MAC of their shapes at the sensor
@@ -348,12 +349,13 @@ def with_parameter(manipulator: Manipulator, key: str, value: float) -> Manipula
     from analytic.sensitivity import parse_key
 
     p = parse_key(key, manipulator)
+    change: dict[str, Any] = {p.kind: float(value)}
     if key.startswith("joints"):
         joints = list(manipulator.joints)
-        joints[p.index] = replace(joints[p.index], **{p.kind: float(value)})
+        joints[p.index] = replace(joints[p.index], **change)
         return replace(manipulator, joints=tuple(joints))
     links = list(manipulator.links)
-    links[p.index] = replace(links[p.index], **{p.kind: float(value)})
+    links[p.index] = replace(links[p.index], **change)
     return replace(manipulator, links=tuple(links))
 
 
@@ -378,7 +380,7 @@ def identify(
     measured: Measured,
     free: Sequence[str],
     *,
-    theory: str = "timoshenko",
+    theory: Theory = "timoshenko",
     shapes: MeasuredShapes | None = None,
 ) -> Identification:
     """Fit the parameters ``free`` of ``manipulator`` to ``measured`` frequencies.
@@ -428,15 +430,15 @@ def identify(
         raise CaseError(_COMMAND_LINE, "--free", "no key", "at least one parameter key")
     if len(set(keys)) != len(keys):
         raise CaseError(_COMMAND_LINE, "--free", f"a key given twice in {keys}", "distinct keys")
-    start = []
+    values: list[float] = []
     for key in keys:
         try:
-            start.append(parameter_value(manipulator, key))
+            values.append(parameter_value(manipulator, key))
         except ValueError as exc:
             raise CaseError(
                 _COMMAND_LINE, "--free", repr(key), str(exc).split(": ", 1)[1]
             ) from None
-    start = np.array(start)
+    start = np.array(values)
     scale = np.array([_scale(manipulator, k, v) for k, v in zip(keys, start, strict=True)])
     bounded = np.array([not k.endswith("angle_deg") for k in keys])
     lower = np.where(bounded, 0.0, -np.inf)

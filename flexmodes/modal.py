@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from types import MappingProxyType
+from types import MappingProxyType, ModuleType
 from typing import Any
 
 import numpy as np
@@ -36,7 +36,7 @@ from flexmodes.channels import (
     check_channels,
 )
 from flexmodes.errors import SolverError
-from flexmodes.model import Manipulator, check_theory, stations
+from flexmodes.model import Manipulator, Theory, check_theory, stations
 from flexmodes.results import SOLVERS, shape_scale
 
 #: The static correction is the solver's own response at RESIDUAL_FRACTION times the first
@@ -356,7 +356,7 @@ def check_grid(omega: Sequence[float] | np.ndarray) -> np.ndarray:
 def exact_frequency_response(
     manipulator: Manipulator,
     *,
-    theory: str = "timoshenko",
+    theory: Theory = "timoshenko",
     inputs: Sequence[Input],
     outputs: Sequence[Output],
     omega: Sequence[float] | np.ndarray,
@@ -456,7 +456,7 @@ class ModalModel:
 
     manipulator: Manipulator
     solver: str
-    theory: str
+    theory: Theory
     inputs: tuple[Input, ...]
     outputs: tuple[Output, ...]
     omega: np.ndarray
@@ -519,26 +519,29 @@ def _damping_array(damping: float | Sequence[float], n: int) -> np.ndarray:
     return z
 
 
-def _solver_module(solver: str):
+def _solver_module(solver: str) -> ModuleType:
     if solver == "analytic":
-        import analytic.modal as mod
-    elif solver == "fem":
-        import fem.modal_data as mod
-    elif solver == "exudyn":
+        import analytic.modal
+
+        return analytic.modal
+    if solver == "fem":
+        import fem.modal_data
+
+        return fem.modal_data
+    if solver == "exudyn":
         try:
-            from fem import exudyn_model as mod
+            from fem import exudyn_model
         except ImportError as exc:
             raise SolverError("exudyn", f"the exudyn model cannot be imported ({exc})") from None
-    else:
-        raise ValueError(f"solver must be one of {', '.join(SOLVERS)}; got {solver!r}")
-    return mod
+        return exudyn_model
+    raise ValueError(f"solver must be one of {', '.join(SOLVERS)}; got {solver!r}")
 
 
 def modal_data(
     manipulator: Manipulator,
     *,
     solver: str = "analytic",
-    theory: str = "timoshenko",
+    theory: Theory = "timoshenko",
     modes: int = 10,
     elements: int | None = None,
 ) -> ModalData:
@@ -586,7 +589,7 @@ def modal_model(
     manipulator: Manipulator,
     *,
     solver: str = "analytic",
-    theory: str = "timoshenko",
+    theory: Theory = "timoshenko",
     modes: int = 10,
     inputs: Sequence[Input],
     outputs: Sequence[Output],

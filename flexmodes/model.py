@@ -13,30 +13,31 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 
 from flexmodes.text import joint_angles_text
 
 Theory = Literal["timoshenko", "euler-bernoulli", "inextensible"]
-THEORIES: tuple[str, ...] = ("timoshenko", "euler-bernoulli", "inextensible")
+#: The theories, in the order of :data:`Theory`.
+THEORIES: tuple[Theory, ...] = get_args(Theory)
 
 #: Stations per link at which every solver samples its mode shapes (both ends included).
 STATIONS_PER_LINK = 21
 
 
-def _require_positive(owner: str, name: str, value: float) -> None:
+def _require_positive(owner: str, name: str, value: object) -> None:
     if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
         raise ValueError(f"{owner}.{name} must be a finite number > 0, got {value!r}")
 
 
-def _require_nonnegative(owner: str, name: str, value: float) -> None:
+def _require_nonnegative(owner: str, name: str, value: object) -> None:
     if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
         raise ValueError(f"{owner}.{name} must be a finite number >= 0, got {value!r}")
 
 
-def check_theory(theory: str) -> str:
+def check_theory(theory: str) -> Theory:
     """Return ``theory`` if it is one of :data:`THEORIES`, else raise ``ValueError``."""
     if theory not in THEORIES:
         raise ValueError(f"theory must be one of {', '.join(THEORIES)}; got {theory!r}")
@@ -102,6 +103,7 @@ class Material:
         """Shear modulus G, Pa."""
         if self.shear_modulus is not None:
             return float(self.shear_modulus)
+        assert self.poisson_ratio is not None  # __post_init__: exactly one of the two is set
         return self.youngs_modulus / (2.0 * (1.0 + self.poisson_ratio))
 
     @property
@@ -109,6 +111,7 @@ class Material:
         """Poisson's ratio (derived from E and G when G was given)."""
         if self.poisson_ratio is not None:
             return float(self.poisson_ratio)
+        assert self.shear_modulus is not None  # __post_init__: exactly one of the two is set
         return self.youngs_modulus / (2.0 * self.shear_modulus) - 1.0
 
     @property

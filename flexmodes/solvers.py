@@ -15,7 +15,7 @@ from numpy.linalg import LinAlgError
 
 from flexmodes.budget import check_budget, check_memory_budget, default_budget
 from flexmodes.errors import CaseError, OptionError, SolverError
-from flexmodes.model import THEORIES, Manipulator
+from flexmodes.model import THEORIES, Manipulator, Theory
 from flexmodes.results import SOLVERS, ModalResult
 
 METHODS: tuple[str, ...] = ("dynamic-stiffness", "paper")
@@ -32,7 +32,7 @@ def _choices(values: tuple[str, ...]) -> str:
 def check_options(
     *,
     solver: str,
-    theory: str,
+    theory: Theory,
     modes: int,
     elements: int | None,
     method: str | None,
@@ -65,7 +65,7 @@ def solve(
     manipulator: Manipulator,
     *,
     solver: str = "analytic",
-    theory: str = "timoshenko",
+    theory: Theory = "timoshenko",
     modes: int = 10,
     elements: int | None = None,
     method: str | None = None,
@@ -153,7 +153,7 @@ def _dispatch(
     manipulator: Manipulator,
     *,
     solver: str,
-    theory: str,
+    theory: Theory,
     modes: int,
     elements: int | None,
     method: str | None,

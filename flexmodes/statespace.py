@@ -26,7 +26,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from flexmodes.modal import FrequencyResponse, ModalModel, check_grid, modal_data, modal_model
-from flexmodes.model import Manipulator
+from flexmodes.model import Manipulator, Theory
 
 
 @dataclass(frozen=True, eq=False)
@@ -230,7 +230,7 @@ def posture_table(
     inputs,
     outputs,
     solver: str = "analytic",
-    theory: str = "timoshenko",
+    theory: Theory = "timoshenko",
     damping: float | Sequence[float] = 0.0,
     static_correction: bool = False,
     elements: int | None = None,

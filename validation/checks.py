@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from validation.compare import ModePairing
 from validation.runner import Failure
@@ -138,14 +139,22 @@ class Check:
         return self.value >= self.tolerance
 
 
-def worst(values: Iterable[tuple[float, str]], *, largest: bool) -> tuple[float, str, int]:
-    """(worst value, where, count) of (value, where) pairs, NaN values skipped."""
+class Worst(NamedTuple):
+    """The worst of a set of (value, where) pairs."""
+
+    value: float  #: NaN when no value is finite
+    where: str  #: "-" when no value is finite
+    compared: int  #: the finite values compared
+
+
+def worst(values: Iterable[tuple[float, str]], *, largest: bool) -> Worst:
+    """The worst (largest or smallest) of (value, where) pairs, NaN values skipped."""
     items = [(v, w) for v, w in values if math.isfinite(v)]
     if not items:
-        return math.nan, "-", 0
+        return Worst(math.nan, "-", 0)
     pick: Callable = max if largest else min
     v, w = pick(items, key=lambda it: it[0])
-    return float(v), w, len(items)
+    return Worst(float(v), w, len(items))
 
 
 def explain(failures: Iterable[Failure]) -> tuple[str, ...]:
@@ -203,14 +212,22 @@ ORDERED_THEORIES: tuple[tuple[str, str], ...] = (
 )
 
 
-def candidate_tolerances(solver: str, method: str | None) -> tuple[float, str, float, str]:
-    """(frequency tolerance, its reason, MAC tolerance, its reason) of a solver compared with
-    the exact one."""
+class Tolerances(NamedTuple):
+    """The tolerances of a solver compared with the exact one, each with its reason."""
+
+    frequency: float  #: relative frequency difference
+    frequency_reason: str
+    mac: float  #: lowest MAC of paired modes
+    mac_reason: str
+
+
+def candidate_tolerances(solver: str, method: str | None) -> Tolerances:
+    """The frequency and MAC tolerances of ``solver`` compared with the exact one."""
     if solver == "fem":
-        return FEM_REL_TOL, REASONS["fem"], SHAPE_MAC_TOL, REASONS["shape_mac"]
+        return Tolerances(FEM_REL_TOL, REASONS["fem"], SHAPE_MAC_TOL, REASONS["shape_mac"])
     if solver == "exudyn":
-        return EXUDYN_REL_TOL, REASONS["exudyn"], SHAPE_MAC_TOL, REASONS["shape_mac"]
-    return PAPER_REL_TOL, REASONS["paper"], PAPER_MAC_TOL, REASONS["paper_mac"]
+        return Tolerances(EXUDYN_REL_TOL, REASONS["exudyn"], SHAPE_MAC_TOL, REASONS["shape_mac"])
+    return Tolerances(PAPER_REL_TOL, REASONS["paper"], PAPER_MAC_TOL, REASONS["paper_mac"])
 
 
 def pairing_checks(

@@ -18,7 +18,7 @@ from typing import Any, TextIO
 
 from flexmodes.cases import read_case
 from flexmodes.errors import CaseError
-from flexmodes.model import THEORIES, Manipulator
+from flexmodes.model import THEORIES, Manipulator, Theory
 from flexmodes.text import printable
 from validation.folder import report_folder
 from validation.report import build_report, file_count, write_into
@@ -76,7 +76,7 @@ def arm_document(
     arm: Manipulator,
     postures: Sequence[Sequence[float]] | None,
     modes: int | None,
-    theory: str,
+    theory: Theory,
     profile: ArmProfile,
 ) -> dict[str, Any]:
     """The study document of a single-arm report (what a study file would say).
@@ -158,7 +158,7 @@ def arm_suite(
     *,
     angles: Sequence[str] | None = None,
     modes: int | None = None,
-    theory: str = "timoshenko",
+    theory: Theory = "timoshenko",
     quick: bool = False,
 ) -> Suite:
     """The suite of a single-arm report on the case file ``case``.
@@ -197,7 +197,7 @@ def report_command(
     progress: bool = True,
     angles: Sequence[str] | None = None,
     modes: int | None = None,
-    theory: str | None = None,
+    theory: Theory | None = None,
     quick: bool = False,
     stream: TextIO | None = None,
 ) -> int:

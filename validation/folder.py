@@ -27,6 +27,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 from flexmodes.errors import CaseError
 
@@ -37,9 +38,16 @@ _AT_FDCWD = -100
 _RENAME_EXCHANGE = 2
 
 
-def _names(out: Path) -> tuple[str, str, str]:
-    """Prefixes of the new and old temporary folders, and the lock file's name."""
-    return f".{out.name}.new-", f".{out.name}.old-", f".{out.name}.lock"
+class _Names(NamedTuple):
+    """The names next to a report folder ``out``."""
+
+    new_prefix: str  #: of the temporary folder the new report is written into
+    old_prefix: str  #: of the temporary folder the replaced report is moved to
+    lock: str  #: of the lock file
+
+
+def _names(out: Path) -> _Names:
+    return _Names(f".{out.name}.new-", f".{out.name}.old-", f".{out.name}.lock")
 
 
 def _refuse(out: Path, found: str) -> CaseError:
@@ -164,7 +172,7 @@ def report_folder(out: str | Path) -> Iterator[ReportFolder]:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise _refuse(out, f"its folder cannot be made: {exc.strerror}") from None
-    _, _, lock_name = _names(out)
+    lock_name = _names(out).lock
     try:
         fd = os.open(out.parent / lock_name, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
     except OSError as exc:
@@ -181,7 +189,7 @@ def report_folder(out: str | Path) -> Iterator[ReportFolder]:
                 "another --out",
             ) from None
         try:
-            probe = tempfile.mkdtemp(prefix=_names(out)[0], dir=out.parent)
+            probe = tempfile.mkdtemp(prefix=_names(out).new_prefix, dir=out.parent)
             os.rmdir(probe)
             _remove_stale(out)
         except OSError as exc:

@@ -24,7 +24,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from flexmodes.model import Manipulator, check_theory
+from flexmodes.model import Manipulator, Theory, check_theory
 
 #: Most points of a grid: its gathered frequencies (points x modes x 8 bytes, 480 MB for six
 #: modes) and the coordinates of its CSV rows stay well inside one machine's memory.
@@ -35,7 +35,7 @@ MAX_GRID_POINTS = 10_000_000
 CHUNKS_PER_WORKER = 4
 
 #: Largest default chunk (points). At 300-600 postures/s a chunk of 1024 postures is 2-3 s of
-#: work, against about 1-10 ms of scheduler cost a task (benchmarks/distributed.py).
+#: work, against about 1-10 ms of scheduler cost a task (benchmarks/dask_sweeps.py).
 MAX_DEFAULT_CHUNK = 1024
 
 
@@ -125,7 +125,7 @@ class SweepGrid:
     """
 
     manipulator: Manipulator
-    theory: str
+    theory: Theory
     modes: int
     postures: tuple[tuple[float, ...], ...] = ()
     stiffness: tuple[float, ...] | None = None

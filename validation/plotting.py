@@ -58,7 +58,11 @@ def log_scales(ax, *, x: bool = False, y: bool = True, base_x: float = 10) -> No
     data cannot be drawn.
     """
     lines = ax.get_lines()
-    ys = np.concatenate([np.asarray(ln.get_ydata(), float) for ln in lines]) if lines else []
+    ys = (
+        np.concatenate([np.asarray(ln.get_ydata(), float) for ln in lines])
+        if lines
+        else np.empty(0)
+    )
     if not np.any(np.isfinite(ys) & (np.asarray(ys) > 0)):
         ax.text(
             0.5,
@@ -86,7 +90,7 @@ def _plain(text: str) -> str:
 
 
 def _tick_labels(fig: Figure) -> set[int]:
-    ids = set()
+    ids: set[int] = set()
     for ax in fig.axes:
         for axis in (ax.xaxis, ax.yaxis):
             for tick in (*axis.get_major_ticks(), *axis.get_minor_ticks()):
@@ -187,8 +191,8 @@ def _draw_arm(
     pts = result.points
     links = result.link
     moved = pts if shape is None else pts + amp * shape
-    for link in range(1, arm.n_links + 1):
-        sel = links == link
+    for number in range(1, arm.n_links + 1):
+        sel = links == number
         if shape is None:
             ax.plot(pts[sel, 0], pts[sel, 1], color="0.8", lw=3.0, solid_capstyle="round", zorder=1)
         else:
@@ -320,7 +324,7 @@ def plot_mode_shapes(
         ax.plot(0.0, 0.0, marker="^", ms=9, color="k", zorder=4, clip_on=False)
         _draw_arm(ax, arm, result, result.shapes[k], amp, colour=COLOURS[0])
         title = f"mode {k + 1}: {result.frequencies_hz[k]:.5g} Hz"
-        if k in partner:
+        if compare is not None and k in partner:
             j, mac = partner[k]
             shape = _aligned(compare.shapes[j], result.shapes[k])
             _draw_arm(ax, arm, compare, shape, amp, colour=COLOURS[3], style="--")

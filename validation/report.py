@@ -268,9 +268,11 @@ def _plans(data: SuiteData, checks: Mapping[str, list[Check]]) -> dict[str, Any]
     return {key: registry()[key].section(data.data[key], checks[key]) for key in checks}
 
 
-def _render_figures(plans: Mapping[str, Any], dpi: int, progress: Progress) -> dict[str, tuple]:
+def _render_figures(
+    plans: Mapping[str, Any], dpi: int, progress: Progress
+) -> dict[str, tuple[FigureItem, ...]]:
     total = sum(len(p.figures) for p in plans.values())
-    out: dict[str, tuple] = {}
+    out: dict[str, tuple[FigureItem, ...]] = {}
     with progress.stage("figures", total, unit="figure"):
         for key, plan in plans.items():
             items = []

@@ -33,7 +33,7 @@ import numpy as np
 
 from flexmodes.blas import one_blas_thread_in_children
 from flexmodes.errors import SolverError
-from flexmodes.model import Manipulator
+from flexmodes.model import Manipulator, Theory
 from flexmodes.results import ModalResult
 from flexmodes.solvers import solve
 from flexmodes.text import printable
@@ -57,7 +57,7 @@ class SolveTask:
 
     manipulator: Manipulator
     solver: str
-    theory: str
+    theory: Theory
     modes: int = 10
     elements: int | None = None
     method: str | None = None
@@ -111,7 +111,7 @@ class PostureSweepTask:
 
     manipulator: Manipulator
     angles_deg: tuple[tuple[float, ...], ...]
-    theory: str
+    theory: Theory
     modes: int
     solver: str = "analytic"
     elements: None = None

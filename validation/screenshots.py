@@ -16,10 +16,14 @@ import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from playwright.sync_api import ViewportSize
 
 #: Chromium's switches for a headless run as root in a container, without network chatter.
 CHROMIUM_ARGS = ("--no-sandbox", "--disable-gpu", "--disable-background-networking")
-VIEWPORT = {"width": 1300, "height": 900}
+VIEWPORT: ViewportSize = {"width": 1300, "height": 900}
 
 
 def chromium_path() -> str:

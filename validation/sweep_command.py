@@ -24,13 +24,13 @@ from collections.abc import Callable
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
 import numpy as np
 
 from flexmodes.cases import load_case
 from flexmodes.errors import CaseError, SolverError
-from flexmodes.model import Manipulator
+from flexmodes.model import Manipulator, Theory
 from flexmodes.text import plural
 from validation.command import parse_posture
 
@@ -208,7 +208,7 @@ def stiffness_sweep(
     joint: str,
     stiffness: str,
     posture: str | None,
-    theory: str,
+    theory: Theory,
     modes: int,
     out: str | None,
     stem: str,
@@ -254,7 +254,7 @@ def _posture_axes(angles: str, arm: Manipulator) -> list[np.ndarray]:
 
 
 def posture_sweep(
-    arm: Manipulator, *, angles: str, theory: str, modes: int, out: str | None, stem: str
+    arm: Manipulator, *, angles: str, theory: Theory, modes: int, out: str | None, stem: str
 ) -> SweepOutput:
     """``--angles LO:HI:N[,...]``: :func:`analytic.sweep` on a grid of postures."""
     import analytic
@@ -405,7 +405,8 @@ def _run(grid, execution: Execution, stream: TextIO):
         with bar.stage("sweep", grid.points, unit="point"):
             result = run_serial(grid, chunk_size=execution.chunk_size, progress=bar.step)
         return result, "this process"
-    where = execution.scheduler or f"a local cluster of {plural(execution.workers, 'worker')}"
+    # distributed: a scheduler or a number of workers
+    where = execution.scheduler or f"a local cluster of {plural(execution.workers or 0, 'worker')}"
     option = "--scheduler" if execution.scheduler else "--workers"
     with ExitStack() as stack:
         try:
@@ -447,7 +448,7 @@ def grid_sweep(
     stiffness: str | None,
     payload: str | None,
     posture: str | None,
-    theory: str,
+    theory: Theory,
     modes: int,
     out: str | None,
     stem: str,
@@ -551,11 +552,13 @@ def grid_sweep(
 
     def extra(prefix: Path) -> list[Path]:
         path = prefix.with_suffix(".npz")
+        # as Any: numpy's stubs would match an axis name against the keyword allow_pickle
+        coords: dict[str, Any] = {a.name: np.asarray(a.values) for a in grid.axes}
         np.savez(
             path,
             frequencies_hz=result.values(),
             complete=np.array(result.complete),
-            **{a.name: np.asarray(a.values) for a in grid.axes},
+            **coords,
         )
         return [path]
 
@@ -563,6 +566,7 @@ def grid_sweep(
         if kind == "postures":
             _figure_postures(arm, axes, f, path)
         else:
+            assert k is not None  # a stiffness sweep has its stiffness axis
             _figure_stiffness(arm, k, f, joints, path)
 
     problem = None
@@ -599,7 +603,7 @@ def sweep_command(
     angles: str | None = None,
     posture: str | None = None,
     payload: str | None = None,
-    theory: str = "timoshenko",
+    theory: Theory = "timoshenko",
     modes: int = 6,
     out: str | None = None,
     figure: str | None = None,
@@ -671,6 +675,7 @@ def sweep_command(
         check_execution(execution)
         if posture is not None:
             raise CaseError("<command line>", "--posture", repr(posture), "nothing with --angles")
+        assert angles is not None  # the one axis left
         result = posture_sweep(arm, angles=angles, theory=theory, modes=modes, out=out, stem=stem)
     for note in result.notes:
         print(f"flexmodes: warning: {note}", file=stream)

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from flexmodes.model import THEORIES, Manipulator
+from flexmodes.model import THEORIES, Manipulator, Theory
 from flexmodes.results import SOLVERS, ModalResult
 from validation import plotting
 from validation.checks import (
@@ -36,7 +36,7 @@ from validation.studies.base import (
     make_variant,
     posture_key,
 )
-from validation.tables import Table, cell, paired_on_reference
+from validation.tables import Cell, Table, cell, paired_on_reference
 
 KEY = "arm"
 TITLE = "Natural frequencies"
@@ -66,8 +66,8 @@ class ArmSpec:
 
     base: Manipulator
     postures: tuple[tuple[float, ...], ...]
-    theory: str = "timoshenko"
-    theories: tuple[str, ...] = THEORIES
+    theory: Theory = "timoshenko"
+    theories: tuple[Theory, ...] = THEORIES
     solvers: tuple[str, ...] = SOLVERS
     modes: int = 10
     notes: tuple[str, ...] = ()
@@ -97,13 +97,13 @@ class ArmData:
     """
 
     spec: ArmSpec
-    results: dict[tuple[int, str, str], Outcome]
+    results: dict[tuple[int, Theory, str], Outcome]
     solver_pairings: dict[tuple[int, str], ModePairing | None]
     theory_pairings: dict[tuple[int, str], ModePairing | None]
     failures: tuple[Failure, ...]
     solve_time_s: float
 
-    def exact(self, ip: int, theory: str | None = None) -> Outcome:
+    def exact(self, ip: int, theory: Theory | None = None) -> Outcome:
         """The exact outcome at posture ``ip`` (in ``spec.theory`` by default)."""
         return self.results[ip, theory or self.spec.theory, "analytic"]
 
@@ -114,8 +114,8 @@ def _pair(a: Outcome, b: Outcome) -> ModePairing | None:
     return None
 
 
-def _keys(spec: ArmSpec) -> list[tuple[int, str, str]]:
-    keys = []
+def _keys(spec: ArmSpec) -> list[tuple[int, Theory, str]]:
+    keys: list[tuple[int, Theory, str]] = []
     for ip in range(len(spec.postures)):
         keys += [(ip, th, "analytic") for th in spec.theories]
         keys += [(ip, spec.theory, s) for s in spec.solvers[1:]]
@@ -203,9 +203,9 @@ def checks(data: ArmData) -> list[Check]:
     out = []
     for solver in s.solvers[1:]:
         pairs = [
-            (f"{variants[ip].label}, {s.theory}", data.solver_pairings[ip, solver])
+            (f"{variants[ip].label}, {s.theory}", pairing)
             for ip in range(len(variants))
-            if data.solver_pairings[ip, solver] is not None
+            if (pairing := data.solver_pairings[ip, solver]) is not None
         ]
         fails = [
             o
@@ -284,7 +284,7 @@ def frequency_table(data: ArmData, ip: int) -> Table:
             keep = (pairing.index_b < s.modes) & (pairing.index_a < s.modes)
             by_exact[pairing.index_b[keep]] = own[pairing.index_a[keep]]
         cols += [rel, mac, by_exact]
-    rows = []
+    rows: list[tuple[Cell, ...]] = []
     for k in range(s.modes):
         kind, share = _kind(exact, k)
         rows.append((k + 1, cell(f[k]), cell(est[k]), kind, share, *(cell(c[k]) for c in cols)))
@@ -383,8 +383,8 @@ def section(data: ArmData, checks_: Sequence[Check]) -> SectionPlan:
     for key, outcome in data.results.items():
         for w in accuracy_text(outcome):
             notes.append(f"{key[2]} ({key[1]}) at {s.variants()[key[0]].posture_text}: {w}")
-    tolerances = {sv: candidate_tolerances(sv, None)[0] for sv in s.solvers[1:]}
-    figures = ()
+    tolerances = {sv: candidate_tolerances(sv, None).frequency for sv in s.solvers[1:]}
+    figures: tuple[FigurePlan, ...] = ()
     if len(s.solvers) > 1:
         figures = (
             FigurePlan(

@@ -13,7 +13,7 @@ import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -33,6 +33,10 @@ def _shown(value: Any) -> str:
 
 def _is_number(x: Any) -> bool:
     return isinstance(x, int | float) and not isinstance(x, bool)
+
+
+#: A name of a closed set (a theory, a solver): what the choices return is of that set's type.
+Name = TypeVar("Name", bound=str)
 
 
 class StudyReader:
@@ -195,9 +199,9 @@ class StudyReader:
         t: Mapping[str, Any],
         name: str,
         key: str,
-        allowed: Sequence[str],
-        default: Sequence[str],
-    ) -> tuple[str, ...]:
+        allowed: Sequence[Name],
+        default: Sequence[Name],
+    ) -> tuple[Name, ...]:
         """A non-empty list of distinct names from ``allowed``."""
         v = t.get(name, list(default))
         ok = isinstance(v, list) and v and all(x in allowed for x in v) and len(set(v)) == len(v)
@@ -208,8 +212,8 @@ class StudyReader:
         return tuple(v)
 
     def choice(
-        self, t: Mapping[str, Any], name: str, key: str, allowed: Sequence[str], default: str
-    ) -> str:
+        self, t: Mapping[str, Any], name: str, key: str, allowed: Sequence[Name], default: Name
+    ) -> Name:
         """One name from ``allowed``."""
         v = t.get(name, default)
         if v not in allowed:

@@ -4,6 +4,7 @@ the mesh is refined, the fitted order of each mode, and the mesh each needs for 
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -12,7 +13,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from flexmodes.model import THEORIES
+from flexmodes.model import THEORIES, Theory
 from validation import plotting
 from validation.checks import MIN_ORDER, REASONS, Check, explain, worst
 from validation.runner import Failure, Runner, SolveTask, serial_runner
@@ -54,7 +55,7 @@ class ConvergenceSpec:
 
     variants: tuple[Variant, ...]
     solvers: tuple[str, ...] = ("fem", "exudyn")
-    theories: tuple[str, ...] = ("timoshenko", "euler-bernoulli")
+    theories: tuple[Theory, ...] = ("timoshenko", "euler-bernoulli")
     elements: tuple[int, ...] = (2, 4, 8, 16, 32, 64, 128, 256)
     modes: int = 10
     targets: tuple[float, ...] = (1e-3, 1e-6)
@@ -232,7 +233,8 @@ def convergence(spec: ConvergenceSpec, *, run: Runner | None = None) -> Converge
 def tables(data: ConvergenceData) -> list[Table]:
     """Fitted orders and elements needed (shown), every error (data)."""
     s = data.spec
-    rows, err_rows = [], []
+    rows: list[tuple[Cell, ...]] = []
+    err_rows: list[tuple[Cell, ...]] = []
     for iv, v in enumerate(s.variants):
         for i_s, solver in enumerate(s.solvers):
             for ith, th in enumerate(s.theories):
@@ -387,7 +389,7 @@ def checks(data: ConvergenceData) -> list[Check]:
                         (-float(data.slopes[iv, i_s, ith, k]), f"{v.label}, {th}, mode {k + 1}")
                     )
         fails = explain(f for f in data.failures if f.task.solver in (solver, "analytic"))
-        v, w, n = worst(values, largest=False)
+        order, where, n = worst(values, largest=False)
         missing = len(values) - n
         note = (
             f"{missing} of {len(values)} mode fits have no asymptotic range (the error is at "
@@ -407,8 +409,8 @@ def checks(data: ConvergenceData) -> list[Check]:
                 + f"; fitted over each mode's asymptotic range: the longest run of meshes "
                 f"with errors in ({s.fit_floor:g}, {s.fit_ceiling:g}] falling at a local "
                 "order >= 1",
-                value=v,
-                worst_case=w,
+                value=order,
+                worst_case=where,
                 compared=n,
                 failures=fails,
                 exceptions=note,
@@ -432,7 +434,7 @@ def section(data: ConvergenceData, checks_: Sequence[Check]) -> SectionPlan:
                 f"Convergence: {v.label}",
                 "Relative error of each mode against elements per link; dotted lines: the "
                 "targets of the elements-needed table.",
-                lambda iv=iv: plot(data, iv),
+                functools.partial(plot, data, iv),
             )
             for iv, v in enumerate(s.variants)
         ),

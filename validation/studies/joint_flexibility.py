@@ -10,6 +10,7 @@ on that joint alone; the others keep the values of the case file.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -18,7 +19,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from flexmodes.model import THEORIES, Manipulator
+from flexmodes.model import THEORIES, Manipulator, Theory
 from flexmodes.results import ModalResult
 from validation import plotting
 from validation.checks import Check
@@ -60,7 +61,7 @@ class FlexibilitySpec:
     posture: tuple[float, ...]
     joints: tuple[int, ...]
     k_relative: tuple[float, float] = (1e-3, 1e3)
-    theory: str = "timoshenko"
+    theory: Theory = "timoshenko"
     modes: int = 10
     points_per_decade: int = 4
     fem_points_per_decade: int = 1
@@ -328,7 +329,7 @@ def section(data: FlexibilityData, checks_: Sequence[Check]) -> SectionPlan:
             "where modes cross; circles: fem at its default mesh; ticks at the right: the "
             "rigid joint; dashed: the stiffness above which the joint is as good as rigid; "
             "dotted: E I / L of the softer link it joins.",
-            lambda i=i: plot(data, i),
+            functools.partial(plot, data, i),
         )
         for i, j in enumerate(s.joints)
     )

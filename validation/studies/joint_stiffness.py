@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from flexmodes.model import THEORIES, Manipulator
+from flexmodes.model import THEORIES, Manipulator, Theory
 from validation import plotting
 from validation.checks import (
     FEM_REL_TOL,
@@ -37,7 +37,7 @@ from validation.studies.base import (
     postures_text,
     slenderness,
 )
-from validation.tables import Table, cell
+from validation.tables import Cell, Table, cell
 
 KEY = "joint_stiffness"
 TITLE = "Joint-stiffness sweep"
@@ -79,7 +79,7 @@ class SweepSpec:
     points_per_decade: int = 4
     fem_points_per_decade: int = 1
     joints: tuple[int, ...] = (1, 2)
-    theory: str = "timoshenko"
+    theory: Theory = "timoshenko"
     modes: int = 10
     drop: float = 0.01
     refine_iterations: int = 4
@@ -351,7 +351,10 @@ def checks(data: SweepData) -> list[Check]:
 def tables(data: SweepData) -> list[Table]:
     """The drop stiffnesses (shown), the exact and fem frequencies on the grid (data)."""
     s = data.spec
-    rows, grid_rows, fem_rows, rigid_rows = [], [], [], []
+    rows: list[tuple[Cell, ...]] = []
+    grid_rows: list[tuple[Cell, ...]] = []
+    fem_rows: list[tuple[Cell, ...]] = []
+    rigid_rows: list[tuple[Cell, ...]] = []
     for it, t in enumerate(s.thickenings):
         for ip, p in enumerate(s.postures):
             ang = ",".join(f"{a:g}" for a in p)

@@ -13,7 +13,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from flexmodes.model import Custom, Link, Manipulator
+from flexmodes.model import Box, Circle, Custom, Link, Manipulator, Rectangle, Tube
 from validation.checks import Check
 from validation.studies import ParseContext, SectionPlan, Study
 from validation.studies.base import StudyReader, file_key
@@ -69,13 +69,13 @@ def section_text(link: Link) -> str:
     def mm(x: float) -> str:
         return f"{1e3 * x:.4g}"
 
-    if s.shape == "rectangle":
+    if isinstance(s, Rectangle):
         return f"rectangle {mm(s.width)} x {mm(s.thickness)} mm"
-    if s.shape == "box":
+    if isinstance(s, Box):
         return f"box {mm(s.width)} x {mm(s.thickness)} mm, wall {mm(s.wall)}"
-    if s.shape == "circle":
+    if isinstance(s, Circle):
         return f"circle d {mm(s.diameter)} mm"
-    if s.shape == "tube":
+    if isinstance(s, Tube):
         return f"tube d {mm(s.diameter)} mm, wall {mm(s.wall)}"
     assert isinstance(s, Custom)
     return "custom (A and I given)"

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from flexmodes.model import THEORIES, Manipulator
+from flexmodes.model import THEORIES, Manipulator, Theory
 from validation import plotting
 from validation.checks import Check, explain, worst
 from validation.runner import Failure, PostureSweepResult, PostureSweepTask, Runner, serial_runner
@@ -45,7 +45,7 @@ class PostureMapSpec:
 
     base: Manipulator
     axes: tuple[tuple[float, ...], ...]
-    theory: str = "timoshenko"
+    theory: Theory = "timoshenko"
     modes: int = 4
 
     def postures(self) -> np.ndarray:

@@ -6,11 +6,12 @@ in a second theory drawn over it (the paper's Figure 5).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
-from flexmodes.model import THEORIES, Manipulator
+from flexmodes.model import THEORIES, Manipulator, Theory
 from flexmodes.results import ModalResult
 from validation import plotting
 from validation.checks import Check
@@ -38,8 +39,8 @@ class ShapesSpec:
 
     base: Manipulator
     postures: tuple[tuple[float, ...], ...]
-    theory: str = "timoshenko"
-    compare: str = ""
+    theory: Theory = "timoshenko"
+    compare: Theory | Literal[""] = ""
     modes: int = 10
 
     def variants(self) -> list[Variant]:
@@ -80,7 +81,8 @@ def parse(r: StudyReader, t: Mapping[str, Any], ctx: ParseContext) -> ShapesSpec
     """The ``[shapes]`` table of a study file."""
     base = r.case(t, KEY)
     theory = r.choice(t, "theory", KEY, THEORIES, "timoshenko")
-    compare = r.choice(t, "compare", KEY, ("", *THEORIES), "")
+    options: tuple[Theory | Literal[""], ...] = ("", *THEORIES)
+    compare = r.choice(t, "compare", KEY, options, "")
     if compare == theory:
         raise r.fail(f"{KEY}.compare", repr(compare), "a theory other than theory, or ''")
     return ShapesSpec(
@@ -115,8 +117,8 @@ def section(data: ShapesData, checks_: Sequence[Check]) -> SectionPlan:
                 + ". Triangle: the ground at the shoulder; filled dots: rigid joints; large "
                 "open dots: elastic joints (springs), small open dots: pins; squares: joint "
                 "bodies (motors); diamond: the payload.",
-                lambda m=v.manipulator, r=main, c=compare: plotting.plot_mode_shapes(
-                    m, r, modes=s.modes, compare=c
+                functools.partial(
+                    plotting.plot_mode_shapes, v.manipulator, main, modes=s.modes, compare=compare
                 ),
             )
         )

@@ -4,6 +4,7 @@ variant of other studies of the same file, mode by mode after pairing by MAC.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -12,7 +13,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from flexmodes.model import THEORIES
+from flexmodes.model import THEORIES, Theory
 from flexmodes.results import SOLVERS, ModalResult
 from flexmodes.solvers import METHODS
 from validation import plotting
@@ -48,7 +49,7 @@ class Candidate:
     """
 
     solver: str
-    theories: tuple[str, ...]
+    theories: tuple[Theory, ...]
     method: str | None = None
     elements: int | None = None
     note: str = ""
@@ -96,7 +97,7 @@ class Comparison:
 
     variant_index: int
     candidate: Candidate
-    theory: str
+    theory: Theory
     reference: Outcome
     outcome: Outcome
     pairing: ModePairing | None
@@ -212,7 +213,7 @@ def tables(data: SolversData) -> list[Table]:
                         f"{variants[ce.variant_index].label}, mode {ce.worst_mode}",
                         m,
                         variants[cm.variant_index].label,
-                        sum(not c.pairing.in_order for _, c in errs),
+                        sum(c.pairing is not None and not c.pairing.in_order for _, c in errs),
                     )
                 )
             else:
@@ -348,7 +349,7 @@ def plot(data: SolversData, *, tolerances: Mapping[str, float] | None = None) ->
             ms=5,
             label=f"{cand.label}, {th}",
         )
-    first_colour = {}
+    first_colour: dict[str, str] = {}
     for i, (cand, _) in enumerate(cands):
         first_colour.setdefault(cand.label, plotting.COLOURS[i % 10])
     for label, tol in (tolerances or {}).items():
@@ -465,17 +466,20 @@ def section(data: SolversData, checks_: Sequence[Check]) -> SectionPlan:
         comps = [c for c in data.comparisons if c.candidate == cand and c.pairing is not None]
         if not comps:
             continue
-        worst = min(comps, key=lambda c: c.pairing.min_mac)
+        worst = min(comps, key=lambda c: math.inf if c.pairing is None else c.pairing.min_mac)
+        # a pairing exists only between two solves that both succeeded
+        assert isinstance(worst.outcome, ModalResult) and isinstance(worst.reference, ModalResult)
         v = data.spec.variants[worst.variant_index]
         figs.append(
             FigurePlan(
                 f"solvers_mac_{file_key(cand.label)}",
                 f"MAC of {cand.label} against the exact modes, its worst case",
                 f"{v.label}, {worst.theory}: the case with the lowest paired MAC.",
-                lambda w=worst, v=v, cand=cand: plotting.plot_mac(
-                    w.outcome,
-                    w.reference,
-                    title=f"MAC {cand.label} vs exact: {v.label}, {w.theory}",
+                functools.partial(
+                    plotting.plot_mac,
+                    worst.outcome,
+                    worst.reference,
+                    title=f"MAC {cand.label} vs exact: {v.label}, {worst.theory}",
                 ),
             )
         )

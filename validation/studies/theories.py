@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from flexmodes.model import THEORIES, Manipulator
+from flexmodes.model import THEORIES, Manipulator, Theory
 from validation import plotting
 from validation.checks import ORDERED_THEORIES, Check, order_check
 from validation.compare import delta_percent
@@ -52,7 +52,7 @@ class TheoriesSpec:
     base: Manipulator
     thickenings: tuple[float, ...]
     postures: tuple[tuple[float, ...], ...]
-    theories: tuple[str, ...] = ("timoshenko", "euler-bernoulli", "inextensible")
+    theories: tuple[Theory, ...] = ("timoshenko", "euler-bernoulli", "inextensible")
     modes: int = 10
 
     def variants(self) -> list[Variant]:
@@ -292,7 +292,7 @@ def plot(data: TheoriesData):
 def section(data: TheoriesData, checks_: Sequence[Check]) -> SectionPlan:
     """Text, tables and figure of the study."""
     s = data.spec
-    figures = ()
+    figures: tuple[FigurePlan, ...] = ()
     if len(s.theories) > 1:
         figures = (
             FigurePlan(
