@@ -24,6 +24,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from benchmarks.workloads import ROOT
+from flexmodes.blas import BLAS_THREAD_VARIABLES
 
 #: (label, arm, modes) of each request.
 REQUESTS: tuple[tuple[str, str, int], ...] = (
@@ -89,7 +90,7 @@ class Measurement:
 
 def measure(arm: str, solver: str, modes: int, *, budget: float, timeout: float) -> dict:
     """Run one request in a fresh process; its outcome, peak memory and times."""
-    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    env = {**os.environ, **dict.fromkeys(BLAS_THREAD_VARIABLES, "1")}
     t0 = time.perf_counter()
     proc = subprocess.Popen(
         [sys.executable, "-c", CHILD, arm, solver, str(modes), repr(budget)],

@@ -81,8 +81,8 @@ def frf_figure(
     labels: Sequence[str],
     output,
     input,
-    poles_hz: Sequence[float] = (),
-    zeros_hz: Sequence[float] = (),
+    poles_hz: Sequence[float] | np.ndarray = (),
+    zeros_hz: Sequence[float] | np.ndarray = (),
     log_frequency: bool = False,
 ) -> Figure:
     """Magnitude and phase of one output/input pair of several responses, overlaid.

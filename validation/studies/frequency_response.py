@@ -11,6 +11,7 @@ frequencies of the arm with that joint locked and interlace with its poles.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -29,7 +30,7 @@ from flexmodes.channels import (
 )
 from flexmodes.errors import SolverError
 from flexmodes.modal import FrequencyResponse, exact_frequency_response, modal_model
-from flexmodes.model import THEORIES, Manipulator
+from flexmodes.model import THEORIES, Manipulator, Theory
 from flexmodes.results import ModalResult
 from validation.checks import Check
 from validation.runner import Failure, Runner, SolveTask, serial_runner
@@ -94,7 +95,7 @@ class FrfSpec:
 
     base: Manipulator
     posture: tuple[float, ...]
-    theory: str = "timoshenko"
+    theory: Theory = "timoshenko"
     modes: int = 10
     solvers: tuple[str, ...] = ("fem", "exudyn")
     time_domain: bool = True
@@ -347,6 +348,7 @@ def frequency_responses(spec: FrfSpec, *, run: Runner | None = None) -> FrfData:
         scale = float(np.abs(ref).max())
         err = np.abs(h - ref) / scale
         i = int(np.argmax(err))
+        assert plain.residual is not None  # asked for: static_correction=True
         share = float(abs(plain.residual[0, 0])) / scale
         truncation[solver] = (
             float(err[i]),
@@ -532,7 +534,8 @@ def section(data: FrfData, checks_: Sequence[Check]) -> SectionPlan:
                 f"({', '.join(f'{a:g}' for a in s.posture)}) deg: exact from the dynamic "
                 "stiffness matrix (solid) and the modal superpositions (dashed); grey lines: "
                 "natural frequencies, dotted: antiresonances of the collocated pair.",
-                lambda have=have, o=o: frf_figure(
+                functools.partial(
+                    frf_figure,
                     [r for r, _ in have],
                     labels=[lab for _, lab in have],
                     output=o,
