@@ -35,8 +35,8 @@ def _is_number(x: Any) -> bool:
     return isinstance(x, int | float) and not isinstance(x, bool)
 
 
-#: A name of a closed set (a theory, a solver): what the choices return is of that set's type.
-Name = TypeVar("Name", bound=str)
+# a name of a closed set (a theory, a solver): the choices return that set's type
+_Name = TypeVar("_Name", bound=str)
 
 
 class StudyReader:
@@ -199,9 +199,9 @@ class StudyReader:
         t: Mapping[str, Any],
         name: str,
         key: str,
-        allowed: Sequence[Name],
-        default: Sequence[Name],
-    ) -> tuple[Name, ...]:
+        allowed: Sequence[_Name],
+        default: Sequence[_Name],
+    ) -> tuple[_Name, ...]:
         """A non-empty list of distinct names from ``allowed``."""
         v = t.get(name, list(default))
         ok = isinstance(v, list) and v and all(x in allowed for x in v) and len(set(v)) == len(v)
@@ -212,8 +212,8 @@ class StudyReader:
         return tuple(v)
 
     def choice(
-        self, t: Mapping[str, Any], name: str, key: str, allowed: Sequence[Name], default: Name
-    ) -> Name:
+        self, t: Mapping[str, Any], name: str, key: str, allowed: Sequence[_Name], default: _Name
+    ) -> _Name:
         """One name from ``allowed``."""
         v = t.get(name, default)
         if v not in allowed:
