@@ -28,7 +28,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy import optimize, stats
@@ -199,6 +199,13 @@ def read_shapes(path: str | Path, manipulator: Manipulator) -> MeasuredShapes:
     )
 
 
+class MacPairs(NamedTuple):
+    """Measured modes paired with model modes, in the order of ``measured.mode``."""
+
+    model_mode: np.ndarray  #: int, shape (k,): the 1-based model mode of each measured one
+    mac: np.ndarray  #: shape (k,): the MAC of each pair
+
+
 def pair_by_mac(
     manipulator: Manipulator,
     measured: Measured,
@@ -206,16 +213,15 @@ def pair_by_mac(
     *,
     theory: Theory = "timoshenko",
     candidates: int | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
+) -> MacPairs:
     """Pair each measured mode with a model mode by the MAC of their shapes at the sensor
     points (a one-to-one assignment maximising the total MAC, scipy's linear_sum_assignment).
 
     Returns
     -------
-    model_mode : ndarray of int, shape (k,)
-        1-based model mode of each measured one (in the order of ``measured.mode``).
-    mac : ndarray, shape (k,)
-        The MAC of each pair.
+    MacPairs
+        ``model_mode``, ndarray of int, shape (k,): the 1-based model mode of each measured
+        one (in the order of ``measured.mode``); ``mac``, shape (k,): the MAC of each pair.
     """
     from scipy.optimize import linear_sum_assignment
 
@@ -240,7 +246,7 @@ def pair_by_mac(
     mac = num / np.where(den > 0, den, 1.0)
     r, c = linear_sum_assignment(-mac)
     order = np.argsort(r)
-    return c[order] + 1, mac[r[order], c[order]]
+    return MacPairs(c[order] + 1, mac[r[order], c[order]])
 
 
 @dataclass(frozen=True)
