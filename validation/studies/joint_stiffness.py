@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -152,14 +152,16 @@ class SweepData:
     grid_results: tuple[Outcome, ...] = ()
 
 
-def _drop_brackets(
-    log_k: np.ndarray, ratio: np.ndarray, level: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Bracket the crossing ratio = level of curves that rise with k.
+class _Brackets(NamedTuple):
+    """Where curves cross a level on the grid, each of shape (...,)."""
 
-    ratio (..., K) -> (lo, hi, status) each (...,): log10 k below and above the crossing,
-    status 0 inside the grid, -1 below the range, +1 above it, 2 no data.
-    """
+    lo: np.ndarray  #: log10 k at the grid point below the crossing
+    hi: np.ndarray  #: log10 k at the grid point above it
+    status: np.ndarray  #: 0 inside the grid, -1 below the range, +1 above it, 2 no data
+
+
+def _drop_brackets(log_k: np.ndarray, ratio: np.ndarray, level: float) -> _Brackets:
+    """Bracket the crossing ratio = level of curves that rise with k (ratio (..., K))."""
     below = ratio < level  # True at the soft end of a rising curve
     finite = np.isfinite(ratio).all(axis=-1)
     # last grid index still below the level
@@ -168,7 +170,7 @@ def _drop_brackets(
     status = np.where(~any_below, -1, np.where(idx == below.shape[-1] - 1, 1, 0))
     status = np.where(finite, status, 2)
     j = np.clip(idx, 0, below.shape[-1] - 2)
-    return log_k[j], log_k[j + 1], status
+    return _Brackets(log_k[j], log_k[j + 1], status)
 
 
 def joint_stiffness_sweep(spec: SweepSpec, *, run: Runner | None = None) -> SweepData:
