@@ -18,11 +18,18 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from benchmarks import dask_sweeps, profiling, scaling, sweeps, work_precision
+from benchmarks import dask_sweeps, profiling, scaling, startup, sweeps, work_precision
 from benchmarks.workloads import ROOT
 from flexmodes.blas import blas_threads
 
-SECTIONS: tuple[str, ...] = ("work_precision", "scaling", "sweeps", "distributed", "profile")
+SECTIONS: tuple[str, ...] = (
+    "startup",
+    "work_precision",
+    "scaling",
+    "sweeps",
+    "distributed",
+    "profile",
+)
 
 #: BLAS threads of every timed call in this process and in the children of the profile (the
 #: pool workers of the posture map have one each too). The exact solver limits itself to one;
@@ -51,6 +58,7 @@ class SuiteConfig:
         default_factory=dask_sweeps.DistributedConfig
     )
     profile: profiling.ProfileConfig = field(default_factory=profiling.ProfileConfig)
+    startup: startup.StartupConfig = field(default_factory=startup.StartupConfig)
     sections: tuple[str, ...] = SECTIONS
 
     def __post_init__(self) -> None:
@@ -97,6 +105,7 @@ QUICK = SuiteConfig(
         empty_chunks=20,
     ),
     profile=profiling.ProfileConfig(rounds=1),
+    startup=startup.StartupConfig(runs=3),
 )
 
 
@@ -250,6 +259,7 @@ def run(
         "sweeps": lambda: sweeps.measure(config.sweeps),
         "distributed": lambda: dask_sweeps.measure(config.distributed),
         "profile": lambda: profiling.measure(candidates(results), config.profile),
+        "startup": lambda: startup.measure(config.startup),
     }
     durations: dict[str, float] = {}
     others: dict[str, float | None] = {}
