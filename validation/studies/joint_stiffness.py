@@ -8,12 +8,12 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from matplotlib.figure import Figure
 
-from flexmodes.model import THEORIES, Manipulator
+from flexmodes.model import THEORIES, Manipulator, Theory
 from validation import plotting
 from validation.checks import (
     FEM_REL_TOL,
@@ -37,7 +37,7 @@ from validation.studies.base import (
     postures_text,
     slenderness,
 )
-from validation.tables import Table, cell
+from validation.tables import Cell, Table, cell
 
 KEY = "joint_stiffness"
 TITLE = "Joint-stiffness sweep"
@@ -79,7 +79,7 @@ class SweepSpec:
     points_per_decade: int = 4
     fem_points_per_decade: int = 1
     joints: tuple[int, ...] = (1, 2)
-    theory: str = "timoshenko"
+    theory: Theory = "timoshenko"
     modes: int = 10
     drop: float = 0.01
     refine_iterations: int = 4
@@ -152,14 +152,16 @@ class SweepData:
     grid_results: tuple[Outcome, ...] = ()
 
 
-def _drop_brackets(
-    log_k: np.ndarray, ratio: np.ndarray, level: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Bracket the crossing ratio = level of curves that rise with k.
+class _Brackets(NamedTuple):
+    """Where curves cross a level on the grid, each of shape (...,)."""
 
-    ratio (..., K) -> (lo, hi, status) each (...,): log10 k below and above the crossing,
-    status 0 inside the grid, -1 below the range, +1 above it, 2 no data.
-    """
+    lo: np.ndarray  #: log10 k at the grid point below the crossing
+    hi: np.ndarray  #: log10 k at the grid point above it
+    status: np.ndarray  #: 0 inside the grid, -1 below the range, +1 above it, 2 no data
+
+
+def _drop_brackets(log_k: np.ndarray, ratio: np.ndarray, level: float) -> _Brackets:
+    """Bracket the crossing ratio = level of curves that rise with k (ratio (..., K))."""
     below = ratio < level  # True at the soft end of a rising curve
     finite = np.isfinite(ratio).all(axis=-1)
     # last grid index still below the level
@@ -168,7 +170,7 @@ def _drop_brackets(
     status = np.where(~any_below, -1, np.where(idx == below.shape[-1] - 1, 1, 0))
     status = np.where(finite, status, 2)
     j = np.clip(idx, 0, below.shape[-1] - 2)
-    return log_k[j], log_k[j + 1], status
+    return _Brackets(log_k[j], log_k[j + 1], status)
 
 
 def joint_stiffness_sweep(spec: SweepSpec, *, run: Runner | None = None) -> SweepData:
@@ -351,7 +353,10 @@ def checks(data: SweepData) -> list[Check]:
 def tables(data: SweepData) -> list[Table]:
     """The drop stiffnesses (shown), the exact and fem frequencies on the grid (data)."""
     s = data.spec
-    rows, grid_rows, fem_rows, rigid_rows = [], [], [], []
+    rows: list[tuple[Cell, ...]] = []
+    grid_rows: list[tuple[Cell, ...]] = []
+    fem_rows: list[tuple[Cell, ...]] = []
+    rigid_rows: list[tuple[Cell, ...]] = []
     for it, t in enumerate(s.thickenings):
         for ip, p in enumerate(s.postures):
             ang = ",".join(f"{a:g}" for a in p)
