@@ -28,12 +28,13 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy import optimize, stats
 
 from flexmodes.errors import CaseError
-from flexmodes.model import Manipulator
+from flexmodes.model import Manipulator, Theory
 
 #: A Jacobian (of weighted residuals, scaled parameters) whose smallest singular value is
 #: below this fraction of its largest leaves a parameter combination that the frequencies do
@@ -198,23 +199,29 @@ def read_shapes(path: str | Path, manipulator: Manipulator) -> MeasuredShapes:
     )
 
 
+class MacPairs(NamedTuple):
+    """Measured modes paired with model modes, in the order of ``measured.mode``."""
+
+    model_mode: np.ndarray  #: int, shape (k,): the 1-based model mode of each measured one
+    mac: np.ndarray  #: shape (k,): the MAC of each pair
+
+
 def pair_by_mac(
     manipulator: Manipulator,
     measured: Measured,
     shapes: MeasuredShapes,
     *,
-    theory: str = "timoshenko",
+    theory: Theory = "timoshenko",
     candidates: int | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
+) -> MacPairs:
     """Pair each measured mode with a model mode by the MAC of their shapes at the sensor
     points (a one-to-one assignment maximising the total MAC, scipy's linear_sum_assignment).
 
     Returns
     -------
-    model_mode : ndarray of int, shape (k,)
-        1-based model mode of each measured one (in the order of ``measured.mode``).
-    mac : ndarray, shape (k,)
-        The MAC of each pair.
+    MacPairs
+        ``model_mode``, ndarray of int, shape (k,): the 1-based model mode of each measured
+        one (in the order of ``measured.mode``); ``mac``, shape (k,): the MAC of each pair.
     """
     from scipy.optimize import linear_sum_assignment
 
@@ -239,7 +246,7 @@ def pair_by_mac(
     mac = num / np.where(den > 0, den, 1.0)
     r, c = linear_sum_assignment(-mac)
     order = np.argsort(r)
-    return c[order] + 1, mac[r[order], c[order]]
+    return MacPairs(c[order] + 1, mac[r[order], c[order]])
 
 
 @dataclass(frozen=True)
@@ -348,12 +355,13 @@ def with_parameter(manipulator: Manipulator, key: str, value: float) -> Manipula
     from analytic.sensitivity import parse_key
 
     p = parse_key(key, manipulator)
+    change: dict[str, Any] = {p.kind: float(value)}
     if key.startswith("joints"):
         joints = list(manipulator.joints)
-        joints[p.index] = replace(joints[p.index], **{p.kind: float(value)})
+        joints[p.index] = replace(joints[p.index], **change)
         return replace(manipulator, joints=tuple(joints))
     links = list(manipulator.links)
-    links[p.index] = replace(links[p.index], **{p.kind: float(value)})
+    links[p.index] = replace(links[p.index], **change)
     return replace(manipulator, links=tuple(links))
 
 
@@ -378,7 +386,7 @@ def identify(
     measured: Measured,
     free: Sequence[str],
     *,
-    theory: str = "timoshenko",
+    theory: Theory = "timoshenko",
     shapes: MeasuredShapes | None = None,
 ) -> Identification:
     """Fit the parameters ``free`` of ``manipulator`` to ``measured`` frequencies.
@@ -428,15 +436,15 @@ def identify(
         raise CaseError(_COMMAND_LINE, "--free", "no key", "at least one parameter key")
     if len(set(keys)) != len(keys):
         raise CaseError(_COMMAND_LINE, "--free", f"a key given twice in {keys}", "distinct keys")
-    start = []
+    values: list[float] = []
     for key in keys:
         try:
-            start.append(parameter_value(manipulator, key))
+            values.append(parameter_value(manipulator, key))
         except ValueError as exc:
             raise CaseError(
                 _COMMAND_LINE, "--free", repr(key), str(exc).split(": ", 1)[1]
             ) from None
-    start = np.array(start)
+    start = np.array(values)
     scale = np.array([_scale(manipulator, k, v) for k, v in zip(keys, start, strict=True)])
     bounded = np.array([not k.endswith("angle_deg") for k in keys])
     lower = np.where(bounded, 0.0, -np.inf)
