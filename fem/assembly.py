@@ -496,7 +496,7 @@ def check_elements(elements: int | Sequence[int], n_links: int | None = None) ->
     """
 
     def bad(value: object) -> bool:
-        return isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1
+        return bool(isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1)
 
     n = 1 if n_links is None else n_links
     if isinstance(elements, Sequence) and not isinstance(elements, str):
@@ -639,8 +639,8 @@ def assemble(
             np.stack([abs_nodes[:, 1], np.full(ne + 1, col[2]), x], axis=1),
             np.stack([abs_nodes[:, 2], np.full(ne + 1, col[2]), ones], axis=1),
         ]
-        r, c = np.nonzero(frame)
-        frame_rows.append(np.stack([col[r], frame_dofs[c], frame[r, c]], axis=1))
+        rows, cols = np.nonzero(frame)
+        frame_rows.append(np.stack([col[rows], frame_dofs[cols], frame[rows, cols]], axis=1))
 
         # The next frame: Q(theta) (a + u(L), b + beta L + v(L), beta + psi(L)).
         c, s = math.cos(_next_angle(manipulator, i)), math.sin(_next_angle(manipulator, i))
