@@ -27,6 +27,7 @@ from analytic import _lazy
 from analytic.shapes import ExactModes, axial_energy_fraction, sample_modes
 from analytic.stiffness_sweep import sweep_stiffness
 from analytic.units import Scaled, scaled
+from flexmodes.blas import one_blas_thread
 from flexmodes.errors import AccuracyWarning
 from flexmodes.model import Manipulator, check_theory
 from flexmodes.results import Accuracy, ModalResult, make_result
@@ -45,14 +46,10 @@ __all__ = [
 ]
 
 
-def _one_blas_thread():
-    """A context in which BLAS runs on one thread.
-
-    The exact solvers factor thousands of tiny (6n x 6n) matrices; a multithreaded BLAS gains
-    nothing on them and, when the cores are shared (a process pool, other jobs), its spinning
-    threads slowed them down a thousandfold in measurements on the 2-core CI machine.
-    """
-    return _lazy.blas_controller().limit(limits=1, user_api="blas")
+#: One BLAS thread (flexmodes.blas): the exact solvers factor thousands of tiny (6n x 6n)
+#: matrices, where a multithreaded BLAS gains nothing and, on shared cores, its spinning
+#: threads slowed them down a thousandfold in measurements on a 2-core machine.
+_one_blas_thread = one_blas_thread
 
 
 #: Default relative tolerance of the root refinement of both methods.
@@ -86,11 +83,9 @@ def _prepare(method: str) -> None:
 
     _runner(method)
     if method == "paper":
-        import analytic._paper_roots  # noqa: F401 - imported by the paper method's first call
+        import analytic._paper_roots
     else:
-        from analytic.dynamic_stiffness import _blas as method_blas
-
-        method_blas()
+        import analytic.dynamic_stiffness  # noqa: F401 - imported by the method's first call
     _lazy.blas_controller()
 
 

@@ -16,13 +16,12 @@ slower at 120 rows (20 links): only a first call on a long chain pays it, once.
 
 from __future__ import annotations
 
-import functools
 import sys
 import threading
 import time
 from types import ModuleType
 
-from threadpoolctl import ThreadpoolController
+from flexmodes.blas import controller as blas_controller
 
 __all__ = ["IMPORT_TIME", "blas_controller", "lapack", "scipy_loaded"]
 
@@ -57,17 +56,3 @@ def lapack() -> ModuleType:
 def scipy_loaded() -> bool:
     """Whether ``scipy.linalg`` (and with it scipy's own OpenBLAS) is loaded in this process."""
     return "scipy.linalg" in sys.modules
-
-
-def blas_controller() -> ThreadpoolController:
-    """A controller of the BLAS libraries loaded now (its making scans them: about 10 ms).
-
-    A thread limit applies only to the libraries loaded when its controller was made: a new
-    one is made once scipy, deferred to first use, has brought its own OpenBLAS.
-    """
-    return _controller(scipy_loaded())
-
-
-@functools.cache
-def _controller(with_scipy: bool) -> ThreadpoolController:
-    return ThreadpoolController()

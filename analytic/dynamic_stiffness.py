@@ -35,12 +35,11 @@ the null space of D.
 
 from __future__ import annotations
 
-import functools
 import math
 
 import numpy as np
-from threadpoolctl import ThreadpoolController
 
+from analytic import DEFAULT_RTOL  # the one default of both exact methods
 from analytic._ds_assembly import DofMap, apply_hat, assemble_hat, dof_map, dof_map_of
 from analytic._ds_chain import chain_modes, factor
 from analytic._ds_members import (
@@ -55,11 +54,9 @@ from analytic._ds_solve import REPEAT_RTOL, find_roots, make_plan, make_postures
 from analytic.fields import T, member_states, member_table
 from analytic.shapes import ExactModes
 from analytic.wittrick_williams import _check_omega, block
+from flexmodes.blas import one_blas_thread
 from flexmodes.errors import SolverError
 from flexmodes.model import Link, Manipulator, check_theory
-
-#: Default relative tolerance of the root refinement (``rtol``).
-DEFAULT_RTOL = 1e-12
 
 #: Loosest ``rtol`` accepted: the brackets must hold a single root well before that.
 MAX_RTOL = 1e-2
@@ -404,11 +401,6 @@ def _shapes(
 # --------------------------------------------------------------------------------------------
 
 
-@functools.cache
-def _blas() -> ThreadpoolController:
-    return ThreadpoolController()
-
-
 def natural_modes(
     manipulator: Manipulator, *, theory: str, modes: int, rtol: float = DEFAULT_RTOL
 ) -> ExactModes:
@@ -451,7 +443,7 @@ def natural_modes(
         raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
     check_rtol(rtol)
     # thousands of tiny factorisations: a multithreaded BLAS only slows them down
-    with _blas().limit(limits=1, user_api="blas"):
+    with one_blas_thread():
         return _natural_modes(manipulator, theory, modes, float(rtol))
 
 
@@ -554,7 +546,7 @@ def sweep_frequencies(
     angles = np.asarray(angles_deg, dtype=float)
     plan = make_plan(manipulator, theory)
     out = np.zeros((angles.shape[0], modes))
-    with _blas().limit(limits=1, user_api="blas"):
+    with one_blas_thread():
         for start in range(0, angles.shape[0], batch):
             chunk = angles[start : start + batch]
             out[start : start + chunk.shape[0]] = _batch_frequencies(

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import functools
 import os
+import sys
 from collections.abc import Iterator
 from contextlib import AbstractContextManager, contextmanager
 
@@ -27,9 +28,18 @@ BLAS_THREAD_VARIABLES: tuple[str, ...] = (
 )
 
 
+def controller() -> ThreadpoolController:
+    """A controller of the BLAS libraries loaded now.
+
+    Making one scans the loaded libraries (about 10 ms), so it is made once a process, and
+    once more after ``scipy.linalg`` is imported: scipy brings its own OpenBLAS, which a limit
+    reaches only through a controller made after it was loaded.
+    """
+    return _controller("scipy.linalg" in sys.modules)
+
+
 @functools.cache
-def _controller() -> ThreadpoolController:
-    # inspecting the loaded libraries costs milliseconds: once per process
+def _controller(with_scipy: bool) -> ThreadpoolController:
     return ThreadpoolController()
 
 
@@ -50,7 +60,7 @@ def blas_threads(limit: int = 1) -> AbstractContextManager[object]:
     """
     if isinstance(limit, bool) or not isinstance(limit, int) or limit < 1:
         raise ValueError(f"limit must be an integer >= 1; got {limit!r}")
-    return _controller().limit(limits=limit, user_api="blas")
+    return controller().limit(limits=limit, user_api="blas")
 
 
 def one_blas_thread() -> AbstractContextManager[object]:
