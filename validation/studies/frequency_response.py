@@ -248,6 +248,93 @@ def _pulse(
     )
 
 
+@dataclass(frozen=True)
+class _Superposition:
+    """One solver's superposition: its drawn curve and its truncation check's numbers."""
+
+    curve: FrfCurve
+    error: float
+    where: str
+    tolerance: float
+
+
+def _superposition(
+    arm: Manipulator,
+    spec: FrfSpec,
+    solver: str,
+    channels_: tuple[Input, tuple[Output, ...]],
+    w: np.ndarray,
+    w_low: np.ndarray,
+    undamped: np.ndarray,
+    q: float,
+) -> _Superposition:
+    """``solver``'s N-mode superposition on ``w`` (damped) and its undamped error on ``w_low``
+    against ``undamped`` (the exact receptances there, shape (f, outputs, 1)), with the
+    truncation bound at ``q`` = LOW_BAND f_1 / f_N+1."""
+    inp, outs = channels_
+    damped, plain = (
+        modal_model(
+            arm,
+            solver=solver,
+            theory=spec.theory,
+            modes=spec.modes,
+            inputs=(inp,),
+            outputs=outs,
+            damping=zeta,
+            static_correction=True,
+        )
+        for zeta in (LOSS_FACTOR / 2, 0.0)
+    )
+    # the collocated pair only (outs[0]): its modal gains phi_k phi_k^T are >= 0, so the
+    # truncation bound on |R| holds; other outputs' terms may cancel in R
+    h = plain.frequency_response(w_low).H[:, 0, 0]
+    ref = undamped[:, 0, 0]
+    scale = float(np.abs(ref).max())
+    err = np.abs(h - ref) / scale
+    i = int(np.argmax(err))
+    assert plain.residual is not None  # asked for: static_correction=True
+    share = float(abs(plain.residual[0, 0])) / scale
+    return _Superposition(
+        curve=FrfCurve(
+            f"{solver}, {spec.modes} modes + static correction", damped.frequency_response(w)
+        ),
+        error=float(err[i]),
+        where=f"{outs[0].label} at {w_low[i] / (2 * math.pi):.4g} Hz",
+        tolerance=float(MESH_TERM + TRUNCATION_SAFETY * q**2 / (1 - q**2) * share),
+    )
+
+
+def _pulse_curve(pulse: Any, inp: Input, output: Output, top_hz: float) -> FrfCurve:
+    """exudyn's pulse spectrum up to ``top_hz`` as a curve of the overlay."""
+    # an undamped record cut off after a finite time: the ratio of the spectra is exact only
+    # at the peaks, which the check compares
+    keep = (pulse.frequency_hz > 0) & (pulse.frequency_hz <= top_hz)
+    response = FrequencyResponse(
+        omega=2.0 * math.pi * pulse.frequency_hz[keep],
+        H=pulse.H[keep].reshape(-1, 1, 1),
+        inputs=(inp,),
+        outputs=(output,),
+        solver="exudyn",
+        method="time domain",
+    )
+    return FrfCurve("exudyn time domain (pulse; its peaks)", response)
+
+
+def _poles_and_zeros(
+    spec: FrfSpec, arm: Manipulator, inp: Input, run: Runner, failures: list[str]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The exact natural frequencies (N + 1 of them) and, for a joint torque, the
+    antiresonances of the collocated pair (the arm with that joint locked), Hz."""
+    tasks = [SolveTask(arm, "analytic", spec.theory, spec.modes + 1)]
+    if isinstance(inp, JointTorque):
+        locked = arm.with_joint_stiffness(inp.joint, None)
+        tasks.append(SolveTask(locked, "analytic", spec.theory, spec.modes))
+    outcomes = run(tasks)
+    f_all = _solved(outcomes[0], "natural frequencies", failures)
+    zeros = _solved(outcomes[1], "antiresonances", failures) if len(outcomes) > 1 else np.zeros(0)
+    return f_all, zeros
+
+
 def frequency_responses(spec: FrfSpec, *, run: Runner | None = None) -> FrfData:
     """The exact receptances and their superposition (and time-domain) estimates.
 
@@ -261,118 +348,53 @@ def frequency_responses(spec: FrfSpec, *, run: Runner | None = None) -> FrfData:
     -------
     FrfData
     """
-    run = run or serial_runner()
     arm = spec.arm
     inp, outs = channels(arm)
-    tasks = [SolveTask(arm, "analytic", spec.theory, spec.modes + 1)]
-    if isinstance(inp, JointTorque):
-        tasks.append(
-            SolveTask(
-                arm.with_joint_stiffness(inp.joint, None), "analytic", spec.theory, spec.modes
-            )
-        )
-    outcomes = run(tasks)
     failures: list[str] = []
     notes: list[str] = []
-    f_all = _solved(outcomes[0], "natural frequencies", failures)
-    zeros = _solved(outcomes[1], "antiresonances", failures) if len(outcomes) > 1 else np.zeros(0)
+    f_all, zeros = _poles_and_zeros(spec, arm, inp, run or serial_runner(), failures)
     elastic = f_all[f_all > 0]
     if elastic.size < 2:
         failures.append("fewer than two elastic modes: no frequency range to draw")
         return FrfData(spec, inp, outs, (), f_all, zeros, {}, tuple(failures), ())
-    # up to halfway between the last kept mode and the first left out
-    top = (
-        0.5 * (f_all[spec.modes - 1] + f_all[spec.modes])
-        if f_all.size > spec.modes
-        else (1.1 * elastic[-1])
-    )
+    # drawn up to halfway between the last kept mode and the first left out
+    beyond = f_all[spec.modes] if f_all.size > spec.modes else 1.2 * elastic[-1]
     poles = f_all[: spec.modes]
-    marks = np.concatenate([poles, zeros])
-    w = _grid(0.05 * elastic[0], top, marks)
-    curves = [
-        FrfCurve(
-            f"exact (loss factor {LOSS_FACTOR:g})",
-            exact_frequency_response(
-                arm,
-                theory=spec.theory,
-                inputs=(inp,),
-                outputs=outs,
-                omega=w,
-                loss_factor=LOSS_FACTOR,
-            ),
-        )
-    ]
+    w = _grid(
+        0.05 * elastic[0],
+        0.5 * (f_all[min(spec.modes, f_all.size) - 1] + beyond),
+        np.concatenate([poles, zeros]),
+    )
+    exact = exact_frequency_response(
+        arm, theory=spec.theory, inputs=(inp,), outputs=outs, omega=w, loss_factor=LOSS_FACTOR
+    )
+    curves = [FrfCurve(f"exact (loss factor {LOSS_FACTOR:g})", exact)]
     w_low = 2.0 * math.pi * np.linspace(0.0, LOW_BAND * elastic[0], 101)[1:]
     undamped = exact_frequency_response(
         arm, theory=spec.theory, inputs=(inp,), outputs=outs, omega=w_low
     ).H
     truncation: dict[str, tuple[float, str, float]] = {}
-    peaks, resolution = np.zeros(0), math.nan
-    q = LOW_BAND * elastic[0] / (f_all[spec.modes] if f_all.size > spec.modes else elastic[-1])
     for solver in spec.solvers:
         if solver == "exudyn" and spec.theory == "inextensible":
             notes.append("exudyn has no axially rigid link model: no superposition drawn")
             continue
         try:
-            damped = modal_model(
-                arm,
-                solver=solver,
-                theory=spec.theory,
-                modes=spec.modes,
-                inputs=(inp,),
-                outputs=outs,
-                damping=LOSS_FACTOR / 2,
-                static_correction=True,
-            )
-            plain = modal_model(
-                arm,
-                solver=solver,
-                theory=spec.theory,
-                modes=spec.modes,
-                inputs=(inp,),
-                outputs=outs,
-                static_correction=True,
+            sup = _superposition(
+                arm, spec, solver, (inp, outs), w, w_low, undamped, LOW_BAND * elastic[0] / beyond
             )
         except (SolverError, ValueError) as exc:
             failures.append(f"{solver} modal superposition: {exc}")
             continue
-        curves.append(
-            FrfCurve(
-                f"{solver}, {spec.modes} modes + static correction", damped.frequency_response(w)
-            )
-        )
-        # the collocated pair only (outs[0]): its modal gains phi_k phi_k^T are >= 0, so the
-        # truncation bound on |R| holds; other outputs' terms may cancel in R
-        h = plain.frequency_response(w_low).H[:, 0, 0]
-        ref = undamped[:, 0, 0]
-        scale = float(np.abs(ref).max())
-        err = np.abs(h - ref) / scale
-        i = int(np.argmax(err))
-        assert plain.residual is not None  # asked for: static_correction=True
-        share = float(abs(plain.residual[0, 0])) / scale
-        truncation[solver] = (
-            float(err[i]),
-            f"{outs[0].label} at {w_low[i] / (2 * math.pi):.4g} Hz",
-            float(MESH_TERM + TRUNCATION_SAFETY * q**2 / (1 - q**2) * share),
-        )
+        curves.append(sup.curve)
+        truncation[solver] = (sup.error, sup.where, sup.tolerance)
+    peaks, resolution = np.zeros(0), math.nan
     if isinstance(inp, JointTorque):
         compliance = float(abs(undamped[0, 0, 0]))
         pulse, note = _pulse(arm, spec, inp.joint, outs[0], poles, compliance)
         notes.append(note)
         if pulse is not None:
-            # an undamped record cut off after a finite time: the ratio of the spectra is
-            # exact only at the peaks, which the check compares
             top = 1.05 * float(elastic[:PULSE_MODES][-1])
-            keep = (pulse.frequency_hz > 0) & (pulse.frequency_hz <= top)
-            response = FrequencyResponse(
-                omega=2.0 * math.pi * pulse.frequency_hz[keep],
-                H=pulse.H[keep].reshape(-1, 1, 1),
-                inputs=(inp,),
-                outputs=(outs[0],),
-                solver="exudyn",
-                method="time domain",
-            )
-            curves.append(FrfCurve("exudyn time domain (pulse; its peaks)", response))
+            curves.append(_pulse_curve(pulse, inp, outs[0], top))
             peaks, resolution = pulse.peaks_hz, float(pulse.resolution_hz)
     elif spec.time_domain:
         notes.append("no time-domain estimate: it needs a motor torque across an elastic joint")
