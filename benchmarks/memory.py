@@ -7,7 +7,8 @@ the three solvers, 500, 1,000 and 2,000 modes of the ten-link chain
 ``memory_budget`` (default 2 GB), and records for each: the outcome (solved, refused by the
 budget before allocating, failed), the peak resident memory of the process (its own ``ru_maxrss``),
 the solve's wall time and the whole process's. Writes
-``memory.md`` and ``memory.json`` into ``DIR`` (default ``reports/benchmarks``).
+``memory.md`` and ``memory.json`` into ``DIR`` (default ``reports/memory``: the benchmark
+suite replaces ``reports/benchmarks`` as a whole).
 
 Not part of CI: large requests take minutes.
 """
@@ -185,7 +186,7 @@ def markdown(rows: list[Measurement], *, budget_gb: float) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.memory", description=__doc__)
-    p.add_argument("--out", default=str(ROOT / "reports" / "benchmarks"), metavar="DIR")
+    p.add_argument("--out", default=str(ROOT / "reports" / "memory"), metavar="DIR")
     p.add_argument("--budget", type=float, default=2.0, metavar="GB")
     p.add_argument("--timeout", type=float, default=900.0, metavar="S")
     args = p.parse_args(argv)
