@@ -21,7 +21,6 @@ from analytic.fields import (
     V,
     _wavenumbers,
     basis_states,
-    member_states,
     member_table,
 )
 from flexmodes.model import Manipulator, stations
@@ -63,31 +62,6 @@ class ExactModes:
     omega: np.ndarray
     coefficients: np.ndarray
     details: dict[str, Any] = field(default_factory=dict)
-
-
-def link_states_at(
-    manipulator: Manipulator, theory: str, omega: float, coefficients: np.ndarray, x: list
-) -> list[np.ndarray]:
-    """States (U, V, Psi, N, T, M) of every link at its own abscissae.
-
-    Parameters
-    ----------
-    manipulator : Manipulator
-    theory : str
-    omega : float
-        rad/s.
-    coefficients : ndarray, shape (n, 6)
-    x : list of n arrays
-        Abscissae of each link, m.
-
-    Returns
-    -------
-    list of n arrays, each shape (p_i, 6)
-    """
-    return [
-        member_states(link, theory, np.array([omega]), xi)[0] @ c
-        for link, c, xi in zip(manipulator.links, coefficients, x, strict=True)
-    ]
 
 
 #: The basis states of at most about this many bytes are formed at once: modes are sampled
