@@ -278,6 +278,9 @@ def _table(result: ModalResult) -> str:
         + ("  est. rel. error" if result.accuracy is not None else ""),
     ]
     errors = None if result.accuracy is None else result.accuracy.frequency_error
+    backward = None if result.accuracy is None else result.accuracy.backward_error
+    if backward is not None:
+        lines[1] += "  backward error"
     fractions = result.axial_energy_fraction
     for i, f in enumerate(result.frequencies_hz):
         share = math.nan if fractions is None else float(fractions[i])
@@ -291,17 +294,20 @@ def _table(result: ModalResult) -> str:
         row = f"{i + 1:>4}  {f:>18.10g}  {kind:<8}  {share_text:>11}"
         if errors is not None:
             row += f"  {_error_text(float(errors[i])):>16}"
+        if backward is not None:
+            row += f"  {_error_text(float(backward[i]), floor=1e-16):>14}"
         lines.append(row)
     lines.append(f"({result.elapsed_s * 1e3:.1f} ms)")
     return "\n".join(lines)
 
 
-def _error_text(value: float) -> str:
-    """An error estimate for the table: round-off shown as a bound, not as data."""
+def _error_text(value: float, *, floor: float = 1e-12) -> str:
+    """An error estimate for the table: round-off (below ``floor``) shown as a bound, not as
+    data."""
     if math.isnan(value):
         return "-"
-    if value < 1e-12:
-        return "< 1e-12"
+    if value < floor:
+        return f"< {floor:.0e}"
     return f"{value:.1e}"
 
 

@@ -148,3 +148,19 @@ def test_an_accuracy_warning_is_one_line_on_stderr_and_the_table_shows_the_estim
     out = capsys.readouterr()
     assert out.err.strip() == "flexmodes: warning: solver fem (mode 2): estimated error 3e-4 > 1e-6"
     assert "est. rel. error" in out.out and "< 1e-12" in out.out and "3.0e-04" in out.out
+
+
+def test_the_table_shows_fems_backward_errors_beside_its_estimates(capsys) -> None:
+    """fem's two indicators both reach the table: the estimate and the backward error, each
+    mode's, in the format of the JSON's values (round-off as a bound)."""
+    import json
+
+    from flexmodes.cli import main
+
+    assert main(["solve", str(THREE), "--modes", "3", "--solver", "fem"]) == 0
+    table = capsys.readouterr().out.splitlines()
+    assert table[1].split()[-4:] == ["rel.", "error", "backward", "error"]
+    assert main(["solve", str(THREE), "--modes", "3", "--solver", "fem", "--json"]) == 0
+    backward = json.loads(capsys.readouterr().out)["accuracy"]["backward_error"]
+    for row, b in zip(table[2:5], backward, strict=True):
+        assert row.split()[-1] == ("1e-16" if b < 1e-16 else f"{b:.1e}")
