@@ -213,7 +213,9 @@ def _pulse(
     solver's absolute tolerance: it stops at a thirtieth of that on the bundled arm).
     """
     elastic = poles[poles > 0]
-    if not spec.time_domain or spec.theory != "timoshenko" or elastic.size == 0:
+    if not spec.time_domain:
+        return None, "no time-domain estimate: time_domain = false"
+    if spec.theory != "timoshenko" or elastic.size == 0:
         return None, "the time-domain estimate needs the Timoshenko theory and an elastic mode"
     # the first PULSE_MODES elastic modes: the trapezoidal rule's period error
     # (omega dt)^2 / 12 stays below 2e-3 at the highest, the resolution is f_1 / 20
@@ -398,6 +400,8 @@ def frequency_responses(spec: FrfSpec, *, run: Runner | None = None) -> FrfData:
             peaks, resolution = pulse.peaks_hz, float(pulse.resolution_hz)
     elif spec.time_domain:
         notes.append("no time-domain estimate: it needs a motor torque across an elastic joint")
+    else:
+        notes.append("no time-domain estimate: time_domain = false")
     return FrfData(
         spec,
         inp,
