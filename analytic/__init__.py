@@ -43,6 +43,7 @@ __all__ = [
     "solve",
     "sweep",
     "sweep_stiffness",
+    "time_estimate",
 ]
 
 
@@ -375,6 +376,67 @@ def memory_estimate(
         n_dofs = per_link * n + elastic
         search = _ds_solve.memory_bytes(n, n_dofs, modes, n_dofs <= DENSE_DOFS)
     return int(BASE_BYTES + search + shapes.memory_bytes(n, modes))
+
+
+#: Seconds a solve of the dynamic-stiffness method takes per mode and link, an upper value of
+#: the measured 0.9e-3 to 1.3e-3 (three-link arm at 10 modes to a ten-link chain at 2000 modes
+#: and a 200-link chain; one core of the 2-core reference machine, reports/memory/memory.md).
+DS_SECONDS_PER_MODE_LINK = 2e-3
+#: The paper method: per mode, a term linear in the links and the dense determinants'
+#: cubic one (measured: ten links, 500 modes 8 s; 200 links, 10 modes over 12 minutes).
+PAPER_SECONDS_PER_MODE_LINK = 3e-3
+PAPER_SECONDS_PER_MODE_LINK3 = 1.5e-5
+#: Seconds of any solve (planning, result), measured 10-30 ms.
+BASE_SECONDS = 0.05
+
+
+def time_estimate(
+    manipulator: Manipulator,
+    *,
+    theory: str,
+    modes: int,
+    method: str = "dynamic-stiffness",
+) -> float:
+    """Estimated wall time of :func:`solve` with these arguments on one core, seconds.
+
+    An order of magnitude for refusing runaway requests before they start, not a
+    prediction: the constants are upper values of the times measured on the 2-core reference
+    machine (python -m benchmarks.memory), so a faster machine does better and a loaded one
+    may do worse.
+
+    Parameters
+    ----------
+    manipulator : Manipulator
+    theory : {"timoshenko", "euler-bernoulli", "inextensible"}
+    modes : int
+    method : {"dynamic-stiffness", "paper"}
+
+    Returns
+    -------
+    float
+        Seconds.
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> import analytic
+    >>> print(f"{analytic.time_estimate(arm, theory='timoshenko', modes=2000):.0f} s")
+    4 s
+    """
+    check_theory(theory)
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
+    if isinstance(modes, bool) or not isinstance(modes, int) or modes < 1:
+        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
+    n = manipulator.n_links
+    if method == "paper":
+        per_mode = PAPER_SECONDS_PER_MODE_LINK * n + PAPER_SECONDS_PER_MODE_LINK3 * n**3
+    else:
+        per_mode = DS_SECONDS_PER_MODE_LINK * n
+    return BASE_SECONDS + modes * per_mode
 
 
 def accuracy_of(found: ExactModes, *, method: str, rtol: float) -> Accuracy:

@@ -48,16 +48,18 @@ if arm_key == "ten":
 else:
     from benchmarks.workloads import link_chain
     arm = link_chain(200, seed=0)
+from flexmodes.budget import estimate_time
+estimate = estimate_time(arm, solver=solver, theory="timoshenko", modes=modes)
 t = time.perf_counter()
 try:
-    r = solve(arm, solver=solver, modes=modes, memory_budget=budget)
+    r = solve(arm, solver=solver, modes=modes, memory_budget=budget, time_budget=float("inf"))
 except (CaseError, SolverError) as exc:
     print(json.dumps({"outcome": type(exc).__name__, "message": str(exc),
-                      "solve_s": time.perf_counter() - t}))
+                      "solve_s": time.perf_counter() - t, "estimated_s": estimate}))
 else:
     print(json.dumps({"outcome": "solved", "message": f"{r.frequencies_hz.size} modes, "
                       f"highest {r.frequencies_hz[-1]:.6g} Hz",
-                      "solve_s": time.perf_counter() - t}))
+                      "solve_s": time.perf_counter() - t, "estimated_s": estimate}))
 import resource
 print("PEAK_KB", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 """
@@ -78,6 +80,8 @@ class Measurement:
         Peak resident memory of the whole process, MB (1e6 bytes).
     solve_s, process_s : float
         Wall time of the solve call and of the process, s.
+    estimated_s : float
+        The time budget's estimate of the solve (flexmodes.budget.estimate_time), s.
     """
 
     request: str
@@ -87,6 +91,7 @@ class Measurement:
     peak_mb: float
     solve_s: float
     process_s: float
+    estimated_s: float
 
 
 def measure(arm: str, solver: str, modes: int, *, budget: float, timeout: float) -> dict:
@@ -152,6 +157,7 @@ def run(*, budget_gb: float, timeout: float) -> list[Measurement]:
                 peak_mb=float(doc["peak_mb"]),
                 solve_s=float(doc["solve_s"]),
                 process_s=float(doc["process_s"]),
+                estimated_s=float(doc.get("estimated_s", float("nan"))),
             )
             print(
                 f"{label:28s} {solver:9s} {m.outcome:12s} {m.peak_mb:8.0f} MB "
@@ -170,16 +176,19 @@ def markdown(rows: list[Measurement], *, budget_gb: float) -> str:
         "",
         f"Each request in a fresh process with a memory budget of {budget_gb:g} GB, one BLAS "
         "thread; peak = the process's peak resident memory (interpreter and libraries "
-        "included, about 100-200 MB); written by `python -m benchmarks.memory`.",
+        "included, about 100-200 MB); estimated = the time budget's estimate of the solve "
+        "(flexmodes.budget.estimate_time, an upper value by design); written by "
+        "`python -m benchmarks.memory`.",
         "",
-        "| request | solver | outcome | peak (MB) | solve (s) | process (s) | detail |",
-        "|---|---|---|---:|---:|---:|---|",
+        "| request | solver | outcome | peak (MB) | solve (s) | estimated (s) | process (s) "
+        "| detail |",
+        "|---|---|---|---:|---:|---:|---:|---|",
     ]
     for m in rows:
         detail = m.message.replace("|", "\\|")
         lines.append(
             f"| {m.request} | {m.solver} | {m.outcome} | {m.peak_mb:.0f} | {m.solve_s:.2f} | "
-            f"{m.process_s:.2f} | {detail} |"
+            f"{m.estimated_s:.3g} | {m.process_s:.2f} | {detail} |"
         )
     return "\n".join(lines) + "\n"
 

@@ -8,6 +8,7 @@ Public entry points:
 - :func:`eigen` (model, modes) -> :class:`EigenSolution` (:mod:`fem.spectrum`)
 - :func:`default_mesh` and the elements' error law (:mod:`fem.mesh`)
 - :func:`memory_estimate` (manipulator, theory, modes, elements) -> estimated peak bytes
+- :func:`time_estimate` (manipulator, theory, modes, elements) -> estimated seconds
 
 This package never imports ``analytic`` (the exact solver it is checked against), and imports
 exudyn only in :mod:`fem.exudyn_model`.
@@ -22,6 +23,7 @@ from fem.modal import (
     local_displacements,
     memory_estimate,
     solve,
+    time_estimate,
 )
 from fem.spectrum import EigenSolution, eigen
 
@@ -40,4 +42,5 @@ __all__ = [
     "local_displacements",
     "memory_estimate",
     "solve",
+    "time_estimate",
 ]

@@ -2069,6 +2069,51 @@ def memory_estimate(
     return BASE_BYTES + kept + max(_solve_bytes(manipulator, theory, m, modes) for m in meshes)
 
 
+#: Seconds a solve takes per reduced coordinate and Lanczos vector (ncv = max(2 m + 1, 20)),
+#: the error estimate's second mesh and the model building included; an upper value of the
+#: times measured on one core of the 2-core reference machine (python -m benchmarks.memory).
+SECONDS_PER_COORDINATE_VECTOR = 2e-6
+#: Seconds per element of the model building (exudyn items), both meshes.
+SECONDS_PER_ELEMENT = 3e-3
+#: Seconds of any solve.
+BASE_SECONDS = 0.1
+
+
+def time_estimate(
+    manipulator: Manipulator,
+    *,
+    theory: str,
+    modes: int,
+    elements: int | Sequence[int] | None = None,
+) -> float:
+    """Estimated wall time of :func:`solve` with these arguments on one core, seconds.
+
+    From the predicted mesh (:func:`predicted_mesh` when ``elements`` is None) without
+    building anything: the model's elements and the Lanczos iterations' cost (reduced
+    coordinates times Lanczos vectors). An order of magnitude for refusing runaway requests
+    before they start, not a prediction (upper values of the reference machine's times).
+
+    Returns
+    -------
+    float
+        Seconds.
+    """
+    _check_modes(modes)
+    _check_theory(theory)
+    counts = (
+        predicted_mesh(manipulator, theory=theory, modes=modes)
+        if elements is None
+        else _link_elements(elements, manipulator.n_links)
+    )
+    n = reduced_size(manipulator, theory=theory, elements=counts)
+    ncv = max(2 * min(int(modes), n) + 1, 20)
+    return (
+        BASE_SECONDS
+        + SECONDS_PER_ELEMENT * int(sum(counts))
+        + SECONDS_PER_COORDINATE_VECTOR * n * ncv
+    )
+
+
 # --------------------------------------------------------------------------------------------
 # The accuracy statement
 # --------------------------------------------------------------------------------------------

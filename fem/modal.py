@@ -231,6 +231,53 @@ def memory_estimate(
 MEMORY_FACTOR = 2.5
 
 
+#: Seconds a solve takes per degree of freedom and Lanczos vector (ncv = max(2 m + 1, 20)
+#: of them), the half mesh's solve included; an upper value of the times measured on one core
+#: of the 2-core reference machine (python -m benchmarks.memory).
+SECONDS_PER_DOF_VECTOR = 3e-6
+#: Seconds of any solve (assembly set-up, result).
+BASE_SECONDS = 0.05
+
+
+def time_estimate(
+    manipulator: Manipulator,
+    *,
+    theory: str,
+    modes: int,
+    elements: int | Sequence[int] | None = None,
+) -> float:
+    """Estimated wall time of :func:`solve` with these arguments on one core, seconds.
+
+    From the mesh (:func:`fem.mesh.default_mesh` when ``elements`` is None), without
+    assembling anything: the Lanczos iterations' cost, degrees of freedom times Lanczos
+    vectors. An order of magnitude for refusing runaway requests before they start, not a
+    prediction (upper values of the reference machine's times).
+
+    Parameters
+    ----------
+    manipulator : Manipulator
+    theory : {"timoshenko", "euler-bernoulli", "inextensible"}
+    modes : int
+    elements : int or sequence of int, optional
+        As for :func:`solve`.
+
+    Returns
+    -------
+    float
+        Seconds.
+    """
+    check_theory(theory)
+    if isinstance(modes, bool) or not isinstance(modes, int | np.integer) or modes < 1:
+        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
+    if elements is None:
+        counts = default_mesh(manipulator, theory=theory, modes=int(modes), rtol=PROMISED_RTOL)
+    else:
+        counts = check_elements(elements, manipulator.n_links)
+    n = n_dof(manipulator, theory=theory, elements=counts)
+    ncv = max(2 * min(int(modes), n) + 1, 20)
+    return BASE_SECONDS + SECONDS_PER_DOF_VECTOR * n * ncv
+
+
 def _model_bytes(manipulator: Manipulator, theory: str, counts: tuple[int, ...]) -> int:
     """The assembled model: K, K_axial, M_local and the maps, kept as CSR (12 bytes a
     nonzero)."""

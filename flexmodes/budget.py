@@ -11,6 +11,10 @@ Each solver package estimates its own peak (``analytic.memory_estimate``,
 ``fem.memory_estimate``, ``fem.exudyn_model.memory_estimate``, bytes); this module adds what
 the hub allocates for the result (:func:`result_memory`) and, when the sum is over the
 budget, names the option that drives it (:func:`check_budget`).
+
+The run time is bounded the same way: each package's ``time_estimate`` (seconds on one core,
+an order of magnitude from constants that are upper values of measured times) against
+``time_budget=`` (default :data:`DEFAULT_TIME_BUDGET`, an hour; :func:`check_time`).
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from flexmodes.errors import BudgetError, OptionError
+from flexmodes.errors import BudgetError, OptionError, TimeBudgetError
 from flexmodes.model import STATIONS_PER_LINK, Manipulator, Theory
 
 #: Share of the available memory (or address space) a solve may use by default. Half leaves
@@ -106,9 +110,9 @@ def result_memory(manipulator: Manipulator, *, modes: int) -> int:
     return RESULT_COPIES * modes * stations * 2 * 8
 
 
-def solver_estimator(solver: str) -> Estimator | None:
-    """The ``memory_estimate`` of ``solver``'s package, or ``None`` if it has none (yet) or
-    cannot be imported (the solve then says why)."""
+def solver_estimator(solver: str, name: str = "memory_estimate") -> Estimator | None:
+    """The ``memory_estimate`` (or ``name``) of ``solver``'s package, or ``None`` if it has
+    none or cannot be imported (the solve then says why)."""
     package: ModuleType
     try:
         if solver == "analytic":
@@ -125,7 +129,7 @@ def solver_estimator(solver: str) -> Estimator | None:
             package = exudyn_model
     except ImportError:
         return None
-    return getattr(package, "memory_estimate", None)
+    return getattr(package, name, None)
 
 
 def estimate_memory(
@@ -192,3 +196,77 @@ def check_budget(
     mesh = "" if solver == "analytic" else " and the default mesh"
     subject = f"the {manipulator.n_links}-link case with solver {solver} at 1 mode{mesh}"
     raise BudgetError((), least, int(budget), subject)
+
+
+#: Default time budget of a solve, seconds: an hour refuses only runaway requests (a mesh or
+#: a mode count far beyond what the model needs), never a solve the estimate puts at minutes.
+DEFAULT_TIME_BUDGET = 3600.0
+
+
+def check_time_budget(time_budget: Any) -> float:
+    """Return ``time_budget`` (seconds) if it is a number > 0 (``math.inf``: no limit), else
+    raise :class:`~flexmodes.errors.OptionError`."""
+    ok = (
+        not isinstance(time_budget, bool)
+        and isinstance(time_budget, int | float)
+        and time_budget > 0  # NaN fails this too
+    )
+    if not ok:
+        raise OptionError(
+            "time_budget", repr(time_budget), "a number of seconds > 0 (inf: no limit)"
+        )
+    return float(time_budget)
+
+
+def estimate_time(
+    manipulator: Manipulator,
+    *,
+    solver: str,
+    theory: Theory,
+    modes: int,
+    elements: int | None = None,
+    method: str | None = None,
+) -> float:
+    """Estimated run time of one solve on one core, seconds (0 when the solver's package has
+    no ``time_estimate``): an order of magnitude, the packages' constants being upper values
+    of the times measured on the reference machine (reports/memory/memory.md)."""
+    estimator = solver_estimator(solver, "time_estimate")
+    if estimator is None:
+        return 0.0
+    if solver == "analytic":
+        kwargs: dict[str, Any] = {} if method is None else {"method": method}
+    else:
+        kwargs = {"elements": elements}
+    return float(estimator(manipulator, theory=theory, modes=modes, **kwargs))
+
+
+def check_time(
+    manipulator: Manipulator,
+    *,
+    solver: str,
+    theory: Theory,
+    modes: int,
+    elements: int | None,
+    method: str | None,
+    budget: float,
+) -> float:
+    """Refuse a request whose estimated run time exceeds ``budget`` seconds; return the
+    estimate.
+
+    Raises
+    ------
+    TimeBudgetError
+        When the estimate exceeds ``budget``.
+    """
+    need = estimate_time(
+        manipulator, solver=solver, theory=theory, modes=modes, elements=elements, method=method
+    )
+    if need <= budget:
+        return need
+    options: list[tuple[str, object]] = [("modes", modes)]
+    if elements is not None:
+        options.append(("elements", elements))
+    if method is not None:
+        options.append(("method", method))
+    where = f"with solver {solver} on the {manipulator.n_links}-link case"
+    raise TimeBudgetError(tuple(options), where, need, budget)

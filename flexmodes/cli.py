@@ -119,6 +119,14 @@ def _add_solve(sub: argparse._SubParsersAction) -> None:
         help="refuse a request whose estimated peak memory exceeds GB gigabytes (1 GB = 1e9 "
         "bytes; inf: no limit; default: half the memory available)",
     )
+    s.add_argument(
+        "--time-budget",
+        type=float,
+        default=None,
+        metavar="S",
+        help="refuse a request whose estimated run time on one core exceeds S seconds (an "
+        "order of magnitude; inf: no limit; default 3600)",
+    )
     s.add_argument("--json", action="store_true", help="print one JSON document")
     s.add_argument(
         "--shapes", action="store_true", help="include mode shapes in the JSON (needs --json)"
@@ -368,6 +376,10 @@ def _solve(args: argparse.Namespace) -> int:
                 "a number of GB > 0 (inf: no limit)",
             )
         budget = args.memory_budget * 1e9
+    if args.time_budget is not None and not args.time_budget > 0:  # NaN fails this too
+        raise CaseError(
+            "<command line>", "--time-budget", repr(args.time_budget), "a number of seconds > 0"
+        )
     case = read_case(args.case)
     _warning_lines(str(w) for w in case.warnings)
     manipulator = case.manipulator
@@ -393,6 +405,7 @@ def _solve(args: argparse.Namespace) -> int:
                 elements=args.elements,
                 method=args.method,
                 memory_budget=budget,
+                time_budget=args.time_budget,
             )
         except (SolverError, CaseError):
             raise

@@ -137,6 +137,64 @@ class BudgetError(OptionError):
         return self._text(python=False)
 
 
+class TimeBudgetError(OptionError):
+    """A request whose estimated run time exceeds the time budget, refused before it starts.
+
+    Parameters
+    ----------
+    options : sequence of (str, object)
+        The keyword arguments of the request, with their values (``("modes", 2000)``).
+    where : str
+        The solver and case, e.g. ``"with solver fem on the 10-link case"``.
+    needed, budget : float
+        Estimated time and the budget, seconds.
+    """
+
+    def __init__(
+        self, options: tuple[tuple[str, object], ...], where: str, needed: float, budget: float
+    ) -> None:
+        self.options = tuple((str(k), v) for k, v in options)
+        self.where = where
+        self.needed = float(needed)
+        self.budget = float(budget)
+        super().__init__(
+            "time_budget",
+            f"a request for about {format_seconds(needed)}",
+            f"at most the budget, {format_seconds(budget)}",
+        )
+        self.args = (self._text(python=True),)
+
+    def __reduce__(self):
+        return (type(self), (self.options, self.where, self.needed, self.budget))
+
+    def _text(self, *, python: bool) -> str:
+        if python:
+            what = ", ".join(f"{k}={v!r}" for k, v in self.options)
+        else:
+            what = " ".join(f"{flag(k)} {v}" for k, v in self.options)
+        knob = "time_budget=" if python else "--time-budget"
+        return (
+            f"{what} {self.where} needs about {format_seconds(self.needed)} (an estimate on "
+            f"one core); the time budget is {format_seconds(self.budget)} ({knob}; inf: no "
+            "limit)"
+        )
+
+    def __str__(self) -> str:
+        return self._text(python=True)
+
+    def command_line_text(self) -> str:
+        return self._text(python=False)
+
+
+def format_seconds(seconds: float) -> str:
+    """``seconds`` for people: "40 s", "15 min", "2.5 h"."""
+    if seconds >= 3600:
+        return f"{seconds / 3600:.2g} h"
+    if seconds >= 120:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds:.2g} s"
+
+
 def format_bytes(n_bytes: float) -> str:
     """``n_bytes`` for people, in decimal units: "4032 TB", "120 GB", "1.5 GB", "340 MB"."""
     for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):

@@ -13,7 +13,14 @@ from typing import Any
 
 from numpy.linalg import LinAlgError
 
-from flexmodes.budget import check_budget, check_memory_budget, default_budget
+from flexmodes.budget import (
+    DEFAULT_TIME_BUDGET,
+    check_budget,
+    check_memory_budget,
+    check_time,
+    check_time_budget,
+    default_budget,
+)
 from flexmodes.errors import CaseError, OptionError, SolverError
 from flexmodes.model import THEORIES, Manipulator, Theory
 from flexmodes.results import SOLVERS, ModalResult
@@ -70,11 +77,13 @@ def solve(
     elements: int | None = None,
     method: str | None = None,
     memory_budget: float | None = None,
+    time_budget: float | None = None,
 ) -> ModalResult:
     """Natural frequencies and mode shapes of ``manipulator`` from one solver.
 
-    The options are checked, then the request's peak memory is estimated and refused if it
-    exceeds the budget, all before the solver allocates anything.
+    The options are checked, then the request's peak memory and run time are estimated and
+    the request refused if either exceeds its budget, all before the solver allocates
+    anything.
 
     Parameters
     ----------
@@ -90,6 +99,10 @@ def solve(
     memory_budget : float, optional
         Largest estimated peak memory accepted, bytes (``math.inf``: no limit); ``None``
         takes :func:`flexmodes.budget.default_budget` (half the memory available now).
+    time_budget : float, optional
+        Largest estimated run time accepted, seconds (``math.inf``: no limit); ``None`` takes
+        :data:`flexmodes.budget.DEFAULT_TIME_BUDGET` (an hour). The estimate is an order of
+        magnitude on one core (:func:`flexmodes.budget.estimate_time`).
 
     Raises
     ------
@@ -98,6 +111,8 @@ def solve(
         honour for this model; a ``ValueError``.
     BudgetError
         When the estimated peak memory exceeds the budget (an :class:`OptionError`).
+    TimeBudgetError
+        When the estimated run time exceeds the time budget (an :class:`OptionError`).
     SolverError
         When the solver cannot deliver, including a model it cannot factor (numpy's
         ``LinAlgError``, an overflow, or a ``ValueError`` raised inside the solver that is
@@ -124,6 +139,7 @@ def solve(
     """
     check_options(solver=solver, theory=theory, modes=modes, elements=elements, method=method)
     budget = default_budget() if memory_budget is None else check_memory_budget(memory_budget)
+    seconds = DEFAULT_TIME_BUDGET if time_budget is None else check_time_budget(time_budget)
     try:
         check_budget(
             manipulator,
@@ -133,6 +149,15 @@ def solve(
             elements=elements,
             method=method,
             budget=budget,
+        )
+        check_time(
+            manipulator,
+            solver=solver,
+            theory=theory,
+            modes=modes,
+            elements=elements,
+            method=method,
+            budget=seconds,
         )
         return _dispatch(
             manipulator, solver=solver, theory=theory, modes=modes, elements=elements, method=method
