@@ -378,10 +378,10 @@ def memory_estimate(
     return int(BASE_BYTES + search + shapes.memory_bytes(n, modes))
 
 
-#: Seconds a solve of the dynamic-stiffness method takes per mode and link, an upper value of
-#: the measured 0.9e-3 to 1.3e-3 (three-link arm at 10 modes to a ten-link chain at 2000 modes
-#: and a 200-link chain; one core of the 2-core reference machine, reports/memory/memory.md).
-DS_SECONDS_PER_MODE_LINK = 2e-3
+#: Seconds a solve of the dynamic-stiffness method takes per mode and link: about twice the
+#: measured 0.9e-3 to 1.6e-3 (three-link arm at 10 modes to a ten-link chain at 2000 modes and
+#: a 200-link chain; one core of the 2-core reference machine, reports/memory/memory.md).
+DS_SECONDS_PER_MODE_LINK = 3e-3
 #: The paper method: per mode, a term linear in the links and the dense determinants'
 #: cubic one (measured: ten links, 500 modes 8 s; 200 links, 10 modes over 12 minutes).
 PAPER_SECONDS_PER_MODE_LINK = 3e-3

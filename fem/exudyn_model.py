@@ -2070,11 +2070,12 @@ def memory_estimate(
 
 
 #: Seconds a solve takes per reduced coordinate and Lanczos vector (ncv = max(2 m + 1, 20)),
-#: the error estimate's second mesh and the model building included; an upper value of the
-#: times measured on one core of the 2-core reference machine (python -m benchmarks.memory).
-SECONDS_PER_COORDINATE_VECTOR = 2e-6
-#: Seconds per element of the model building (exudyn items), both meshes.
-SECONDS_PER_ELEMENT = 3e-3
+#: the error estimate's second mesh included: 2.5 to 4 times the 0.9e-6 to 1.6e-6 measured on one
+#: core of the 2-core reference machine (python -m benchmarks.memory, reports/memory/).
+SECONDS_PER_COORDINATE_VECTOR = 4e-6
+#: Seconds per element of the model building (exudyn items), both meshes: about twice the
+#: 2.6e-3 measured on long chains with few modes, where it dominates.
+SECONDS_PER_ELEMENT = 5e-3
 #: Seconds of any solve.
 BASE_SECONDS = 0.1
 

@@ -232,8 +232,8 @@ MEMORY_FACTOR = 2.5
 
 
 #: Seconds a solve takes per degree of freedom and Lanczos vector (ncv = max(2 m + 1, 20)
-#: of them), the half mesh's solve included; an upper value of the times measured on one core
-#: of the 2-core reference machine (python -m benchmarks.memory).
+#: of them), the half mesh's solve included: over twice the 0.3e-6 to 1.25e-6 measured on one
+#: core of the 2-core reference machine (python -m benchmarks.memory, reports/memory/).
 SECONDS_PER_DOF_VECTOR = 3e-6
 #: Seconds of any solve (assembly set-up, result).
 BASE_SECONDS = 0.05
