@@ -424,7 +424,7 @@ def time_estimate(
     >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
     >>> import analytic
     >>> print(f"{analytic.time_estimate(arm, theory='timoshenko', modes=2000):.0f} s")
-    4 s
+    6 s
     """
     check_theory(theory)
     if method not in METHODS:
