@@ -2098,6 +2098,19 @@ def time_estimate(
     -------
     float
         Seconds.
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> from fem.exudyn_model import time_estimate
+    >>> for elements in (None, 10**4):  # the predicted mesh, ten thousand elements
+    ...     t = time_estimate(arm, theory="euler-bernoulli", modes=10, elements=elements)
+    ...     print(f"{t:.2g} s")
+    0.67 s
+    53 s
     """
     _check_modes(modes)
     _check_theory(theory)

@@ -265,6 +265,19 @@ def time_estimate(
     -------
     float
         Seconds.
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> import fem
+    >>> for elements in (None, 10**6):  # the default mesh, a million elements
+    ...     t = fem.time_estimate(arm, theory="euler-bernoulli", modes=10, elements=elements)
+    ...     print(f"{t:.2g} s")
+    0.11 s
+    2.5e+02 s
     """
     check_theory(theory)
     if isinstance(modes, bool) or not isinstance(modes, int | np.integer) or modes < 1:
