@@ -57,14 +57,19 @@ _one_blas_thread = one_blas_thread
 DEFAULT_RTOL = 1e-12
 
 
-def _check(theory: str, modes: int, method: str, rtol: float) -> None:
-    from analytic.dynamic_stiffness import check_rtol
-
+def _check_request(theory: str, modes: int, method: str) -> None:
+    """Refuse an unknown theory or method, or a mode count that is not an integer >= 1."""
     check_theory(theory)
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
     if isinstance(modes, bool) or not isinstance(modes, int) or modes < 1:
         raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
+
+
+def _check(theory: str, modes: int, method: str, rtol: float) -> None:
+    from analytic.dynamic_stiffness import check_rtol
+
+    _check_request(theory, modes, method)
     check_rtol(rtol)
 
 
@@ -354,11 +359,7 @@ def memory_estimate(
     6 modes: 90 MiB
     2000 modes: 185 MiB
     """
-    check_theory(theory)
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
-    if isinstance(modes, bool) or not isinstance(modes, int) or modes < 1:
-        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
+    _check_request(theory, modes, method)
     from analytic import shapes
 
     n = manipulator.n_links
@@ -426,11 +427,7 @@ def time_estimate(
     >>> print(f"{analytic.time_estimate(arm, theory='timoshenko', modes=2000):.0f} s")
     6 s
     """
-    check_theory(theory)
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
-    if isinstance(modes, bool) or not isinstance(modes, int) or modes < 1:
-        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
+    _check_request(theory, modes, method)
     n = manipulator.n_links
     if method == "paper":
         per_mode = PAPER_SECONDS_PER_MODE_LINK * n + PAPER_SECONDS_PER_MODE_LINK3 * n**3

@@ -2114,11 +2114,8 @@ def time_estimate(
     """
     _check_modes(modes)
     _check_theory(theory)
-    counts = (
-        predicted_mesh(manipulator, theory=theory, modes=modes)
-        if elements is None
-        else _link_elements(elements, manipulator.n_links)
-    )
+    default = predicted_mesh(manipulator, theory=theory, modes=modes)
+    counts = default if elements is None else _link_elements(elements, manipulator.n_links)
     n = reduced_size(manipulator, theory=theory, elements=counts)
     ncv = max(2 * min(int(modes), n) + 1, 20)
     return (

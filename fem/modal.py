@@ -161,6 +161,19 @@ def n_dof(manipulator: Manipulator, *, theory: str, elements: Sequence[int]) -> 
     return per_element * int(sum(elements)) + twists
 
 
+def _request_mesh(
+    manipulator: Manipulator, theory: str, modes: int, elements: int | Sequence[int] | None
+) -> tuple[int, ...]:
+    """The mesh a request solves on (the default one when ``elements`` is None), after
+    refusing an unknown theory or a mode count that is not an integer >= 1."""
+    check_theory(theory)
+    if isinstance(modes, bool) or not isinstance(modes, int | np.integer) or modes < 1:
+        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
+    if elements is None:
+        return tuple(default_mesh(manipulator, theory=theory, modes=int(modes), rtol=PROMISED_RTOL))
+    return tuple(check_elements(elements, manipulator.n_links))
+
+
 def memory_estimate(
     manipulator: Manipulator,
     *,
@@ -208,13 +221,7 @@ def memory_estimate(
     1.8e+06 B
     7.4e+09 B
     """
-    check_theory(theory)
-    if isinstance(modes, bool) or not isinstance(modes, int | np.integer) or modes < 1:
-        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
-    if elements is None:
-        counts = default_mesh(manipulator, theory=theory, modes=int(modes), rtol=PROMISED_RTOL)
-    else:
-        counts = check_elements(elements, manipulator.n_links)
+    counts = _request_mesh(manipulator, theory, modes, elements)
     fine = _solve_bytes(manipulator, theory, int(modes), counts)
     half = tuple(max(1, e // 2) for e in counts)
     coarse = _solve_bytes(manipulator, theory, int(modes), half)
@@ -279,13 +286,7 @@ def time_estimate(
     0.11 s
     2.5e+02 s
     """
-    check_theory(theory)
-    if isinstance(modes, bool) or not isinstance(modes, int | np.integer) or modes < 1:
-        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
-    if elements is None:
-        counts = default_mesh(manipulator, theory=theory, modes=int(modes), rtol=PROMISED_RTOL)
-    else:
-        counts = check_elements(elements, manipulator.n_links)
+    counts = _request_mesh(manipulator, theory, modes, elements)
     n = n_dof(manipulator, theory=theory, elements=counts)
     ncv = max(2 * min(int(modes), n) + 1, 20)
     return BASE_SECONDS + SECONDS_PER_DOF_VECTOR * n * ncv
