@@ -70,7 +70,7 @@ from fem.elements import (
     shear_parameter,
     used_dofs,
 )
-from flexmodes.model import Manipulator, check_theory
+from flexmodes.model import Link, Manipulator, check_theory
 
 #: Local slots of an element's nodal DOFs (u, v, psi at its first, then its second node).
 _NODE_A = (0, 1, 2)
@@ -281,7 +281,14 @@ class FemModel:
 
     def absolute_transpose(self, forces: np.ndarray) -> np.ndarray:
         """W^T f: generalised forces on the global DOFs, shape (N, m) or (N,)."""
-        return self.selection.T @ forces + self.frames.T @ (self.rigid_fields.T @ forces)
+        selection_t, frames_t, rigid_fields_t = self._transposes
+        return selection_t @ forces + frames_t @ (rigid_fields_t @ forces)
+
+    @functools.cached_property
+    def _transposes(self) -> tuple[sp.spmatrix, sp.spmatrix, sp.spmatrix]:
+        # the transposed views (CSC, sharing the arrays), made once: the solver applies W^T
+        # on every iteration, and making a view costs more than the product at small sizes
+        return self.selection.T, self.frames.T, self.rigid_fields.T
 
     def mass_action(self, vectors: np.ndarray) -> np.ndarray:
         """``M @ vectors`` as W^T (M_local (W vectors)) (see the class notes).
@@ -377,8 +384,10 @@ class FemModel:
         axial = np.empty_like(total)
         for i, mesh in enumerate(self.links):
             d = deformation(mesh.relative_dofs(vectors), mesh.h)
-            total[i] = np.einsum("eam,ab,ebm->m", d, mesh.k_def, d)
-            axial[i] = np.einsum("eam,ab,ebm->m", d, mesh.k_def_axial, d)
+            # k d as one broadcast matrix product (a three-operand einsum loops in C over
+            # every index combination, seven times slower)
+            total[i] = np.einsum("eam,eam->m", d, mesh.k_def @ d)
+            axial[i] = np.einsum("eam,eam->m", d, mesh.k_def_axial @ d)
         return total, axial
 
     def stiffness_action(self, vectors: np.ndarray) -> np.ndarray:
@@ -478,11 +487,78 @@ class _Triplets:
             else:
                 _, rows[pos:stop], cols[pos:stop], vals[pos:stop] = piece
             pos = stop
-        a = sp.coo_matrix((vals, (rows, cols)), shape=(n, n)).tocsr()
-        # The blocks are symmetric up to the order of the sums: make it exact.
-        sym = (a + a.T).tocsr()
-        sym.data *= 0.5
-        return sym
+        if total > PATTERN_CACHE_MAX:
+            a = sp.coo_matrix((vals, (rows, cols)), shape=(n, n)).tocsr()
+            # The blocks are symmetric up to the order of the sums: make it exact.
+            sym = (a + a.T).tocsr()
+            sym.data *= 0.5
+            return sym
+        # The same matrix from the pattern of these triplets (cached: a model's pattern
+        # depends on its mesh and joints only), the duplicates summed in triplet order and
+        # the result made exactly symmetric, (a_ij + a_ji) / 2, with exact zeros dropped as
+        # scipy's sum would drop them.
+        pattern = _cached_pattern(n, rows.tobytes(), cols.tobytes())
+        data = np.bincount(pattern.slots, weights=vals, minlength=len(pattern.rows))
+        data = 0.5 * (data + data[pattern.mirror])
+        keep = data != 0.0
+        if keep.all():
+            return _csr_rows(data, pattern.columns.copy(), pattern.per_row, (n, n))
+        per_row = np.bincount(pattern.rows[keep], minlength=n)
+        return _csr_rows(data[keep], pattern.columns[keep], per_row, (n, n))
+
+
+#: Triplet sets up to this many entries (a model of some 10^4 DOFs) take their CSR pattern
+#: from a cache (:func:`_cached_pattern`); larger ones go through scipy's COO conversion,
+#: whose cost is then the arithmetic, and whose pattern would hold as much memory as the
+#: model.
+PATTERN_CACHE_MAX = 400_000
+
+
+@dataclass(frozen=True, eq=False)
+class _Pattern:
+    """Where triplets (rows, cols) land in the CSR arrays of the symmetric matrix they
+    assemble (the union of their positions and the transposed ones).
+
+    Attributes
+    ----------
+    slots : ndarray of int, shape (T,)
+        The entry of each triplet.
+    rows, columns : ndarray of int, shape (nnz,)
+        Row and column of each entry, in CSR order.
+    per_row : ndarray of int, shape (n,)
+        Entries of each row.
+    mirror : ndarray of int, shape (nnz,)
+        The entry (j, i) of each entry (i, j).
+    """
+
+    slots: np.ndarray
+    rows: np.ndarray
+    columns: np.ndarray
+    per_row: np.ndarray
+    mirror: np.ndarray
+
+
+def _pattern(n: int, rows: np.ndarray, cols: np.ndarray) -> _Pattern:
+    key = rows.astype(np.int64) * n + cols
+    positions = np.unique(np.concatenate([key, cols.astype(np.int64) * n + rows]))
+    r, c = np.divmod(positions, n)
+    out = _Pattern(
+        slots=np.searchsorted(positions, key),
+        rows=r,
+        columns=c.astype(_INDEX),
+        per_row=np.bincount(r, minlength=n),
+        mirror=np.searchsorted(positions, c * n + r),
+    )
+    for a in (out.slots, out.rows, out.columns, out.per_row, out.mirror):
+        a.flags.writeable = False
+    return out
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_pattern(n: int, rows: bytes, cols: bytes) -> _Pattern:
+    """:func:`_pattern` of the triplet positions given as the bytes of int32 arrays: a pure
+    function of them, its arrays read-only."""
+    return _pattern(n, np.frombuffer(rows, dtype=_INDEX), np.frombuffer(cols, dtype=_INDEX))
 
 
 def check_elements(elements: int | Sequence[int], n_links: int | None = None) -> tuple[int, ...]:
@@ -559,9 +635,14 @@ def assemble(
     bubbles = np.flatnonzero(used[6:]) + 6
 
     k_trip, kax_trip, m_trip = _Triplets(), _Triplets(), _Triplets()
-    select: list[np.ndarray] = []  # (absolute, relative) DOF pairs
-    field_rows: list[np.ndarray] = []  # (absolute DOF, frame column, value) of G
-    frame_rows: list[np.ndarray] = []  # (frame row, DOF, value) of F
+    # W = selection + G F, each built row by row in CSR order (see _csr_rows)
+    relative_of: list[np.ndarray] = []  # the relative DOF of each absolute one, or -1
+    field_counts: list[np.ndarray] = []  # G: entries of each absolute DOF's row
+    field_cols: list[np.ndarray] = []
+    field_values: list[np.ndarray] = []
+    frame_counts: list[np.ndarray] = []  # F: entries of each frame row
+    frame_cols: list[np.ndarray] = []
+    frame_values: list[np.ndarray] = []
     meshes: list[LinkMesh] = []
     spring_dofs: list[int] = []
     spring_k: list[float] = []
@@ -605,14 +686,11 @@ def assemble(
         absolute += stride * ne + 3
 
         h = link.length / ne
-        em = element_matrices(link, np.array([h]), theory=theory, axial=axial)
-        # Zero on the inextensible link's subspace anyway (no relative axial motion).
-        k_link = em.stiffness if extensible else em.bending_stiffness
-        k_axial = em.axial_stiffness if extensible else np.zeros_like(em.axial_stiffness)
-        k_trip.add_shared(dofs, k_link[0])
+        k_link, k_axial, m_link = _link_matrices(link, h, theory, axial)
+        k_trip.add_shared(dofs, k_link)
         if extensible:
-            kax_trip.add_shared(dofs, k_axial[0])
-        m_trip.add_shared(abs_dofs, em.mass[0])
+            kax_trip.add_shared(dofs, k_axial)
+        m_trip.add_shared(abs_dofs, m_link)
         body = np.diag([link.tip_mass, link.tip_mass, link.tip_inertia])
         m_trip.add_block(abs_nodes[-1], abs_nodes[-1], body)
         mesh = LinkMesh(
@@ -624,23 +702,29 @@ def assemble(
             frame_dofs=frame_dofs,
             frame=frame,
             tip_dofs=nodes[-1],
-            k_def=k_link[0][np.ix_(DEFORMATION_DOFS, DEFORMATION_DOFS)].copy(),
-            k_def_axial=k_axial[0][np.ix_(DEFORMATION_DOFS, DEFORMATION_DOFS)].copy(),
+            k_def=k_link[np.ix_(DEFORMATION_DOFS, DEFORMATION_DOFS)],
+            k_def_axial=k_axial[np.ix_(DEFORMATION_DOFS, DEFORMATION_DOFS)],
         )
         meshes.append(mesh)
-        pairs = np.stack([abs_dofs.ravel(), dofs.ravel()], axis=1)
-        select.append(pairs[pairs[:, 1] >= 0])
-        x = h * np.arange(ne + 1)
-        ones = np.ones(ne + 1)
-        col = 3 * i + np.arange(3)
-        field_rows += [
-            np.stack([abs_nodes[:, 0], np.full(ne + 1, col[0]), ones], axis=1),
-            np.stack([abs_nodes[:, 1], np.full(ne + 1, col[1]), ones], axis=1),
-            np.stack([abs_nodes[:, 1], np.full(ne + 1, col[2]), x], axis=1),
-            np.stack([abs_nodes[:, 2], np.full(ne + 1, col[2]), ones], axis=1),
-        ]
-        rows, cols = np.nonzero(frame)
-        frame_rows.append(np.stack([col[rows], frame_dofs[cols], frame[rows, cols]], axis=1))
+        # W's rows of this link's absolute DOFs, in order: the relative DOF each one adds
+        # (none at the first node), and the rigid field u = a, v = b + beta x, psi = beta of
+        # every node (rows u, v, psi with 1, 2, 1 entries; a bubble's row has none).
+        rel = np.full(stride * ne + 3, -1, dtype=int)
+        start = abs_nodes[0, 0]
+        rel[abs_nodes[1:, node_slots] - start] = nodes[1:, node_slots]
+        rel[abs_dofs[:, bubbles] - start] = dofs[:, bubbles]
+        relative_of.append(rel)
+        per_row = np.zeros(stride * ne + 3, dtype=int)
+        per_row[abs_nodes - start] = (1, 2, 1)
+        field_counts.append(per_row)
+        field_cols.append(np.broadcast_to(3 * i + np.array([0, 1, 2, 2]), (ne + 1, 4)).ravel())
+        values = np.ones((ne + 1, 4))
+        values[:, 2] = h * np.arange(ne + 1)
+        field_values.append(values.ravel())
+        nonzero = frame != 0.0
+        frame_counts.append(nonzero.sum(axis=1))
+        frame_cols.append(np.broadcast_to(frame_dofs, frame.shape)[nonzero])
+        frame_values.append(frame[nonzero])
 
         # The next frame: Q(theta) (a + u(L), b + beta L + v(L), beta + psi(L)).
         c, s = math.cos(_next_angle(manipulator, i)), math.sin(_next_angle(manipulator, i))
@@ -652,10 +736,9 @@ def assemble(
 
     for dof, k in zip(spring_dofs, spring_k, strict=True):
         k_trip.add_block(np.array([dof]), np.array([dof]), np.array([[k]]))
-    pairs = np.unique(np.concatenate(select), axis=0)
     n_frames = 3 * manipulator.n_links
-    g = np.concatenate(field_rows)
-    f = np.concatenate(frame_rows) if frame_rows else np.zeros((0, 3))
+    relative = np.concatenate(relative_of)
+    has = relative >= 0
     return FemModel(
         manipulator=manipulator,
         theory=theory,
@@ -668,12 +751,67 @@ def assemble(
         spring_stiffness=np.array(spring_k, dtype=float),
         pin_dofs=np.array(pin_dofs, dtype=int),
         local_mass=m_trip.matrix(absolute),
-        selection=sp.csr_matrix(
-            (np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(absolute, counter)
+        selection=_csr_rows(
+            np.ones(int(has.sum())), relative[has], has.astype(int), (absolute, counter)
         ),
-        rigid_fields=sp.csr_matrix((g[:, 2], (g[:, 0], g[:, 1])), shape=(absolute, n_frames)),
-        frames=sp.csr_matrix((f[:, 2], (f[:, 0], f[:, 1])), shape=(n_frames, counter)),
+        rigid_fields=_csr_rows(
+            np.concatenate(field_values),
+            np.concatenate(field_cols),
+            np.concatenate(field_counts),
+            (absolute, n_frames),
+        ),
+        frames=_csr_rows(
+            np.concatenate(frame_values),
+            np.concatenate(frame_cols),
+            np.concatenate(frame_counts),
+            (n_frames, counter),
+        ),
     )
+
+
+def _link_matrices(
+    link: Link, h: float, theory: str, axial: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The element stiffness, its axial part and the element mass (10 x 10 each) of ``link``
+    cut into elements of length ``h``; read-only arrays, computed once for each distinct
+    (link, h, theory, axial) (:func:`_cached_link_matrices`)."""
+    try:
+        return _cached_link_matrices(link, h, theory, axial)
+    except TypeError:  # an unhashable field (a subclass of the model's types): not cached
+        return _compute_link_matrices(link, h, theory, axial)
+
+
+def _compute_link_matrices(
+    link: Link, h: float, theory: str, axial: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    em = element_matrices(link, np.array([h]), theory=theory, axial=axial)
+    # Zero on the inextensible link's subspace anyway (no relative axial motion).
+    extensible = theory != "inextensible"
+    k_link = em.stiffness[0] if extensible else em.bending_stiffness[0]
+    k_axial = em.axial_stiffness[0] if extensible else np.zeros_like(em.axial_stiffness[0])
+    out = (k_link, k_axial, em.mass[0])
+    for a in out:
+        a.flags.writeable = False
+    return out
+
+
+#: A pure function of frozen inputs: the cache holds no state a caller could change (its
+#: arrays are read-only), only the integration of matrices already computed.
+_cached_link_matrices = functools.lru_cache(maxsize=256)(_compute_link_matrices)
+
+
+def _csr_rows(
+    data: np.ndarray, indices: np.ndarray, counts: np.ndarray, shape: tuple[int, int]
+) -> sp.csr_matrix:
+    """A CSR matrix from its entries in row order (column indices ascending within a row) and
+    the number of entries of each row, without a COO pass."""
+    indptr = np.zeros(len(counts) + 1, dtype=_INDEX)
+    np.cumsum(counts, out=indptr[1:])
+    out = sp.csr_matrix(
+        (np.asarray(data, float), np.asarray(indices, _INDEX), indptr), shape=shape, copy=False
+    )
+    out.has_sorted_indices = True
+    return out
 
 
 def _next_angle(manipulator: Manipulator, i: int) -> float:
