@@ -2185,6 +2185,36 @@ def _second_mesh(
     return tuple(2 * n for n in elements), 2.0, False
 
 
+def _second_eigenvalues(
+    manipulator: Manipulator, theory: str, elements: tuple[int, ...], modes: int
+) -> np.ndarray:
+    """The ``modes`` lowest eigenvalues of the model on the second mesh ``elements`` of an
+    error estimate (:func:`estimate_error`), read-only; the same request again is answered
+    from a cache (a pure function of its frozen inputs: a solve repeated, or the same arm in
+    several studies, pays for the second mesh once)."""
+    try:
+        return _cached_second_eigenvalues(manipulator, theory, elements, modes)
+    except TypeError:  # an unhashable field (a subclass of the model's types): not cached
+        return _compute_second_eigenvalues(manipulator, theory, elements, modes)
+
+
+def _compute_second_eigenvalues(
+    manipulator: Manipulator, theory: str, elements: tuple[int, ...], modes: int
+) -> np.ndarray:
+    model = build(manipulator, theory=theory, elements=elements)
+    lam = np.array(eigen(model, linearise(model), modes=modes).eigenvalues, dtype=float)
+    lam.flags.writeable = False
+    return lam
+
+
+#: Up to this many second meshes are kept (a few floats each); a failed solve is not kept.
+SECOND_MESH_CACHE_SIZE = 64
+
+_cached_second_eigenvalues = functools.lru_cache(maxsize=SECOND_MESH_CACHE_SIZE)(
+    _compute_second_eigenvalues
+)
+
+
 def estimate_error(
     manipulator: Manipulator, *, theory: str, elements: Sequence[int], found: Modes
 ) -> ErrorEstimate:
@@ -2208,8 +2238,7 @@ def estimate_error(
     omega = np.sqrt(lam)
     gain = ratio**ORDER
     try:
-        model = build(manipulator, theory=theory, elements=other)
-        omega_2 = np.sqrt(eigen(model, linearise(model), modes=modes).eigenvalues)
+        omega_2 = np.sqrt(_second_eigenvalues(manipulator, theory, other, modes))
         finer = omega if coarser else omega_2
         diff = np.abs(omega_2 - omega) / np.where(elastic & (finer > 0), finer, 1.0)
         discretisation = np.where(elastic, diff * (1.0 if coarser else gain) / (gain - 1.0), 0.0)
