@@ -15,7 +15,8 @@ limits it refuses (:class:`~flexmodes.errors.SolverError`). Each mode carries tw
   (:data:`ROUNDING_FLOOR` times machine precision times the largest (L/h)^2), plus the part
   of the frequency's change from the same model on half the elements that the error law
   does not predict (rounding, which grows with the mesh, or a failure of the law). The half
-  mesh costs about half a solve more.
+  mesh costs about half a solve more, once: its eigenvalues are kept for the same request
+  again (:func:`_coarse_eigenvalues`, a cache of a pure function of the frozen inputs).
 - ``backward_error``: ||K phi - lambda M phi||_1 / ((||K||_1 + |lambda| ||M||_1) ||phi||_1)
   of the eigenpair (:class:`fem.spectrum.EigenSolution`); a backward stable solve gives ~1e-16.
 
@@ -29,6 +30,7 @@ modes the mesh does resolve are still wanted.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 import warnings
@@ -39,7 +41,7 @@ import numpy as np
 from fem.assembly import FemModel, assemble, check_elements
 from fem.elements import AXIAL_DOFS, BENDING_DOFS, axial_shapes, bending_shapes, used_dofs
 from fem.mesh import MESH_MARGIN, default_mesh, link_error_terms, resolution
-from fem.spectrum import EigenSolution, eigen
+from fem.spectrum import DENSE_MAX_DOF, EigenSolution, eigen, eigenvalues
 from flexmodes.errors import AccuracyWarning, SolverError
 from flexmodes.model import Manipulator, check_theory, stations
 from flexmodes.results import Accuracy, ModalResult, make_result
@@ -109,15 +111,29 @@ def local_displacements(
     u = np.empty((m, *x.shape))
     v = np.empty((m, *x.shape))
     for i, mesh in enumerate(model.links):
-        s = x[i] / mesh.h
-        e = np.clip(np.floor(s).astype(int), 0, mesh.n_elements - 1)
-        xi = s - e
+        e, nu, nv = _sampling(tuple(x[i].tolist()), mesh.h, mesh.phi, mesh.n_elements, model.axial)
         local = mesh.local_dofs(vectors, elements=e)  # (P, 10, m): the sampled elements only
-        nu, _ = axial_shapes(xi, mesh.h, model.axial)
-        nv, _, _, _ = bending_shapes(xi, mesh.h, mesh.phi)
         u[:, i, :] = np.einsum("pk,pkm->mp", nu, local[:, list(AXIAL_DOFS), :])
         v[:, i, :] = np.einsum("pk,pkm->mp", nv, local[:, list(BENDING_DOFS), :])
     return u, v
+
+
+@functools.lru_cache(maxsize=256)
+def _sampling(
+    x: tuple[float, ...], h: float, phi: float, n_elements: int, axial: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The element of each abscissa ``x`` (m) on a link of ``n_elements`` elements of length
+    ``h``, and the axial and bending shape functions there, shapes (P,), (P, 3), (P, 7);
+    read-only (a pure function of its inputs, cached: the common stations are the same for
+    every solve of an arm)."""
+    s = np.asarray(x) / h
+    e = np.clip(np.floor(s).astype(int), 0, n_elements - 1)
+    xi = s - e
+    nu, _ = axial_shapes(xi, h, axial)
+    nv, _, _, _ = bending_shapes(xi, h, phi)
+    for a in (e, nu, nv):
+        a.flags.writeable = False
+    return e, nu, nv
 
 
 def axial_energy_fraction(model: FemModel, vectors: np.ndarray) -> np.ndarray:
@@ -314,11 +330,15 @@ def _solve_bytes(manipulator: Manipulator, theory: str, modes: int, counts: tupl
     assembly = 16 * 3 * used * used * total_elements * 2
     factor = 8 * 2 * 12 * n
     free = n - manipulator.n_pins
-    if free <= 256 or m > free // 2:
+    if free <= DENSE_MAX_DOF or m > free // 2:
         eigen_work = 8 * (3 * free * free + 3 * absolute * free)
     else:
         ncv = min(free, max(2 * m + 1, 20))
         eigen_work = 8 * free * (2 * ncv + m)
+        if manipulator.n_pins == 0:
+            # R W (fem.spectrum._mass_root, ~7 entries a row) and its makings: W assembled
+            # and the banded factor of M_local as a sparse matrix (12 bytes an entry)
+            eigen_work += 12 * 24 * absolute
     # modes and their products: x, W x, M x, K x, residuals, element deformations (7 a slot)
     vectors = 8 * m * (3 * n + 2 * absolute + 7 * total_elements)
     shapes = 8 * m * 21 * manipulator.n_links * 2 * 4
@@ -515,11 +535,10 @@ def _estimate(model: FemModel, sol: EigenSolution) -> _Errors:
         # fine mesh's, which grows with the mesh) or a failure of the law.
         coarse = True
         half = tuple(max(1, e // 2) for e in model.elements)
-        small = assemble(model.manipulator, theory=model.theory, elements=half, axial=model.axial)
-        have = min(m, small.n_dof)
+        lam_small = _coarse_eigenvalues(model.manipulator, model.theory, half, model.axial, m)
+        have = len(lam_small)
         unexplained = np.full(m, np.nan)
         if have > r:
-            lam_small = eigen(small, modes=have).eigenvalues
             growth = (np.array(model.elements) / np.array(half)) ** 4 - 1.0
             predicted = growth @ terms[:, r:have]
             change = np.sqrt(lam_small[r:have] / lam[r:have]) - 1.0
@@ -527,6 +546,37 @@ def _estimate(model: FemModel, sol: EigenSolution) -> _Errors:
         rounding[r:] = np.fmax(rounding[r:], unexplained[r:])
         frequency[r:] = np.where(np.isnan(unexplained[r:]), np.nan, frequency[r:] + unexplained[r:])
     return _Errors(frequency=frequency, rounding=rounding, law=law, coarse=coarse)
+
+
+def _coarse_eigenvalues(
+    manipulator: Manipulator, theory: str, elements: tuple[int, ...], axial: str, modes: int
+) -> np.ndarray:
+    """The lowest min(modes, N) eigenvalues of the model on the comparison mesh ``elements``
+    (:func:`_estimate`), read-only; the same request again is answered from a cache (a pure
+    function of its frozen inputs: a solve repeated, or the same arm in several studies,
+    pays for the comparison mesh once)."""
+    try:
+        return _cached_coarse_eigenvalues(manipulator, theory, elements, axial, modes)
+    except TypeError:  # an unhashable field (a subclass of the model's types): not cached
+        return _compute_coarse_eigenvalues(manipulator, theory, elements, axial, modes)
+
+
+def _compute_coarse_eigenvalues(
+    manipulator: Manipulator, theory: str, elements: tuple[int, ...], axial: str, modes: int
+) -> np.ndarray:
+    small = assemble(manipulator, theory=theory, elements=elements, axial=axial)
+    have = min(modes, small.n_dof)
+    lam = eigenvalues(small, modes=have)
+    lam.flags.writeable = False
+    return lam
+
+
+#: Up to this many comparison meshes are kept (a few floats each).
+COARSE_CACHE_SIZE = 64
+
+_cached_coarse_eigenvalues = functools.lru_cache(maxsize=COARSE_CACHE_SIZE)(
+    _compute_coarse_eigenvalues
+)
 
 
 def _refined(

@@ -16,8 +16,9 @@ factorisation treats each link as a lone cantilever: no link's stiffness is adde
 another's, so none is lost to rounding, however different their E I. The computed subspace is
 then refined by Rayleigh-Ritz with the strain energy evaluated in deformation coordinates
 (:meth:`FemModel.energy_matrix`), which removes the (L/h)^4 round-off that the assembled K
-would put into the eigenvalues. Every product with M is taken in the factored form of
-:meth:`FemModel.mass_action`.
+would put into the eigenvalues. Every product with M is taken in a factored form: that of
+:meth:`FemModel.mass_action`, W^T (M_local (W x)), or without pins (R W)^T ((R W) x) with
+M_local = R^T R (:func:`_mass_root`), the form the dense path works with.
 
 The limit of inverting about 0: Lanczos resolves 1 / omega_k^2 to machine precision times
 1 / omega_1^2 only; its vectors, refined by Rayleigh-Ritz, still give the modes to the mesh's
@@ -29,18 +30,21 @@ refused.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
-import scipy.sparse.csgraph
 import scipy.sparse.linalg as spla
 
 from fem.assembly import FemModel
 from flexmodes.errors import OptionError, SolverError
 
-#: Models of at most this many DOFs are solved densely (faster than ARPACK at that size).
-DENSE_MAX_DOF = 256
+#: Models of at most this many DOFs are solved densely: below it the dense path (an SVD) is
+#: faster than ARPACK on the three-link arm (both Timoshenko and Euler-Bernoulli, 10 modes,
+#: one BLAS thread: measured crossover between 84 and 126 DOFs; at 231 DOFs, the half mesh of
+#: 22 elements a link, ARPACK takes 7 ms where the SVD took 16).
+DENSE_MAX_DOF = 100
 
 EIGEN_PATHS: tuple[str, ...] = ("auto", "dense", "sparse")
 
@@ -163,20 +167,42 @@ class _Partition:
 def _partition(model: FemModel) -> _Partition:
     n = model.n_dof
     pins = np.asarray(model.pin_dofs, dtype=int)
-    free = np.setdiff1d(np.arange(n), pins)
-    unit = np.zeros((n, len(pins)))
-    unit[pins, np.arange(len(pins))] = 1.0
-    fields = model.absolute(unit)
-    forces = np.asarray(model.local_mass @ fields)
-    m_pp = fields.T @ forces
+    is_free = np.ones(n, dtype=bool)
+    is_free[pins] = False
+    free = np.flatnonzero(is_free)
+    if len(pins):
+        unit = np.zeros((n, len(pins)))
+        unit[pins, np.arange(len(pins))] = 1.0
+        fields = model.absolute(unit)
+        forces = np.asarray(model.local_mass @ fields)
+        m_pp = fields.T @ forces
+    else:
+        forces, m_pp = np.zeros((model.local_mass.shape[0], 0)), np.zeros((0, 0))
     return _Partition(
         model=model,
         free=free,
         pins=pins,
-        k_ee=model.stiffness[free][:, free].tocsr(),
+        k_ee=_without_pins(model.stiffness, free),
         pin_forces=forces,
         m_pp=0.5 * (m_pp + m_pp.T),
     )
+
+
+def _without_pins(stiffness: sp.csr_matrix, free: np.ndarray) -> sp.csr_matrix:
+    """K_ee: K without the pins' rows and columns, which hold no entries (a pin's twist has
+    no stiffness, :class:`FemModel`), so that removing them renumbers the columns and drops
+    empty rows; K itself when there is no pin."""
+    n = stiffness.shape[0]
+    if len(free) == n:
+        return stiffness
+    renumber = np.full(n, -1, dtype=stiffness.indices.dtype)
+    renumber[free] = np.arange(len(free), dtype=stiffness.indices.dtype)
+    indptr = np.concatenate([[0], stiffness.indptr[free + 1]]).astype(stiffness.indptr.dtype)
+    out = sp.csr_matrix(
+        (stiffness.data, renumber[stiffness.indices], indptr), shape=(len(free), len(free))
+    )
+    out.has_sorted_indices = stiffness.has_sorted_indices
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -204,6 +230,11 @@ class ScaledCholesky:
     @classmethod
     def of(cls, matrix: sp.spmatrix) -> ScaledCholesky:
         """Factorise ``matrix``; ``numpy.linalg.LinAlgError`` when it is not positive definite."""
+        matrix = sp.csr_matrix(matrix)
+        if not matrix.has_canonical_format:
+            matrix = matrix.copy()
+            matrix.sum_duplicates()
+        n = matrix.shape[0]
         diagonal = matrix.diagonal()
         if not np.all(diagonal > 0.0):
             raise np.linalg.LinAlgError("the stiffness has a diagonal entry <= 0")
@@ -213,13 +244,17 @@ class ScaledCholesky:
         # to zero on rigid motions): the two-link arm at 3000 elements a link lost 3.4e-6
         # with diag^(-1/2) itself, 1e-8 without scaling.
         scale = np.exp2(np.round(-0.5 * np.log2(diagonal)))
-        scaled = (sp.diags(scale) @ matrix @ sp.diags(scale)).tocsr()
-        upper = sp.triu(scaled).tocoo()
-        u = int(np.max(upper.col - upper.row, initial=0))
-        ab = np.zeros((u + 1, matrix.shape[0]))
-        ab[u + upper.row - upper.col, upper.col] = upper.data
+        # D A D and its upper band straight from the CSR arrays (no sparse products)
+        rows = np.repeat(np.arange(n), np.diff(matrix.indptr))
+        cols = matrix.indices
+        scaled = matrix.data * scale[rows] * scale[cols]
+        upper = cols >= rows
+        offset = cols[upper] - rows[upper]
+        u = int(np.max(offset, initial=0))
+        ab = np.zeros((u + 1, n))
+        ab[u - offset, cols[upper]] = scaled[upper]
         factor = scipy.linalg.cholesky_banded(ab, lower=False, check_finite=False)
-        norm = float(abs(scaled).sum(axis=0).max())
+        norm = float(np.bincount(cols, weights=np.abs(scaled), minlength=n).max(initial=0.0))
         return cls(scale=scale, factor=factor, norm=norm)
 
     def solve(self, b: np.ndarray) -> np.ndarray:
@@ -263,7 +298,9 @@ class ScaledCholesky:
 
         if n <= 4:
             return float(np.linalg.cond(inverse(np.eye(n)), 1))
-        op = spla.LinearOperator((n, n), matvec=inverse, rmatvec=inverse, dtype=float)
+        op = spla.LinearOperator(
+            (n, n), matvec=inverse, rmatvec=inverse, matmat=inverse, rmatmat=inverse, dtype=float
+        )
         return float(self.norm * spla.onenormest(op))
 
 
@@ -314,6 +351,69 @@ def eigen(
     m = check_modes(model, modes)
     if path not in EIGEN_PATHS:
         raise ValueError(f"path must be one of {', '.join(EIGEN_PATHS)}; got {path!r}")
+    pairs = _pairs(model, m, path=path, maxiter=maxiter, condition=True)
+    lam, vectors, n = pairs.eigenvalues, pairs.vectors, model.n_dof
+    kv = model.stiffness_action(vectors)
+    root = pairs.mass_root
+    mv = model.mass_action(vectors) if root is None else root.T @ (root @ vectors)
+    res = kv - lam[None, :] * mv
+    k = model.stiffness
+    k_norm = float(np.bincount(k.indices, weights=np.abs(k.data), minlength=n).max(initial=0.0))
+    m_norm = _mass_norm(model, pairs.mass_root)
+    backward = np.abs(res).sum(axis=0) / (
+        (k_norm + np.abs(lam) * m_norm) * np.abs(vectors).sum(axis=0)
+    )
+    k_phi = np.linalg.norm(kv, axis=0)
+    residuals = np.where(k_phi > 0, np.linalg.norm(res, axis=0) / np.where(k_phi > 0, k_phi, 1), 0)
+    return EigenSolution(
+        eigenvalues=lam,
+        vectors=vectors,
+        residuals=residuals,
+        backward_errors=backward,
+        path=pairs.path,
+        shift=0.0,
+        n_rigid=pairs.n_rigid,
+        condition=pairs.condition,
+    )
+
+
+class _Pairs(NamedTuple):
+    """What :func:`_pairs` computes: the eigenpairs without their residuals."""
+
+    eigenvalues: np.ndarray
+    vectors: np.ndarray
+    path: str
+    n_rigid: int
+    condition: float
+    #: R W with M = (R W)^T (R W) where the sparse path made it (:func:`_mass_root`)
+    mass_root: sp.csr_matrix | None
+
+
+def eigenvalues(model: FemModel, *, modes: int) -> np.ndarray:
+    """The ``modes`` lowest eigenvalues omega^2 (rad^2/s^2, ascending) of ``model``, as
+    :func:`eigen` computes them, without its residuals, backward errors and condition
+    estimate (for a comparison mesh, whose modes are not returned).
+
+    Examples
+    --------
+    >>> from flexmodes import Joint, Link, Manipulator, Material, Rectangle
+    >>> steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+    >>> link = Link(length=1.0, material=steel, section=Rectangle(width=0.02, thickness=0.01))
+    >>> arm = Manipulator(name="cantilever", links=(link,), joints=(Joint(),))
+    >>> import numpy as np
+    >>> from fem import assemble
+    >>> from fem.spectrum import eigen, eigenvalues
+    >>> model = assemble(arm, theory="euler-bernoulli", elements=16)
+    >>> bool(np.array_equal(eigenvalues(model, modes=2), eigen(model, modes=2).eigenvalues))
+    True
+    """
+    m = check_modes(model, modes)
+    return _pairs(model, m, path="auto", maxiter=None, condition=False).eigenvalues
+
+
+def _pairs(model: FemModel, m: int, *, path: str, maxiter: int | None, condition: bool) -> _Pairs:
+    """The eigenpairs of :func:`eigen` (``modes`` checked), with the condition estimate of the
+    stiffness when ``condition``."""
     part = _partition(model)
     n, n_e = model.n_dof, len(part.free)
     r = min(model.n_rigid, m)
@@ -333,20 +433,24 @@ def eigen(
             raise SolverError("fem", "the mass of the pinned joints is singular") from None
         basis = scipy.linalg.solve_triangular(c, np.eye(len(part.pins)), lower=True).T
         vectors[np.ix_(part.pins, np.arange(r))] = basis[:, :r]
-    condition = float("nan")
+    estimate = float("nan")
+    root = None
     if m_e:
         try:
             factor = ScaledCholesky.of(part.k_ee)
-            condition = factor.condition()
+            if condition:
+                estimate = factor.condition()
             if path == "dense":
                 x_e = _dense(part, factor, m_e)
             else:
-                x_e = _sparse(part, factor, m_e, r, maxiter)
+                if len(part.pins) == 0:
+                    root = _mass_root(model)
+                x_e = _sparse(part, factor, m_e, r, maxiter, root)
         except np.linalg.LinAlgError as exc:
             raise SolverError(
                 "fem", f"the factorisation of the model failed ({exc}); try another mesh"
             ) from None
-        lam[r:], vectors[:, r:] = _ritz(model, part.lift(x_e), r)
+        lam[r:], vectors[:, r:] = _ritz(model, part.lift(x_e), r, root)
         spread = lam[r:] / lam[r]
         beyond = np.flatnonzero(np.finfo(float).eps * spread > SPREAD_LIMIT)
         if len(beyond):
@@ -359,36 +463,38 @@ def eigen(
                 f"most {k} modes or use the exact solver (--solver analytic)",
                 mode=k + 1,
             )
-
-    kv = model.stiffness_action(vectors)
-    mv = model.mass_action(vectors)
-    res = kv - lam[None, :] * mv
-    k_norm = float(abs(model.stiffness).sum(axis=0).max())
-    m_norm = _mass_norm(model)
-    backward = np.abs(res).sum(axis=0) / (
-        (k_norm + np.abs(lam) * m_norm) * np.abs(vectors).sum(axis=0)
-    )
-    k_phi = np.linalg.norm(kv, axis=0)
-    residuals = np.where(k_phi > 0, np.linalg.norm(res, axis=0) / np.where(k_phi > 0, k_phi, 1), 0)
-    return EigenSolution(
+    return _Pairs(
         eigenvalues=lam,
         vectors=vectors,
-        residuals=residuals,
-        backward_errors=backward,
         path=path,
-        shift=0.0,
         n_rigid=r,
-        condition=condition,
+        condition=estimate,
+        mass_root=root,
     )
 
 
-def _mass_norm(model: FemModel) -> float:
-    """||M||_1, estimated from products with M (``onenormest``; M is symmetric)."""
+def _mass_norm(model: FemModel, root: sp.csr_matrix | None = None) -> float:
+    """||M||_1: from M = root^T root assembled when ``root`` (R W, :func:`_mass_root`) is
+    given, else estimated from products with M (``onenormest``; M is symmetric)."""
     n = model.n_dof
+    if root is not None and n <= EXACT_NORM_MAX_DOF:
+        mass = root.T @ root
+        return float(abs(mass).sum(axis=0).max())
+    def product(x: np.ndarray) -> np.ndarray:
+        if root is None:
+            return model.mass_action(x)
+        return root_t @ (root @ x)
+
+    root_t = None if root is None else root.T
     if n <= 4:
         return float(np.abs(model.mass_action(np.eye(n))).sum(axis=0).max())
     op = spla.LinearOperator(
-        (n, n), matvec=model.mass_action, rmatvec=model.mass_action, dtype=float
+        (n, n),
+        matvec=product,
+        rmatvec=product,
+        matmat=product,
+        rmatmat=product,
+        dtype=float,
     )
     return float(spla.onenormest(op))
 
@@ -416,8 +522,37 @@ def _dense(part: _Partition, factor: ScaledCholesky, m_e: int) -> np.ndarray:
     return z @ vt[:m_e].T
 
 
+#: Largest model whose ||M||_1 is computed from M assembled as (R W)^T (R W)
+#: (:func:`_mass_norm`); above, estimated from products (the assembled M would hold more
+#: memory than the model).
+EXACT_NORM_MAX_DOF = 20_000
+
+
+def _mass_root(model: FemModel) -> sp.csr_matrix:
+    """R W, with M_local = R^T R (R = U D^-1 from the scaled banded Cholesky factor D M_local D
+    = U^T U) and W the model's motion map, so that M = (R W)^T (R W); shape (A, N), about 7
+    entries a row.
+
+    Applying M as (R W)^T ((R W) x) takes two sparse products where the factored
+    W^T (M_local (W x)) takes six: fewer fixed costs at small sizes, fewer passes over memory
+    at large ones. It is the factored form still (M is never summed entry by entry, see
+    :class:`FemModel`), the one the dense path uses (:func:`_dense`).
+    """
+    local = ScaledCholesky.of(model.local_mass)
+    u = local.factor.shape[0] - 1
+    # LAPACK's upper band storage: row k holds the superdiagonal u - k
+    upper = sp.dia_matrix((local.factor, np.arange(u, -1, -1)), shape=model.local_mass.shape)
+    motion = model.selection + model.rigid_fields @ model.frames  # W, not kept on the model
+    return (upper @ sp.diags(1.0 / local.scale) @ motion).tocsr()
+
+
 def _sparse(
-    part: _Partition, factor: ScaledCholesky, m_e: int, r: int, maxiter: int | None
+    part: _Partition,
+    factor: ScaledCholesky,
+    m_e: int,
+    r: int,
+    maxiter: int | None,
+    root: sp.csr_matrix | None = None,
 ) -> np.ndarray:
     """The ``m_e`` lowest elastic modes with ARPACK (n_e, m_e).
 
@@ -428,9 +563,19 @@ def _sparse(
     heavy one: S-Gram matrices 4 % off the identity, modes missed).
     """
     n_e = len(part.free)
+    if root is not None:
+        # Without pins S = M = W^T M_local W = (R W)^T (R W), M_local = R^T R: two sparse
+        # products a step (the dense path's factored form, :func:`_dense`) where the
+        # factored W^T M_local W takes six, whose fixed costs dominate at these sizes.
+        root_t = root.T
 
-    def apply(y: np.ndarray) -> np.ndarray:
-        return factor.whiten(part.schur_mass(factor.whiten(y)), transpose=True)
+        def apply(y: np.ndarray) -> np.ndarray:
+            return factor.whiten(root_t @ (root @ factor.whiten(y)), transpose=True)
+
+    else:
+
+        def apply(y: np.ndarray) -> np.ndarray:
+            return factor.whiten(part.schur_mass(factor.whiten(y)), transpose=True)
 
     op = spla.LinearOperator((n_e, n_e), matvec=apply, dtype=float)
     # A seeded start vector makes the solve reproducible run to run.
@@ -465,7 +610,26 @@ def _sparse(
 COUPLING = 1e-6
 
 
-def _ritz(model: FemModel, x: np.ndarray, r: int) -> tuple[np.ndarray, np.ndarray]:
+def _clusters(coupled: np.ndarray) -> np.ndarray:
+    """The connected components of the symmetric boolean matrix ``coupled`` (m, m): each
+    vertex's label, the smallest vertex of its component, shape (m,).
+
+    The reachability closure by repeated squaring, log2(m) boolean products of m x m
+    matrices (m is the number of requested modes).
+    """
+    m = len(coupled)
+    reach = coupled | np.eye(m, dtype=bool)
+    while True:
+        wider = (reach.astype(np.int64) @ reach.astype(np.int64)) > 0
+        if np.array_equal(wider, reach):
+            break
+        reach = wider
+    return np.argmax(reach, axis=1)
+
+
+def _ritz(
+    model: FemModel, x: np.ndarray, r: int, root: sp.csr_matrix | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Rayleigh-Ritz on the span of the elastic vectors ``x`` (N, m_e): eigenvalues ascending
     and mass-normalised vectors, with the strain energy in deformation coordinates.
 
@@ -477,7 +641,11 @@ def _ritz(model: FemModel, x: np.ndarray, r: int) -> tuple[np.ndarray, np.ndarra
     or a slender link's 1e-6 Hz beside a stiff link's kHz): a lowest mode lost 3 % that way.
     """
     kr = model.energy_matrix(x)
-    mr = x.T @ model.mass_action(x)
+    if root is None:
+        mr = x.T @ model.mass_action(x)
+    else:  # x^T M x = (R W x)^T (R W x), M's factored form in one product (_mass_root)
+        rx = root @ x
+        mr = rx.T @ rx
     mr = 0.5 * (mr + mr.T)
     m_e = x.shape[1]
     kd, md = np.diag(kr), np.diag(mr)
@@ -487,10 +655,16 @@ def _ritz(model: FemModel, x: np.ndarray, r: int) -> tuple[np.ndarray, np.ndarra
         coupled = (np.abs(kr) > COUPLING * np.sqrt(np.outer(kd, kd))) | (
             np.abs(mr) > COUPLING * np.sqrt(np.outer(md, md))
         )
-    n_groups, group = scipy.sparse.csgraph.connected_components(sp.csr_matrix(coupled))
+    group = _clusters(coupled)
     lam = np.empty(m_e)
     q = np.zeros((m_e, m_e))
-    for g in range(n_groups):
+    sizes = np.bincount(group, minlength=m_e)
+    # a vector coupled to no other: its own Rayleigh quotient, M-normalised (what eigh of
+    # the 1 x 1 pencil gives, without a LAPACK call each)
+    alone = np.flatnonzero(sizes[group] == 1)
+    lam[alone] = kd[alone] / md[alone]
+    q[alone, alone] = 1.0 / np.sqrt(md[alone])
+    for g in np.flatnonzero(sizes > 1):
         members = np.flatnonzero(group == g)
         try:
             lam[members], q[np.ix_(members, members)] = scipy.linalg.eigh(
@@ -510,5 +684,9 @@ def _ritz(model: FemModel, x: np.ndarray, r: int) -> tuple[np.ndarray, np.ndarra
             mode=r + 1,
         )
     vec = x @ q
-    vec = vec / np.sqrt(np.einsum("im,im->m", vec, model.mass_action(vec)))[None, :]
+    if root is None:
+        norms = np.einsum("im,im->m", vec, model.mass_action(vec))
+    else:
+        norms = np.einsum("im,im->m", rv := root @ vec, rv)
+    vec = vec / np.sqrt(norms)[None, :]
     return lam, vec

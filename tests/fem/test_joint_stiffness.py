@@ -17,7 +17,6 @@ import numpy as np
 import pytest
 
 import fem
-from fem.spectrum import DENSE_MAX_DOF
 from flexmodes.cases import load_case
 from flexmodes.model import Manipulator
 from flexmodes.solvers import solve as dispatch
@@ -129,8 +128,7 @@ def test_dense_path_at_small_meshes_with_stiff_joints(two_link, theory, elements
     for joints in JOINT_SETS.values():
         for k in (1e9, 1e10, 1e11):
             model = fem.assemble(_sprung(base, joints, k), theory=theory, elements=elements)
-            assert model.n_dof <= DENSE_MAX_DOF
-            dense = fem.eigen(model, modes=10)
+            dense = fem.eigen(model, modes=10, path="dense")
             assert dense.path == "dense"
             gram = dense.vectors.T @ (model.mass @ dense.vectors)
             assert np.abs(gram - np.eye(10)).max() < 1e-10
