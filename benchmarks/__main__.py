@@ -59,7 +59,8 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         metavar="DIR",
         help="a source tree of an older commit (git archive REV | tar -x -C DIR) whose "
-        "start-up is measured beside this one's, interleaved (section startup)",
+        "start-up, fem and exudyn are measured beside this one's, interleaved (sections "
+        "startup and before_after)",
     )
     p.add_argument(
         "--jobs",
@@ -91,7 +92,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     config = dataclasses.replace(config, sweeps=dataclasses.replace(config.sweeps, jobs=jobs))
     if args.before:
         config = dataclasses.replace(
-            config, startup=dataclasses.replace(config.startup, before=args.before)
+            config,
+            startup=dataclasses.replace(config.startup, before=args.before),
+            before_after=dataclasses.replace(config.before_after, before=args.before),
         )
     if args.out:
         out = Path(args.out)

@@ -16,7 +16,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from benchmarks import startup
+from benchmarks import before_after, startup
 
 #: Errors at or below this are drawn on it (a log axis cannot show 0; the reference itself is
 #: only good to its cross-check, printed beside the figure).
@@ -235,6 +235,8 @@ def summary_rows(results: dict[str, Any]) -> list[tuple[str, str, str, str]]:
     rows: list[tuple[str, str, str, str]] = []
     if results.get("startup"):
         rows += startup.summary_rows(results["startup"])
+    if results.get("before_after"):
+        rows += before_after.summary_rows(results["before_after"])
     wp = results.get("work_precision")
     if wp:
         times = [
@@ -811,6 +813,8 @@ def markdown(results: dict[str, Any]) -> str:
     ]
     if results.get("startup"):
         out += [*_startup_md(results["startup"]), ""]
+    if results.get("before_after"):
+        out += [*before_after.markdown(results["before_after"]), ""]
     if results.get("work_precision"):
         out += [*_work_precision_md(results["work_precision"]), ""]
     if results.get("scaling"):

@@ -18,12 +18,21 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from benchmarks import dask_sweeps, profiling, scaling, startup, sweeps, work_precision
+from benchmarks import (
+    before_after,
+    dask_sweeps,
+    profiling,
+    scaling,
+    startup,
+    sweeps,
+    work_precision,
+)
 from benchmarks.workloads import ROOT
 from flexmodes.blas import blas_threads
 
 SECTIONS: tuple[str, ...] = (
     "startup",
+    "before_after",
     "work_precision",
     "scaling",
     "sweeps",
@@ -59,6 +68,9 @@ class SuiteConfig:
     )
     profile: profiling.ProfileConfig = field(default_factory=profiling.ProfileConfig)
     startup: startup.StartupConfig = field(default_factory=startup.StartupConfig)
+    before_after: before_after.BeforeAfterConfig = field(
+        default_factory=before_after.BeforeAfterConfig
+    )
     sections: tuple[str, ...] = SECTIONS
 
     def __post_init__(self) -> None:
@@ -106,6 +118,9 @@ QUICK = SuiteConfig(
     ),
     profile=profiling.ProfileConfig(rounds=1),
     startup=startup.StartupConfig(runs=3),
+    before_after=before_after.BeforeAfterConfig(
+        rounds=3, warmup=1, exponent_dofs=(1e4, 3e4), exponent_rounds=1
+    ),
 )
 
 
@@ -260,6 +275,7 @@ def run(
         "distributed": lambda: dask_sweeps.measure(config.distributed),
         "profile": lambda: profiling.measure(candidates(results), config.profile),
         "startup": lambda: startup.measure(config.startup),
+        "before_after": lambda: before_after.measure(config.before_after),
     }
     durations: dict[str, float] = {}
     others: dict[str, float | None] = {}

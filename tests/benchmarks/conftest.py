@@ -18,6 +18,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from benchmarks import (  # noqa: E402
+    before_after,
     profiling,
     report,
     scaling,
@@ -29,7 +30,8 @@ from benchmarks import (  # noqa: E402
 
 #: Every section, each at its smallest useful size: one posture and theory, meshes on both
 #: sides of the ratio targets (fem reaches 1e-6 near 21 elements a link, exudyn 1e-4 near 8),
-#: two points a scaling curve, a 2 x 2 posture map on two processes, one before/after round.
+#: two points a scaling curve, a 2 x 2 posture map on two processes, one before/after round
+#: (profile and before_after).
 TINY = suite.SuiteConfig(
     mode="test",
     work_precision=work_precision.WorkPrecisionConfig(
@@ -58,6 +60,17 @@ TINY = suite.SuiteConfig(
     profile=profiling.ProfileConfig(rounds=1, top=5, warmup_elements=4),
     # one fresh process of the exact solver (plus the untimed one that compiles)
     startup=startup.StartupConfig(solvers=("analytic",), runs=1),
+    # this tree only (no before tree), one round of tiny meshes, a two-point exponent
+    before_after=before_after.BeforeAfterConfig(
+        rounds=1,
+        warmup=0,
+        fem_elements=4,
+        exudyn_elements=4,
+        exudyn_theories=("euler-bernoulli",),
+        exponent_dofs=(300.0, 600.0),
+        exponent_rounds=1,
+        exponent_fit_from=300.0,
+    ),
     # the dask section starts two clusters (about 10 s): its plumbing is tested apart, in
     # tests/benchmarks/test_dask_sweeps.py
     sections=tuple(s for s in suite.SECTIONS if s != "distributed"),

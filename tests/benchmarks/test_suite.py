@@ -28,6 +28,7 @@ def test_report_files_and_sections(tiny_run):
     for heading in (
         "## Summary",
         "## Start-up",
+        "## fem and exudyn: fixed costs, before and after",
         "## Work-precision",
         "## Scaling",
         "## Posture map",
@@ -37,10 +38,19 @@ def test_report_files_and_sections(tiny_run):
     for fig in ("work_precision", "scaling", "sweep"):
         assert (out / "figures" / f"{fig}.png").stat().st_size > 1000
     data = json.loads((out / "results.json").read_text())
-    assert set(data) >= {"meta", "startup", "work_precision", "scaling", "sweeps", "profile"}
+    assert set(data) >= {
+        "meta",
+        "startup",
+        "before_after",
+        "work_precision",
+        "scaling",
+        "sweeps",
+        "profile",
+    }
     assert data["meta"]["mode"] == "test"
     assert set(data["meta"]["section_s"]) == {
         "startup",
+        "before_after",
         "work_precision",
         "scaling",
         "sweeps",
