@@ -1466,7 +1466,7 @@ def _check_constraints(
 
 def _elastic_eigen(
     k_ee: sp.csc_matrix,
-    m_ee: spla.LinearOperator,
+    m_ee: _MassProduct,
     w: np.ndarray,
     count: int,
     lu: spla.SuperLU,
@@ -1475,7 +1475,7 @@ def _elastic_eigen(
     pins), K symmetric positive definite (factorised: ``lu``); x S-orthonormal."""
     n = k_ee.shape[0]
     if n <= _DENSE_SIZE or count >= n - 1:
-        s_dense = m_ee @ np.eye(n) - w @ w.T
+        s_dense = m_ee(np.eye(n)) - w @ w.T
         s_dense = 0.5 * (s_dense + s_dense.T)
         # the inverted pencil S x = mu K x: K's Cholesky factor is that of independent link
         # blocks, accurate however the blocks differ in scale; the largest mu = 1 / lambda
@@ -1483,7 +1483,14 @@ def _elastic_eigen(
         mu, x = mu[::-1], x[:, ::-1]
         return 1.0 / mu, x / np.sqrt(mu), "scipy.linalg.eigh of the inverted pencil (dense)"
     inverse = spla.LinearOperator((n, n), matvec=lu.solve, dtype=float)
-    condensed = spla.LinearOperator((n, n), matvec=lambda v: m_ee @ v - w @ (w.T @ v), dtype=float)
+    if w.shape[1]:
+
+        def condensed_product(v: np.ndarray) -> np.ndarray:
+            return m_ee(v) - w @ (w.T @ v)
+
+    else:  # no pins: S is M_EE itself (the product called directly, no operator wrapper)
+        condensed_product = m_ee
+    condensed = spla.LinearOperator((n, n), matvec=condensed_product, dtype=float)
     start = np.random.default_rng(_LANCZOS_SEED).standard_normal(n)
     ncv = min(n, max(2 * count + 1, 20))
 
@@ -1633,16 +1640,10 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
     if count:
         k_ee = sp.csc_matrix(k_z[elastic][:, elastic])
         elastic_mass = _MassProduct.of(b[:, elastic], mass)
-        m_ee = spla.LinearOperator(
-            (len(elastic), len(elastic)),
-            matvec=elastic_mass,
-            matmat=elastic_mass,
-            dtype=float,
-        )
         # K_z's elastic block: independent link blocks and springs, symmetric positive
         # definite, so the diagonal pivots of a symmetric ordering are safe (LDL^T-like)
         lu = spla.splu(k_ee, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0)
-        lam, x, method = _elastic_eigen(k_ee, m_ee, w, count, lu)
+        lam, x, method = _elastic_eigen(k_ee, elastic_mass, w, count, lu)
         bad = np.flatnonzero(~(lam > 0.0))
         if len(bad):
             # K_EE and S are positive definite, so only rounding makes an eigenvalue negative
