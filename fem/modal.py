@@ -234,8 +234,8 @@ def memory_estimate(
     >>> for elements in (None, 10**6):  # the default mesh (46 elements), a million
     ...     need = fem.memory_estimate(arm, theory="euler-bernoulli", modes=10, elements=elements)
     ...     print(f"{need:.1e} B")
-    1.8e+06 B
-    7.4e+09 B
+    2.0e+06 B
+    8.1e+09 B
     """
     counts = _request_mesh(manipulator, theory, modes, elements)
     fine = _solve_bytes(manipulator, theory, int(modes), counts)
@@ -336,9 +336,10 @@ def _solve_bytes(manipulator: Manipulator, theory: str, modes: int, counts: tupl
         ncv = min(free, max(2 * m + 1, 20))
         eigen_work = 8 * free * (2 * ncv + m)
         if manipulator.n_pins == 0:
-            # R W (fem.spectrum._mass_root, ~7 entries a row) and its makings: W assembled
-            # and the banded factor of M_local as a sparse matrix (12 bytes an entry)
-            eigen_work += 12 * 24 * absolute
+            # R W (fem.spectrum._mass_root): ~7 entries a row of 12 bytes, alive through the
+            # Lanczos solve (its makings, ~30 entries a row, are freed before it and stay
+            # below the assembly's triplets)
+            eigen_work += 12 * 8 * absolute
     # modes and their products: x, W x, M x, K x, residuals, element deformations (7 a slot)
     vectors = 8 * m * (3 * n + 2 * absolute + 7 * total_elements)
     shapes = 8 * m * 21 * manipulator.n_links * 2 * 4
