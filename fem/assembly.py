@@ -507,11 +507,12 @@ class _Triplets:
         return _csr_rows(data[keep], pattern.columns[keep], per_row, (n, n))
 
 
-#: Triplet sets up to this many entries (a model of some 10^4 DOFs) take their CSR pattern
-#: from a cache (:func:`_cached_pattern`); larger ones go through scipy's COO conversion,
-#: whose cost is then the arithmetic, and whose pattern would hold as much memory as the
-#: model.
-PATTERN_CACHE_MAX = 400_000
+#: Triplet sets up to this many entries (a model of some 3000 DOFs) take their CSR pattern
+#: from a cache (:func:`_cached_pattern`, at most :data:`PATTERN_CACHE_SIZE` of them, about
+#: 1.5 MB each at the limit); larger ones go through scipy's COO conversion, whose cost is
+#: then the arithmetic, and whose pattern would hold as much memory as the model.
+PATTERN_CACHE_MAX = 50_000
+PATTERN_CACHE_SIZE = 32
 
 
 @dataclass(frozen=True, eq=False)
@@ -554,7 +555,7 @@ def _pattern(n: int, rows: np.ndarray, cols: np.ndarray) -> _Pattern:
     return out
 
 
-@functools.lru_cache(maxsize=64)
+@functools.lru_cache(maxsize=PATTERN_CACHE_SIZE)
 def _cached_pattern(n: int, rows: bytes, cols: bytes) -> _Pattern:
     """:func:`_pattern` of the triplet positions given as the bytes of int32 arrays: a pure
     function of them, its arrays read-only."""
