@@ -8,9 +8,9 @@
 - ``"paper"``: the block characteristic matrix M(omega) of the seed paper, whose determinant's
   roots are the natural frequencies (:mod:`analytic.paper`).
 
-Both describe the link fields in the bounded basis of :mod:`analytic.fields`, run on the arm
+Both describe the link fields in the bounded basis of :mod:`analytic.member.basis`, run on the arm
 expressed in its own units (:mod:`analytic.units`), state the accuracy of every root measured
-around it (:mod:`analytic._probes`; :func:`solve` puts it in the result's ``accuracy`` and
+around it (:mod:`analytic.probes`; :func:`solve` puts it in the result's ``accuracy`` and
 warns where it exceeds ``rtol``), and hold memory linear in the number of modes
 (:func:`memory_estimate`).
 """
@@ -23,16 +23,15 @@ import warnings
 
 import numpy as np
 
-from analytic import _lazy
+from analytic import linalg
+from analytic.request import DEFAULT_RTOL, METHODS, check_request, check_rtol
 from analytic.shapes import ExactModes, axial_energy_fraction, sample_modes
 from analytic.stiffness_sweep import sweep_stiffness
 from analytic.units import Scaled, scaled
 from flexmodes.blas import one_blas_thread
 from flexmodes.errors import AccuracyWarning
-from flexmodes.model import Manipulator, check_theory
+from flexmodes.model import Manipulator
 from flexmodes.results import Accuracy, ModalResult, make_result
-
-METHODS: tuple[str, ...] = ("dynamic-stiffness", "paper")
 
 __all__ = [
     "DEFAULT_RTOL",
@@ -47,29 +46,8 @@ __all__ = [
 ]
 
 
-#: One BLAS thread (flexmodes.blas): the exact solvers factor thousands of tiny (6n x 6n)
-#: matrices, where a multithreaded BLAS gains nothing and, on shared cores, its spinning
-#: threads slowed them down a thousandfold in measurements on a 2-core machine.
-_one_blas_thread = one_blas_thread
-
-
-#: Default relative tolerance of the root refinement of both methods.
-DEFAULT_RTOL = 1e-12
-
-
-def _check_request(theory: str, modes: int, method: str) -> None:
-    """Refuse an unknown theory or method, or a mode count that is not an integer >= 1."""
-    check_theory(theory)
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
-    if isinstance(modes, bool) or not isinstance(modes, int) or modes < 1:
-        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
-
-
 def _check(theory: str, modes: int, method: str, rtol: float) -> None:
-    from analytic.dynamic_stiffness import check_rtol
-
-    _check_request(theory, modes, method)
+    check_request(theory, modes, method)
     check_rtol(rtol)
 
 
@@ -89,10 +67,10 @@ def _prepare(method: str) -> None:
 
     _runner(method)
     if method == "paper":
-        import analytic._paper_roots
+        import analytic.paper.roots
     else:
         import analytic.dynamic_stiffness  # noqa: F401 - imported by the method's first call
-    _lazy.blas_controller()
+    linalg.blas_controller()
 
 
 def natural_modes(
@@ -108,7 +86,7 @@ def natural_modes(
     See :func:`solve` for the parameters. The frequencies are those of the arm expressed in
     its own units (:func:`analytic.units.scaled`), converted back: the same to rounding,
     and free of overflow at any scale; the coefficients (in the basis of
-    :func:`analytic.fields.member_states`, whose functions scale with the units) are the
+    :func:`analytic.member.basis.member_states`, whose functions scale with the units) are the
     same in either.
 
     Examples
@@ -128,7 +106,7 @@ def natural_modes(
 
 
 def _solve_scaled(units: Scaled, theory: str, modes: int, method: str, rtol: float):
-    with _one_blas_thread(), np.errstate(all="ignore"):
+    with one_blas_thread(), np.errstate(all="ignore"):
         # (every floating-point exception of the kernels is handled where it can occur: a
         # trial frequency on a pole is stepped off, an overflowing ratio is a NaN the callers
         # test for; none is the user's concern)
@@ -208,12 +186,12 @@ def sweep(
     if method == "dynamic-stiffness":
         from analytic.dynamic_stiffness import sweep_frequencies
 
-        with _one_blas_thread(), np.errstate(all="ignore"):  # also scipy's BLAS once loaded
+        with one_blas_thread(), np.errstate(all="ignore"):  # also scipy's BLAS once loaded
             omega = sweep_frequencies(units.manipulator, a, theory=theory, modes=modes, rtol=rtol)
         return units.frequency(omega) / (2.0 * math.pi)
     run = _runner(method)
     out = np.empty((a.shape[0], modes))
-    with _one_blas_thread(), np.errstate(all="ignore"):
+    with one_blas_thread(), np.errstate(all="ignore"):
         for p, row in enumerate(a):
             arm = units.manipulator.with_angles(row.tolist())
             out[p] = run(arm, theory=theory, modes=modes, rtol=rtol).omega
@@ -285,18 +263,18 @@ def solve(
     # elapsed_s measures the solve only: the imports and set-up of a first call are made
     # before the clock starts, and a module deferred to first use is left out
     _prepare(method)
-    imports = _lazy.IMPORT_TIME.seconds
+    imports = linalg.IMPORT_TIME.seconds
     start = time.perf_counter()
     units = scaled(manipulator, theory)
     own = _solve_scaled(units, theory, modes, method, rtol)
-    with _one_blas_thread(), np.errstate(all="ignore"):
+    with one_blas_thread(), np.errstate(all="ignore"):
         # the shapes in the arm's own units too (the common stations scale with them; the
         # shapes are normalised, the energy shares dimensionless)
         u, v = sample_modes(units.manipulator, theory, own)
         fraction = axial_energy_fraction(units.manipulator, theory, own)
     found = _in_si(own, units)
     accuracy, issued = _accuracy(found, method, rtol)
-    elapsed = time.perf_counter() - start - (_lazy.IMPORT_TIME.seconds - imports)
+    elapsed = time.perf_counter() - start - (linalg.IMPORT_TIME.seconds - imports)
     for warning in issued:
         warnings.warn(warning, stacklevel=2)
     return make_result(
@@ -326,7 +304,7 @@ def memory_estimate(
 
     Linear in the number of modes and (for the dynamic-stiffness method) links: every array
     whose size grows with the mode count is formed in chunks of bounded size
-    (:data:`analytic._ds_solve.CHUNK_BYTES`, :data:`analytic._paper_roots.CHUNK_BYTES`,
+    (:data:`analytic.dynamic_stiffness.roots.CHUNK_BYTES`, :data:`analytic.paper.roots.CHUNK_BYTES`,
     :data:`analytic.shapes.CHUNK_BYTES`), and no matrix has the square of the mode count as
     its size. The paper method holds at least one 6 n x 6 n characteristic matrix with its
     work copies (80 (6 n)^2 bytes: 115 MB for 200 links). Never below the measured peaks of
@@ -359,23 +337,23 @@ def memory_estimate(
     6 modes: 90 MiB
     2000 modes: 185 MiB
     """
-    _check_request(theory, modes, method)
+    check_request(theory, modes, method)
     from analytic import shapes
 
     n = manipulator.n_links
     if method == "paper":
         # imported here only: the paper method's module imports scipy.optimize
-        from analytic import _paper_roots
+        from analytic.paper import roots as paper_roots
 
-        search = _paper_roots.memory_bytes(n, modes)
+        search = paper_roots.memory_bytes(n, modes)
     else:
-        from analytic import _ds_solve
         from analytic.dynamic_stiffness import DENSE_DOFS
+        from analytic.dynamic_stiffness import roots as ds_roots
 
         per_link = 2 if theory == "inextensible" else 3
         elastic = sum(1 for j in manipulator.joints if not j.is_rigid)
         n_dofs = per_link * n + elastic
-        search = _ds_solve.memory_bytes(n, n_dofs, modes, n_dofs <= DENSE_DOFS)
+        search = ds_roots.memory_bytes(n, n_dofs, modes, n_dofs <= DENSE_DOFS)
     return int(BASE_BYTES + search + shapes.memory_bytes(n, modes))
 
 
@@ -427,7 +405,7 @@ def time_estimate(
     >>> print(f"{analytic.time_estimate(arm, theory='timoshenko', modes=2000):.0f} s")
     6 s
     """
-    _check_request(theory, modes, method)
+    check_request(theory, modes, method)
     n = manipulator.n_links
     if method == "paper":
         per_mode = PAPER_SECONDS_PER_MODE_LINK * n + PAPER_SECONDS_PER_MODE_LINK3 * n**3

@@ -3,13 +3,13 @@
 At each frequency the assembled dynamic stiffness K(omega) of :mod:`analytic.dynamic_stiffness`
 is solved for the generalised forces of unit inputs, K q = f, and the outputs are read from q
 and from the link fields that q implies (member coefficients c = D^{-1} d of the basis of
-:mod:`analytic.fields`, whose states give N and M anywhere on a link). Every mode, however
+:mod:`analytic.member.basis`, whose states give N and M anywhere on a link). Every mode, however
 high, is in it.
 
 Damping: a structural loss factor eta_i per link, as the complex moduli E (1 + i eta_i) and
 G (1 + i eta_i) (hysteretic damping; the bodies and joint springs stay undamped). Undamped,
 the solver's own assembly on deformation coordinates is used, free of the cancellation of
-stiff members' rigid motions (:mod:`analytic._ds_assembly`); damped, the complex member
+stiff members' rigid motions (:mod:`analytic.dynamic_stiffness.dofs`); damped, the complex member
 matrices are assembled on the nodal end displacements (:attr:`DofMap.gather`), which costs
 about eps times the ratio of the stiffest member stiffness to the dynamic stiffness of the
 response in relative precision (1e-9 on the bundled arms at a tenth of their first frequency).
@@ -28,10 +28,17 @@ from dataclasses import replace
 
 import numpy as np
 
-from analytic import _one_blas_thread
-from analytic._ds_assembly import DofMap, assemble_hat, dof_map
-from analytic._ds_members import AXIAL, BENDING, end_matrices, evaluate_members, local_stiffness
-from analytic.fields import M, MemberTable, N, basis_states, member_table
+from analytic.dynamic_stiffness.dofs import DofMap, assemble_hat, dof_map
+from analytic.dynamic_stiffness.stiffness import (
+    AXIAL,
+    BENDING,
+    end_matrices,
+    evaluate_members,
+    local_stiffness,
+)
+from analytic.member.basis import basis_states
+from analytic.member.constants import M, MemberTable, N, member_table
+from flexmodes.blas import one_blas_thread
 from flexmodes.channels import (
     BaseRotation,
     JointAngle,
@@ -148,7 +155,7 @@ def frequency_response(
         raise ValueError("a base input (an angular acceleration) needs omega > 0")
     eta = loss_factors(manipulator, loss_factor)
     damped = bool(np.any(eta > 0))
-    with _one_blas_thread(), np.errstate(divide="ignore", invalid="ignore"):
+    with one_blas_thread(), np.errstate(divide="ignore", invalid="ignore"):
         h = _response(manipulator, theory, inputs, outputs, w, eta, damped)
     return FrequencyResponse(
         omega=w,

@@ -21,9 +21,11 @@ import threading
 import time
 from types import ModuleType
 
+import numpy as np
+
 from flexmodes.blas import controller as blas_controller
 
-__all__ = ["IMPORT_TIME", "blas_controller", "lapack", "scipy_loaded"]
+__all__ = ["IMPORT_TIME", "blas_controller", "lapack", "ldl_inertia", "scipy_loaded"]
 
 
 class _ImportTime:
@@ -56,3 +58,47 @@ def lapack() -> ModuleType:
 def scipy_loaded() -> bool:
     """Whether ``scipy.linalg`` (and with it scipy's own OpenBLAS) is loaded in this process."""
     return "scipy.linalg" in sys.modules
+
+
+def ldl_inertia(matrices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Negative eigenvalue count and log |det| of each symmetric matrix, from LDL^T.
+
+    LAPACK ``dsytrf`` (Bunch-Kaufman diagonal pivoting, backward stable) factors
+    P A P^T = L D L^T with D block diagonal (1x1 and 2x2 blocks); by Sylvester's law of inertia
+    A and D have the same number of negative eigenvalues, and det A = det D. A 2x2 block
+    [[a, b], [b, c]] has one negative eigenvalue if a c - b^2 < 0, else two if a + c < 0, else
+    none. An exactly zero pivot (a singular matrix) counts as non-negative.
+    """
+    a = np.asarray(matrices, dtype=float)
+    m, size = a.shape[0], a.shape[-1]
+    if size == 0:
+        return np.zeros(m, dtype=int), np.zeros(m)
+    lapack_module = lapack()  # scipy.linalg, imported on first use (analytic.linalg)
+    factors = np.empty((m, size, size))
+    piv = np.empty((m, size), dtype=int)
+    for i in range(m):
+        # a C-ordered symmetric matrix is its own Fortran transpose
+        ldu, ipiv, info = lapack_module.dsytrf(a[i], lower=1)
+        if info < 0:  # pragma: no cover - an argument error inside LAPACK
+            raise RuntimeError(f"dsytrf rejected argument {-info}")
+        factors[i] = ldu
+        piv[i] = ipiv
+    rows = np.arange(size)
+    diag = factors[:, rows, rows]
+    sub = np.zeros((m, size))
+    sub[:, :-1] = factors[:, rows[1:], rows[:-1]]
+    two = piv < 0
+    # position within a run of 2x2-block markers: blocks pair up from the start of a run (two
+    # adjacent 2x2 blocks make a run of four)
+    pos = np.broadcast_to(rows, (m, size))
+    last_single = np.maximum.accumulate(np.where(two, -1, pos), axis=1)
+    first = two & ((pos - last_single - 1) % 2 == 0)
+    single = ~two
+    a22 = np.concatenate([diag[:, 1:], np.zeros((m, 1))], axis=1)
+    det2 = diag * a22 - sub**2
+    in_block = np.where(det2 < 0, 1, np.where(diag + a22 < 0, 2, 0))
+    neg = np.count_nonzero(single & (diag < 0), axis=1) + np.where(first, in_block, 0).sum(1)
+    with np.errstate(divide="ignore"):
+        logs = np.where(single, np.log(np.abs(diag)), 0.0)
+        logs += np.where(first, np.log(np.abs(det2)), 0.0)
+    return neg, logs.sum(axis=1)

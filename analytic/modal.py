@@ -1,7 +1,7 @@
 """Complete exact modes: mass normalisation, internal forces, joint rotations, participation.
 
 The exact modes of :func:`analytic.natural_modes` are the basis coefficients of every link's
-fields (:func:`analytic.fields.basis_states`); every modal quantity follows from the fields
+fields (:func:`analytic.member.basis.basis_states`); every modal quantity follows from the fields
 U, V, Psi, N, T, M themselves, with no discretisation:
 
 - the kinetic-energy form int rho S (U^2 + V^2) + rho I Psi^2 dx + sum_i M_i |u(O_{i+1})|^2
@@ -22,9 +22,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analytic import DEFAULT_RTOL, _one_blas_thread, natural_modes
-from analytic.fields import PSI, M, N, T, U, V, basis_states, member_table
+from analytic import natural_modes
+from analytic.member.basis import basis_states
+from analytic.member.constants import PSI, M, N, T, U, V, member_table
+from analytic.request import DEFAULT_RTOL
 from analytic.shapes import link_rule
+from flexmodes.blas import one_blas_thread
 from flexmodes.channels import (
     BaseRotation,
     JointAngle,
@@ -83,7 +86,7 @@ def normalised_modes(
     """The ``modes`` lowest exact modes, mass-normalised and signed (see the module)."""
     found = natural_modes(manipulator, theory=theory, modes=modes, rtol=rtol)
     table = member_table(manipulator.links, theory)
-    with _one_blas_thread():
+    with one_blas_thread():
         raw = NormalisedModes(found.omega, found.coefficients, table, dict(found.details))
         mass = _kinetic(manipulator, raw)
         coef = found.coefficients / np.sqrt(mass)[:, None, None]
@@ -97,7 +100,7 @@ def normalised_modes(
     return out
 
 
-def _rule_fields(manipulator: Manipulator, modes: NormalisedModes):
+def rule_fields(manipulator: Manipulator, modes: NormalisedModes):
     table = modes.table
     xq, wq = link_rule(table, float(np.max(modes.omega, initial=0.0)))
     ends = np.stack([np.zeros(table.n), table.L], axis=1)
@@ -108,7 +111,7 @@ def _rule_fields(manipulator: Manipulator, modes: NormalisedModes):
 def _kinetic(manipulator: Manipulator, modes: NormalisedModes) -> np.ndarray:
     """The kinetic-energy form phi^T M phi of each mode, shape (m,)."""
     table = modes.table
-    _, w, inner, _, tip = _rule_fields(manipulator, modes)
+    _, w, inner, _, tip = rule_fields(manipulator, modes)
     dens = table.rhoS[:, None] * (inner[..., U] ** 2 + inner[..., V] ** 2)
     dens = dens + table.rhoI[:, None] * inner[..., PSI] ** 2
     out = np.einsum("mnq,nq->m", dens, w)
@@ -119,7 +122,7 @@ def _kinetic(manipulator: Manipulator, modes: NormalisedModes) -> np.ndarray:
     return out
 
 
-def _joint_rotation(manipulator: Manipulator, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+def joint_rotation(manipulator: Manipulator, start: np.ndarray, end: np.ndarray) -> np.ndarray:
     """Psi_i(0) - Psi_{i-1}(L) of every joint (m, n); exactly 0 at rigid joints."""
     before = np.concatenate([np.zeros((start.shape[0], 1)), end[:, :-1, PSI]], axis=1)
     rot = start[..., PSI] - before
@@ -131,7 +134,7 @@ def _joint_rotation(manipulator: Manipulator, start: np.ndarray, end: np.ndarray
 def _energy_balance(manipulator: Manipulator, modes: NormalisedModes) -> np.ndarray:
     """|2 U - omega^2| / max(omega^2, ...) of mass-normalised modes, shape (m,)."""
     table = modes.table
-    _, w, inner, start, end = _rule_fields(manipulator, modes)
+    _, w, inner, start, end = rule_fields(manipulator, modes)
     dens = inner[..., M] ** 2 / table.EI[:, None]
     if table.timoshenko:
         dens = dens + inner[..., T] ** 2 / table.kGS[:, None]
@@ -139,7 +142,7 @@ def _energy_balance(manipulator: Manipulator, modes: NormalisedModes) -> np.ndar
         dens = dens + inner[..., N] ** 2 / table.ES[:, None]
     strain = np.einsum("mnq,nq->m", dens, w)
     k = np.array([0.0 if j.stiffness is None else j.stiffness for j in manipulator.joints])
-    strain += np.einsum("mn,n->m", _joint_rotation(manipulator, start, end) ** 2, k)
+    strain += np.einsum("mn,n->m", joint_rotation(manipulator, start, end) ** 2, k)
     w2 = modes.omega**2
     ref = np.maximum(w2, np.abs(strain))
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -166,12 +169,12 @@ def modal_data(
     """
     nm = normalised_modes(manipulator, theory=theory, modes=modes, rtol=rtol)
     st = stations(manipulator)
-    with _one_blas_thread():
+    with one_blas_thread():
         f = fields_at(nm, st.x)
-        _, _, _, start, end = _rule_fields(manipulator, nm)
+        _, _, _, start, end = rule_fields(manipulator, nm)
         gamma = _participation(manipulator, nm)
         rigid = _rigid_inertia(manipulator, nm)
-        rotation = _joint_rotation(manipulator, start, end)
+        rotation = joint_rotation(manipulator, start, end)
     return make_modal_data(
         manipulator,
         solver="analytic",
@@ -215,8 +218,8 @@ def channel_gains(manipulator: Manipulator, modes: NormalisedModes, channels) ->
     N / (E S) - y M / (E I) at the link's abscissa (0 axial part when inextensible).
     """
     table = modes.table
-    _, _, _, start, end = _rule_fields(manipulator, modes)
-    rotation = _joint_rotation(manipulator, start, end)
+    _, _, _, start, end = rule_fields(manipulator, modes)
+    rotation = joint_rotation(manipulator, start, end)
     trans = node_translations(manipulator, end)
     out = np.zeros((modes.omega.size, len(channels)))
     gamma = None
@@ -254,7 +257,7 @@ def _rigid_inertia(manipulator: Manipulator, modes: NormalisedModes) -> float:
 def _participation(manipulator: Manipulator, modes: NormalisedModes) -> np.ndarray:
     """Gamma_j = phi_j^T M r for the rigid rotation r about O_1, shape (m,)."""
     table = modes.table
-    xq, w, inner, _, end = _rule_fields(manipulator, modes)
+    xq, w, inner, _, end = rule_fields(manipulator, modes)
     (ur, vr), _ = _rigid_rotation(manipulator, xq)
     dens = table.rhoS[:, None] * (inner[..., U] * ur + inner[..., V] * vr)
     gamma = np.einsum("mnq,nq->m", dens + table.rhoI[:, None] * inner[..., PSI], w)
@@ -277,7 +280,7 @@ def modal_gains(
     """omega (N,), input gains (N, n_in) and output gains (N, n_out) of the exact modes
     (:class:`flexmodes.modal.ModalModel`)."""
     nm = normalised_modes(manipulator, theory=theory, modes=modes, rtol=rtol)
-    with _one_blas_thread():
+    with one_blas_thread():
         b = channel_gains(manipulator, nm, inputs)
         c = channel_gains(manipulator, nm, outputs)
     return nm.omega, b, c
@@ -320,7 +323,7 @@ def displacements_at(
     nm = normalised_modes(manipulator, theory=theory, modes=modes, rtol=rtol)
     phi = manipulator.absolute_angles
     out = np.zeros((nm.omega.size, x.size, 2))
-    with _one_blas_thread():
+    with one_blas_thread():
         for i in np.unique(link):
             sel = np.flatnonzero(link == i)
             xs = np.zeros((nm.table.n, sel.size))

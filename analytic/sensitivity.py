@@ -27,9 +27,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analytic import DEFAULT_RTOL, _one_blas_thread
-from analytic.fields import PSI, N, T, U, V
-from analytic.modal import _joint_rotation, _rule_fields, normalised_modes
+from analytic.member.constants import PSI, N, T, U, V
+from analytic.modal import joint_rotation, normalised_modes, rule_fields
+from analytic.request import DEFAULT_RTOL
+from flexmodes.blas import one_blas_thread
 from flexmodes.model import Manipulator
 
 #: The case-file keys whose frequency derivatives are exact here (0-based indices).
@@ -140,10 +141,10 @@ def frequency_sensitivities(
                 f"{p.key}: the joint is rigid; only an elastic joint's stiffness varies"
             )
     nm = normalised_modes(manipulator, theory=theory, modes=modes, rtol=rtol)
-    with _one_blas_thread():
-        _, _, _, start, end = _rule_fields(manipulator, nm)
+    with one_blas_thread():
+        _, _, _, start, end = rule_fields(manipulator, nm)
     lam = nm.omega**2
-    rot = _joint_rotation(manipulator, start, end)
+    rot = joint_rotation(manipulator, start, end)
     out = np.zeros((lam.size, len(params)))
     for k, p in enumerate(params):
         i = p.index

@@ -1,7 +1,7 @@
 """From exact member coefficients to mode shapes at the common stations and energy shares.
 
 Both exact methods describe a mode by its circular frequency and the six basis coefficients of
-every link (:func:`analytic.fields.member_states`); everything a :class:`ModalResult` needs
+every link (:func:`analytic.member.basis.member_states`); everything a :class:`ModalResult` needs
 follows from those here, the same way for both methods.
 """
 
@@ -12,22 +12,11 @@ from typing import Any
 
 import numpy as np
 
-from analytic.fields import (
-    PSI,
-    M,
-    N,
-    T,
-    U,
-    V,
-    _wavenumbers,
-    basis_states,
-    member_table,
-)
+from analytic.member.basis import basis_states
+from analytic.member.constants import PSI, M, N, T, U, V, member_table
+from analytic.member.energies import GAUSS_NODES, GAUSS_POINTS, GAUSS_WEIGHTS
+from flexmodes.formulas import bending_wavenumbers
 from flexmodes.model import Manipulator, stations
-
-#: Gauss-Legendre points per segment of :func:`analytic.fields.gauss_rule`.
-_GL_POINTS = 16
-_GL_T, _GL_W = np.polynomial.legendre.leggauss(_GL_POINTS)
 
 
 def wavenumbers_of(table, omega: float) -> np.ndarray:
@@ -35,9 +24,9 @@ def wavenumbers_of(table, omega: float) -> np.ndarray:
     inextensible, axial omega / c, 1/m, shape (n,)."""
     w2 = np.full(table.n, float(omega) ** 2)
     with np.errstate(divide="ignore", invalid="ignore"):
-        mu_minus = _wavenumbers(w2, table.EI, table.rhoS, table.rhoI, table.kGS, table.timoshenko)[
-            1
-        ]
+        mu_minus = bending_wavenumbers(
+            w2, table.EI, table.rhoS, table.rhoI, table.kGS, table.timoshenko
+        )[1]
     k = np.sqrt(np.abs(mu_minus))
     if not table.axially_rigid:
         k = np.maximum(k, float(omega) / table.wave_speed)
@@ -54,7 +43,7 @@ class ExactModes:
         Circular natural frequencies, rad/s, ascending (0.0 for rigid-body modes).
     coefficients : ndarray, shape (m, n, 6)
         Basis coefficients of each link in each mode (the basis of
-        :func:`analytic.fields.member_states` at that frequency).
+        :func:`analytic.member.basis.member_states` at that frequency).
     details : dict
         Method-specific, JSON-able metadata (residuals, multiplicities, counts, ...).
     """
@@ -71,7 +60,7 @@ class ExactModes:
 CHUNK_BYTES = 64 * 2**20
 
 #: Bytes of the basis-state kernel per (mode, member, abscissa): the six states of six basis
-#: functions and the bending work arrays (analytic.fields.basis_states), a few copies.
+#: functions and the bending work arrays (analytic.member.basis.basis_states), a few copies.
 STATE_BYTES = 1024
 
 
@@ -115,7 +104,7 @@ def sample_modes(
 def link_rule(table, omega_max: float) -> tuple[np.ndarray, np.ndarray]:
     """One composite Gauss-Legendre rule per link that integrates products of the fields of
     every mode up to ``omega_max`` (rad/s) to machine precision: 16 points on every segment of
-    at most half a wavelength of the fastest field (as :func:`analytic.fields.gauss_rule`),
+    at most half a wavelength of the fastest field (as :func:`analytic.member.energies.gauss_rule`),
     the same number of segments on every link.
 
     Returns
@@ -127,8 +116,8 @@ def link_rule(table, omega_max: float) -> tuple[np.ndarray, np.ndarray]:
     segments = max(1, int(np.ceil(np.max(wn * table.L) / np.pi)))
     h = table.L / segments
     left = h[:, None] * np.arange(segments)[None, :]
-    x = (left[:, :, None] + 0.5 * h[:, None, None] * (_GL_T + 1.0)).reshape(table.n, -1)
-    w = (0.5 * h[:, None, None] * np.broadcast_to(_GL_W, (segments, _GL_POINTS))).reshape(
+    x = (left[:, :, None] + 0.5 * h[:, None, None] * (GAUSS_NODES + 1.0)).reshape(table.n, -1)
+    w = (0.5 * h[:, None, None] * np.broadcast_to(GAUSS_WEIGHTS, (segments, GAUSS_POINTS))).reshape(
         table.n, -1
     )
     return x, w

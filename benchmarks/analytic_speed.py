@@ -27,7 +27,7 @@ Where the time went before the speed work (cProfile, 50 runs, Timoshenko, theta 
   the per-matrix Python loop over ``dsytrf`` 0.11 s, the bordering 0.07 s, ``dof_map``
   1 ms a call (it evaluates the members twice to scale the DOFs); the dense assembly
   G^T K G grows like n^3 (891 ms for 50 links, exponent 1.8 from 10 to 50 links);
-- ``solve`` adds 10-25 ms: ``analytic.fields.member_states`` calls scipy's ``expm`` once
+- ``solve`` adds 10-25 ms: ``analytic.member.basis.member_states`` calls scipy's ``expm`` once
   per (frequency, station) matrix (33 000 calls, 0.43 of 1.79 s) in the low regime;
 - paper method 15-19 ms: the pencil eigenvalues of the local models 0.15 of 0.94 s, the
   wavenumbers recomputed per distinct member and call 0.08 s, the end states 0.27 s.

@@ -152,6 +152,7 @@ from exudyn.itemInterface import (
 )
 
 from flexmodes.errors import AccuracyWarning, OptionError, SolverError
+from flexmodes.formulas import bending_wavenumbers
 from flexmodes.model import STATIONS_PER_LINK, Manipulator, check_theory, stations
 from flexmodes.results import Accuracy, ModalResult, make_result
 
@@ -1822,13 +1823,10 @@ def link_wavenumbers(manipulator: Manipulator, *, theory: str, omega: float) -> 
     ei = np.array([link.EI for link in links])
     rho_s = np.array([link.rhoS for link in links])
     axial = float(omega) / np.array([link.material.wave_speed for link in links])
-    if theory == "timoshenko":
-        rho_i = np.array([link.rhoI for link in links])
-        a = np.array([link.E / (link.k * link.G) for link in links])
-        disc = w2**2 * rho_i**2 * (1.0 - a) ** 2 + 4.0 * w2 * rho_s * ei
-        bending = np.sqrt((w2 * rho_i * (1.0 + a) + np.sqrt(disc)) / (2.0 * ei))
-    else:
-        bending = (w2 * rho_s / ei) ** 0.25
+    tim = theory == "timoshenko"
+    rho_i = np.array([link.rhoI if tim else 0.0 for link in links])
+    kgs = np.array([link.kGS if tim else np.inf for link in links])
+    bending = np.sqrt(-bending_wavenumbers(w2, ei, rho_s, rho_i, kgs, tim).mu_minus)
     return np.maximum(bending, axial)
 
 

@@ -41,6 +41,7 @@ import math
 
 import numpy as np
 
+from flexmodes.formulas import bending_wavenumbers
 from flexmodes.model import Link, Manipulator, check_theory
 
 #: C of the error law, f_h / f - 1 = C (k h)^4 (see the module docstring).
@@ -73,12 +74,9 @@ def wavenumbers(link: Link, omega: np.ndarray, theory: str) -> tuple[np.ndarray,
         theory, whose links do not stretch).
     """
     w2 = np.asarray(omega, float) ** 2
-    if theory == "timoshenko":
-        a = link.EI * link.rhoS / (link.kGS * link.rhoI)  # E / (k G)
-        disc = np.sqrt((w2 * link.rhoI * (1.0 - a)) ** 2 + 4.0 * w2 * link.rhoS * link.EI)
-        bending = np.sqrt((w2 * link.rhoI * (1.0 + a) + disc) / (2.0 * link.EI))
-    else:
-        bending = (w2 * link.rhoS / link.EI) ** 0.25
+    tim = theory == "timoshenko"
+    rho_i, kgs = (link.rhoI, link.kGS) if tim else (0.0, np.inf)
+    bending = np.sqrt(-bending_wavenumbers(w2, link.EI, link.rhoS, rho_i, kgs, tim).mu_minus)
     axial = np.sqrt(w2) / link.material.wave_speed
     if theory == "inextensible":
         axial = np.zeros_like(axial)

@@ -177,10 +177,13 @@ def problems(arms: list[Manipulator]) -> list[Problem]:
     return [*case_problems(), *arm_problems(arms)]
 
 
-def differences(name: str, *, rtol: float = 0.0) -> list[str]:
+def differences(
+    name: str, *, rtol: float = 0.0, field_rtol: dict[str, float] | None = None
+) -> list[str]:
     """Where solver set-up ``name`` now differs from the stored outputs, one line each:
     bitwise (``rtol=0``), else by more than ``rtol`` relative to each array's largest entry
-    (NaN where NaN was stored)."""
+    (NaN where NaN was stored); ``field_rtol`` overrides ``rtol`` for the arrays it names
+    (``frequencies_hz``, ``shapes``, ``frequency_error``)."""
     stored = load()
     found: list[str] = []
     for problem in problems(stored_arms(stored)):
@@ -192,17 +195,18 @@ def differences(name: str, *, rtol: float = 0.0) -> list[str]:
             continue
         for field, old in was.items():
             new = now[field]
+            tol = (field_rtol or {}).get(field, rtol)
             if old.dtype.kind == "U" or new.dtype.kind == "U":
                 same = str(old) == str(new)
             elif old.shape != new.shape:
                 same = False
-            elif rtol == 0.0:
+            elif tol == 0.0:
                 same = old.tobytes() == new.tobytes()
             else:
                 scale = np.nanmax(np.abs(old), initial=0.0)
                 same = bool(
                     np.array_equal(np.isnan(old), np.isnan(new))
-                    and np.all(np.abs(np.nan_to_num(new - old)) <= rtol * scale)
+                    and np.all(np.abs(np.nan_to_num(new - old)) <= tol * scale)
                 )
             if not same:
                 found.append(f"{problem.key} {field}: stored {old!r}, now {new!r}")

@@ -1,6 +1,6 @@
 """The assembled dynamic stiffness of a chain factored link by link, from the tip inwards.
 
-In the deformation coordinates of :mod:`analytic._ds_assembly` the assembled matrix K is
+In the deformation coordinates of :mod:`analytic.dynamic_stiffness.dofs` the assembled matrix K is
 dense (every joint's translation depends on all the links before it), so forming and
 factoring it costs O(n^3). But the chain is a chain: ordering the DOFs from the tip inwards,
 (e_n, b_n, r_n), dpsi_n, (e_{n-1}, b_{n-1}, r_{n-1}), ..., psi1(0), a block LDL^T of K needs only
@@ -8,17 +8,17 @@ the 3x3 condensed dynamic stiffness Z_i of the outer part (links i..n with their
 joints) at the start of link i, in the frame of link i:
 
 - stage i eliminates link i's deformation coordinates d_i (and the basis coefficients and
-  multipliers of its blocks kept in bordered form, :func:`analytic.wittrick_williams.bordered`)
-  with its start X_i = (U_i(0), V_i(0), Psi_i(0)) held: its pivot block is
-  E_i = E0_i + P^T Zb_i P, E0_i the member's own matrix on those unknowns and Zb_i the outer
-  part plus link i's tip body on the end Y_i = R X_i + P d_i of link i (R the rigid-body
-  transfer over L_i);
+  multipliers of its blocks kept in bordered form,
+  :func:`analytic.dynamic_stiffness.bordered.bordered`) with its start X_i = (U_i(0), V_i(0),
+  Psi_i(0)) held: its pivot block is E_i = E0_i + P^T Zb_i P, E0_i the member's own matrix on those
+  unknowns and Zb_i the outer part plus link i's tip body on the end Y_i = R X_i + P d_i of link i
+  (R the rigid-body transfer over L_i);
 - an elastic joint i eliminates its rotation dpsi_i with the pivot Z_i[Psi, Psi] + k_i;
 - an elastic shoulder ends with the pivot Z_1[Psi, Psi] + k_1.
 
 By Haynsworth's inertia additivity the negative eigenvalues of K (of the bordered matrix)
-are the sums of those of the pivots, and det K is their product: J(omega) and the secant
-function of the root refinement in O(n), for a whole batch of frequencies at once (a loop
+are the sums of those of the pivots, and det K is their product: J(omega) and the function
+whose roots the refinement finds, in O(n), for a whole batch of frequencies at once (a loop
 over the links, numpy over the frequencies). The condensation keeps the precision of the
 deformation coordinates: with Y2 = E^{-1} P^T Zb, the series combination
 Zb - Zb P E^{-1} P^T Zb of the outer part and link i is taken as E0 Y2 (on the link's own
@@ -32,11 +32,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from analytic._ds_members import AXIAL, BENDING, MemberEval, ldl_inertia
-from analytic.fields import exact_cos_sin_deg
+from analytic.dynamic_stiffness.stiffness import AXIAL, BENDING, MemberEval
+from analytic.linalg import ldl_inertia
+from analytic.member.constants import exact_cos_sin_deg
 from flexmodes.model import Manipulator
 
 
@@ -125,7 +127,7 @@ def chain(manipulator: Manipulator, theory: str, angles_deg: np.ndarray | None =
 
 def _block_data(members: MemberEval, i: int, kind: int):
     """Bordering matrices of block ``kind`` of member i (as in
-    :func:`analytic.wittrick_williams.bordered`): H (m, k, k), D / ref (m, k, k) and the
+    :func:`analytic.dynamic_stiffness.bordered.bordered`): H (m, k, k), D / ref (m, k, k) and the
     gather rows (k, 6) on the member's local coordinates, scaled by 1 / (ref sqrt(alpha2))."""
     table = members.table
     alpha2 = table.L[i] / table.EI[i]
@@ -209,6 +211,22 @@ class Stage:
     joint_z: np.ndarray | None
 
 
+class Factored(NamedTuple):
+    """What :func:`factor` gives at m frequencies."""
+
+    #: Negative eigenvalues of K (the bordered matrix's, less the bordered blocks' shift), (m,).
+    neg: np.ndarray
+    #: Sign of det B / prod det D_p (D_p the bordered blocks' end matrices, scaled), (m,).
+    sign: np.ndarray
+    #: log |det B / prod det D_p|, (m,).
+    logabs: np.ndarray
+    #: The stages for :func:`chain_modes` (tip first), when kept.
+    stages: list[Stage] | None
+    #: The condensed stiffness of the whole chain at the shoulder, (m, 3, 3), for an elastic
+    #: shoulder (None for a rigid one, whose last pivot ends the factorisation).
+    z1: np.ndarray | None
+
+
 def factor(
     ch: Chain,
     omega: np.ndarray,
@@ -217,7 +235,7 @@ def factor(
     *,
     keep: bool = False,
     posture: np.ndarray | None = None,
-):
+) -> Factored:
     """Inertia and log |det| of the (bordered) dynamic stiffness, link by link.
 
     Parameters
@@ -238,14 +256,9 @@ def factor(
 
     Returns
     -------
-    neg : ndarray of int, shape (m,)
-        Negative eigenvalues of K (the bordered matrix's, less the bordered blocks' shift).
-    sign, logabs : ndarray, shape (m,)
-        Sign and log |.| of det B / prod det D_p (D_p the bordered blocks' end matrices,
-        scaled): it changes sign at the roots only.
-    stages : list of Stage (tip first) or None
-    z1 : ndarray, shape (m, 3, 3)
-        The condensed stiffness of the whole chain at the shoulder.
+    Factored
+        ``neg``, ``sign``, ``logabs`` (det B / prod det D_p changes sign at the roots only),
+        ``stages`` and ``z1``.
     """
     m = omega.size
     w2 = omega**2
@@ -332,7 +345,7 @@ def factor(
         if i == 0 and ch.shoulder_k is None:
             if keep:
                 stages.append(Stage(e_hat, s, None, None, None, None))
-            return neg, sign, logabs, stages[::-1] if keep else None, None
+            return Factored(neg, sign, logabs, stages[::-1] if keep else None, None)
         # condensation onto X_i
         rhs = np.zeros((m, size, 6))
         rhs[:, :, 0:3] = np.swapaxes(b0, -1, -2)
@@ -368,7 +381,7 @@ def factor(
                 logabs += np.log(np.abs(piv))
             if keep:
                 stages.append(Stage(e_hat, s, y1, y2, piv, z[:, :, 2].copy()))
-            return neg, sign, logabs, stages[::-1] if keep else None, z
+            return Factored(neg, sign, logabs, stages[::-1] if keep else None, z)
         # the joint before link i (joint i + 1 in 1-based numbering, after link i - 1)
         kj = ch.joint_k[i - 1]
         joint_piv, joint_z = None, None
@@ -411,7 +424,7 @@ def chain_modes(
     local : ndarray, shape (m, n, 6)
         Each member's (U0, V0, Psi0, UL, VL, PsiL) in its frame, SI, unit overall size.
     q : ndarray, shape (m, N)
-        The same on the chain's DOFs (the order of :func:`analytic._ds_assembly.dof_map`),
+        The same on the chain's DOFs (the order of :func:`analytic.dynamic_stiffness.dofs.dof_map`),
         with the same factor.
     """
     n = ch.n

@@ -11,7 +11,7 @@ factorisation with Bunch-Kaufman pivoting, LAPACK ``dsytrf``, by Sylvester's law
 over the members, the natural frequencies below omega of each member with all its end DOFs
 clamped. Joint springs and lumped bodies act on nodal DOFs only and add no J0 term. Any
 nonsingular linear change of the nodal coordinates is a congruence of K and leaves s{K}
-unchanged (the solver uses deformation coordinates, :mod:`analytic._ds_assembly`); members
+unchanged (the solver uses deformation coordinates, :mod:`analytic.dynamic_stiffness.dofs`); members
 near a pole of their K are kept in bordered form, whose inertia is s{K} plus a known shift
 (:func:`bordered`).
 
@@ -36,290 +36,219 @@ of the clamped-clamped member.
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass, fields
+from typing import TypeVar
+
 import numpy as np
 
-from analytic._ds_assembly import DofMap, assemble_hat, dof_map
-from analytic._ds_chain import Chain, factor
-from analytic._ds_members import (
-    AXIAL,
-    BENDING,
-    NEAR_POLE,
-    MemberEval,
-    MemberTable,
-    count_result,
-    evaluate_members,
-    ldl_inertia,
-    member_table,
-    members_for_count,
-    near_pole,
-)
-from flexmodes.model import Link, Manipulator
+from analytic.member.basis import basis_states
+from analytic.member.constants import MemberTable
+from flexmodes.formulas import bending_wavenumbers
+
+#: A frequency within this relative distance of a jump of a member's clamped-clamped count
+#: (a clamped-clamped or, for Timoshenko, a pinned-pinned member frequency, or the cut-off)
+#: is on the jump to rounding: the closed-form count and the computed stiffness, whose sign
+#: the rest of J comes from, need not jump at the same floating-point number.
+ON_JUMP_RTOL = 8.0 * np.finfo(float).eps
 
 
-def negative_count(matrices: np.ndarray) -> np.ndarray:
-    """Number of negative eigenvalues of each symmetric matrix, from LDL^T factorisations.
+#: Such a frequency is counted this much (relative) below, where both have jumped or neither:
+#: J counts the natural frequencies strictly below omega, so the value just below is its value.
+OFF_JUMP_RTOL = 64.0 * np.finfo(float).eps
 
-    Parameters
-    ----------
-    matrices : ndarray, shape (m, N, N)
-        Symmetric (only the lower triangle is read).
 
-    Returns
-    -------
-    ndarray of int, shape (m,)
-        By Sylvester's law, the negative pivots of a Bunch-Kaufman LDL^T (LAPACK ``dsytrf``).
+def off_count_jumps(table: MemberTable, omega: np.ndarray) -> np.ndarray:
+    """``omega`` (m,), with each frequency on a jump of some member's count moved
+    :data:`OFF_JUMP_RTOL` below it, for the Wittrick-Williams count.
+
+    The jumps come from the closed forms of :func:`member_counts`: omega L / (pi c) an
+    integer (axial); cos b cosh b = 1 (Euler-Bernoulli); k_a L / pi or k_b L / pi an integer,
+    or omega = omega_c (Timoshenko).
     """
-    return ldl_inertia(matrices)[0]
+    omega = np.asarray(omega, dtype=float)
+    w = omega[:, None]
+    tol = ON_JUMP_RTOL
+    on = np.zeros(omega.shape, dtype=bool)
 
+    def near_integer(x: np.ndarray) -> np.ndarray:
+        k = np.rint(x)
+        return np.any((k >= 1) & (np.abs(x - k) <= tol * np.maximum(x, 1.0)), axis=1)
 
-def member_j0(link: Link, theory: str, omega) -> np.ndarray:
-    """Natural frequencies of ``link`` clamped at both ends below each ``omega``.
-
-    Parameters
-    ----------
-    link : Link
-    theory : {"timoshenko", "euler-bernoulli", "inextensible"}
-    omega : float or array_like, shape (m,)
-        Circular frequencies, rad/s, >= 0.
-
-    Returns
-    -------
-    ndarray of int, shape (m,)
-        Axial plus bending clamped-clamped counts.
-    """
-    table = member_table([link], theory)
-    return evaluate_members(table, _check_omega(omega)).counts.sum(axis=(1, 2))
-
-
-def _check_omega(omega) -> np.ndarray:
-    omega = np.atleast_1d(np.asarray(omega, dtype=float))
-    if omega.ndim != 1 or np.any(~np.isfinite(omega)) or np.any(omega < 0):
-        raise ValueError(f"omega must be finite circular frequencies >= 0 (rad/s); got {omega!r}")
-    return omega
-
-
-def block(kind: int) -> tuple[np.ndarray, slice]:
-    """Local end-DOF indices and basis columns of block ``kind`` (0 axial, 1 bending)."""
-    return (AXIAL, slice(0, 2)) if kind == 0 else (BENDING, slice(2, 6))
-
-
-def bordered(
-    dofs: DofMap,
-    omega: np.ndarray,
-    members: MemberEval,
-    blocks: list[tuple[int, int]],
-    active: np.ndarray | None = None,
-) -> tuple[np.ndarray, int]:
-    """The assembled dynamic stiffness with member ``blocks`` kept in bordered form.
-
-    For a block p of member i (end displacements d_p = G_p q, d_p = D_p c_p, end forces
-    f_p = F_p c_p), instead of adding G_p^T F_p D_p^{-1} G_p to K, the unknowns c_p and a
-    multiplier l_p are kept beside the scaled nodal DOFs q:
-
-        B = [[K_reg,   0,     -G_p^T],
-             [0,       H_p,    D_p^T],
-             [-G_p,    D_p,    0    ]],   H_p = D_p^T F_p (symmetric),
-
-    whose Schur complement on q is K (eliminate c_p = D_p^{-1} G_p q and l_p). By Haynsworth's
-    inertia additivity s{B} = s{K} + k_p (the middle 2 k_p x 2 k_p block has inertia (k_p, k_p)
-    when D_p is regular), and B stays bounded through the pole of K_p, so its inertia and
-    determinant are accurate there. Each bordered block is scaled by a fixed congruence
-    (c_p by sqrt(L / E I), l_p by its inverse over the reference sizes) to O(1) entries.
-
-    Parameters
-    ----------
-    dofs : DofMap
-    omega : ndarray, shape (m,)
-    members : MemberEval
-        The members at omega (:func:`analytic._ds_members.evaluate_members`).
-    blocks : list of (member, kind)
-        kind 0 axial, 1 bending.
-    active : ndarray of bool, shape (m, len(blocks)), optional
-        Where False, the block stays in K and its rows of B are the decoupled filler
-        [[I, 0], [0, -I]] (inertia (k, k), |det| 1), so that one matrix size serves a whole
-        batch; default all True.
-
-    Returns
-    -------
-    B : ndarray, shape (m, N + 2 sum k_p, N + 2 sum k_p)
-    shift : int
-        sum k_p, so that s{K} = s{B} - shift.
-    d_sign, d_log : ndarray, shape (m,)
-        Sign and log |.| of the product of det D_p (rows scaled as in B) over the active
-        blocks: det B / prod det D_p is free of the zeros det B has at the blocks' poles.
-    """
-    if not blocks:
-        return assemble_hat(dofs, omega, local=members.local_rel), 0, np.ones(omega.size), 0.0
-    m = omega.size
-    if active is None:
-        active = np.ones((m, len(blocks)), dtype=bool)
-    local = members.local_rel.copy()
-    for col, (i, kind) in enumerate(blocks):
-        rows, _ = block(kind)
-        keep = ~active[:, col, None, None]
-        local[:, i, rows[:, None], rows[None, :]] *= keep
-    k_reg = assemble_hat(dofs, omega, local=local)
-    ndof = dofs.n_dofs
-    sizes = [2 if kind == 0 else 4 for _, kind in blocks]
-    total = ndof + 2 * sum(sizes)
-    out = np.zeros((m, total, total))
-    out[:, :ndof, :ndof] = k_reg
-    offset = ndof
-    table = dofs.table
-    ref_bend = table.bending_refs[0]
-    d_sign = np.ones(m)
-    d_log = np.zeros(m)
-    for col, ((i, kind), k) in enumerate(zip(blocks, sizes, strict=True)):
-        rows, _ = block(kind)
-        on = active[:, col, None, None]
-        alpha2 = table.L[i] / table.EI[i]
-        if kind == 1:
-            ref = ref_bend[i]
-            dp, fp = members.d_bending_rel[:, i], members.f_bending_rel[:, i]
-        else:
-            # on the deformation coordinates, like the assembly, so that no stiffness cancels
-            ref = np.array([table.L[i], table.L[i]])
-            dp, fp = members.axial_rel(i)
-        h = np.swapaxes(dp, -1, -2) @ fp
-        h = 0.5 * (h + np.swapaxes(h, -1, -2)) * alpha2
-        dp = dp / ref[None, :, None]
-        sd, ld = np.linalg.slogdet(dp)
-        d_sign *= np.where(on[:, 0, 0], sd, 1.0)
-        d_log += np.where(on[:, 0, 0], ld, 0.0)
-        gp = dofs.gather_rel[i][rows] / ref[:, None] / np.sqrt(alpha2)
-        c, lam = slice(offset, offset + k), slice(offset + k, offset + 2 * k)
-        eye = np.eye(k)
-        out[:, c, c] = np.where(on, h, eye)
-        out[:, lam, lam] = np.where(on, 0.0, -eye)
-        out[:, lam, c] = dp * on
-        out[:, c, lam] = np.swapaxes(dp, -1, -2) * on
-        out[:, lam, :ndof] = -gp[None] * on
-        out[:, :ndof, lam] = -gp.T[None] * on
-        offset += 2 * k
-    return out, sum(sizes), d_sign, d_log
-
-
-def evaluate(dofs: DofMap, omega, *, mask: np.ndarray | None = None) -> dict[str, np.ndarray]:
-    """The Wittrick-Williams count and det K at a batch of trial frequencies.
-
-    Parameters
-    ----------
-    dofs : DofMap
-    omega : ndarray, shape (m,)
-        rad/s.
-    mask : ndarray of bool, shape (m, n, 2), optional
-        Member blocks to keep in bordered form (:func:`bordered`) at each frequency; by
-        default those :func:`near_pole`. Any choice gives the same count.
-
-    Returns
-    -------
-    dict with
-        ``j`` (m,) = ``j0`` + ``s``; ``j0`` (m,); ``s`` (m,) negative eigenvalues of K;
-        ``members`` (m, n, 2) clamped-clamped counts (axial, bending) of each member;
-        ``sign`` (m,) and ``logabs`` (m,): f = det B / prod det D_p = sign exp(logabs), B the
-        (bordered) matrix, D_p the bordered blocks' end matrices (so that f changes sign at
-        roots only, not at the bordered blocks' poles), up to a positive constant;
-        ``sign_k`` (m,) the sign (-1)^s of det K; ``mask`` (m, n, 2) as used; ``near``
-        (m, n, 2) the blocks :func:`near_pole` at omega.
-
-    Notes
-    -----
-    The inertia and determinant come from the link-by-link block LDL^T of
-    :mod:`analytic._ds_chain` (O(n) a frequency); :func:`bordered` and
-    :func:`negative_count` give the same from the assembled matrix.
-    """
-    return evaluate_chain(dofs.table, dofs.chain, omega, mask=mask)
-
-
-def evaluate_chain(
-    table: MemberTable, ch: Chain, omega, *, mask: np.ndarray | None = None
-) -> dict[str, np.ndarray]:
-    """:func:`evaluate` on a member table and a :class:`analytic._ds_chain.Chain` (which may
-    hold several postures, ``omega`` then posture-major)."""
-    omega, mem, use = members_for_count(table, omega, mask)
-    s, sign, logabs, _, _ = factor(ch, omega, mem, use)
-    return count_result(mem, use, s, sign, logabs)
-
-
-def evaluate_dense(dofs: DofMap, omega, *, mask: np.ndarray | None = None) -> dict[str, np.ndarray]:
-    """:func:`evaluate` (same parameters and returns) from the assembled (bordered) matrix and
-    its Bunch-Kaufman LDL^T (O(n^3) a frequency), whose pivoting keeps every member's rounding
-    at its own scale: the solver's final refinement steps use it on chains of up to
-    :data:`analytic.dynamic_stiffness.DENSE_DOFS` DOFs.
-    """
-    omega, mem, use = members_for_count(dofs.table, omega, mask)
-    m = omega.size
-    flat = use.reshape(m, -1)
-    s = np.empty(m, dtype=int)
-    sign = np.empty(m)
-    logabs = np.empty(m)
-    if not flat.any():
-        groups = [np.arange(m)]
-        patterns = [flat[0]]
+    if not table.axially_rigid:
+        on |= near_integer(w * table.L / (math.pi * table.wave_speed))
+    if table.timoshenko:
+        mu_plus, mu_minus, _, _ = bending_wavenumbers(
+            w**2, table.EI, table.rhoS, table.rhoI, table.kGS, timoshenko=True
+        )
+        ka = np.sqrt(np.maximum(-mu_minus, 0.0)) * table.L / math.pi
+        kb = np.sqrt(np.maximum(-mu_plus, 0.0)) * table.L / math.pi
+        on |= near_integer(ka) | near_integer(kb)
+        on |= np.any(np.abs(w / table.cutoff_omega[None, :] - 1.0) <= tol, axis=1)
     else:
-        # one bordered matrix size per pattern of near blocks (most frequencies have none)
-        if flat.shape[1] <= 62:
-            keys = flat @ (np.int64(1) << np.arange(flat.shape[1], dtype=np.int64))
-            _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
-        else:  # pragma: no cover - more than 31 links
-            _, first, inverse = np.unique(flat, axis=0, return_index=True, return_inverse=True)
-        inverse = np.asarray(inverse).ravel()
-        order = np.argsort(inverse, kind="stable")
-        bounds = np.searchsorted(inverse[order], np.arange(first.size + 1))
-        groups = [order[bounds[g] : bounds[g + 1]] for g in range(first.size)]
-        patterns = [flat[i] for i in first]
-    for idx, pattern in zip(groups, patterns, strict=True):
-        blocks = [(int(i), int(kind)) for i, kind in np.argwhere(pattern.reshape(-1, 2))]
-        sub = mem if idx.size == m else mem.take(idx)
-        mats, shift, d_sign, d_log = bordered(dofs, omega[idx], sub, blocks)
-        neg, la = ldl_inertia(mats)
-        s[idx] = neg - shift
-        # det B / prod det D_p: the bordered blocks' det D_p vanish at their poles, det B
-        # with them; divided out, the function changes sign at the roots only
-        sign[idx] = np.where(neg % 2 == 0, 1.0, -1.0) * d_sign
-        logabs[idx] = la - d_log
-    return count_result(mem, use, s, sign, logabs)
+        b = table.L * np.sqrt(np.sqrt(w**2 * table.rhoS / table.EI))
+        e = np.exp(-b)
+        # 1 / cosh b - cos b vanishes at the jumps; b carries a rounding of eps b
+        g = 2.0 * e / (1.0 + e * e) - np.cos(b)
+        on |= np.any((b > math.pi) & (np.abs(g) <= 4.0 * tol * np.maximum(b, 1.0)), axis=1)
+    return np.where(on, omega * (1.0 - OFF_JUMP_RTOL), omega)
 
 
-def j0(manipulator: Manipulator, theory: str, omega) -> np.ndarray:
-    """J0(omega): clamped-clamped member frequencies below omega, summed over the links.
+def member_counts(
+    table: MemberTable,
+    omega: np.ndarray,
+    bending: np.ndarray,
+    wn=None,
+    bending_rel: np.ndarray | None = None,
+) -> np.ndarray:
+    """Clamped-clamped natural frequencies of every member below omega, (m, n, 2) int.
 
-    Returns
-    -------
-    ndarray of int, shape (m,)
+    Column 0 counts the axial ones, column 1 the bending ones (formulas in
+    :mod:`analytic.dynamic_stiffness.counting`). ``bending`` is the bending dynamic stiffness on
+    (V0, Psi0, VL, PsiL) at omega, shape (m, n, 4, 4) (its end-rotation block serves the
+    Timoshenko count); ``bending_rel`` the same on the deformation coordinates (V0, Psi0, b,
+    r) (the ``local_rel`` bending block of :class:`MemberEval`), used for the members that
+    shear dominates; ``wn`` the wavenumbers (mu_+, mu_-) of
+    :func:`analytic.member.basis.basis_states`, each (m, n), recomputed when not given.
+
+    The Timoshenko count needs s{K_rr}, the inertia of the member's end-rotation stiffness
+    with both ends held (V0 = VL = 0). On (Psi0, PsiL) its determinant is a difference of
+    nearly equal products where shear dominates (entries E I (4 + phi) / (L (1 + phi)) and
+    E I (2 - phi) / (L (1 + phi)), phi = 12 E I / (k G S L^2): the determinant is 12 / phi of
+    their products, lost to rounding on a link far shorter than its depth, whose count then
+    came out -1 and hid a natural frequency). Where phi > SHEAR_DOMINATED the same inertia is
+    read off the congruent matrix on (b, r), Psi0 = -b / L, PsiL = r - b / L, whose entries
+    come from the deformation-coordinate stiffness without that cancellation (on slender
+    members at high frequency that form cancels instead, so the nodal one serves them).
     """
-    table = member_table(manipulator.links, theory)
-    return evaluate_members(table, _check_omega(omega)).counts.sum(axis=(1, 2))
+    m = omega.size
+    w = omega[:, None]
+    out = np.zeros((m, table.n, 2), dtype=int)
+    if not table.axially_rigid:
+        kappa = w * table.L / table.wave_speed
+        out[..., 0] = np.floor(kappa / math.pi).astype(int)
+    if table.timoshenko:
+        if wn is None:
+            bs = basis_states(table, omega)
+            wn = (bs.mu_plus, bs.mu_minus)
+        mu_p, mu_m = wn[0], wn[1]
+        ka = np.sqrt(np.maximum(-mu_m, 0.0))
+        kb = np.sqrt(np.maximum(-mu_p, 0.0))
+        above = w > table.cutoff_omega[None, :]
+        pinned = np.floor(ka * table.L / math.pi) + np.where(
+            above, 1.0 + np.floor(kb * table.L / math.pi), 0.0
+        )
+        a11, a22, a12 = bending[..., 1, 1], bending[..., 3, 3], bending[..., 1, 3]
+        if bending_rel is not None:
+            phi = np.real(12.0 * table.EI / (table.kGS * table.L**2))  # (a complex modulus)
+            shear = np.broadcast_to(phi > SHEAR_DOMINATED, a11.shape)
+            br, inv_l = bending_rel, 1.0 / table.L
+            b11 = br[..., 2, 2] - 2.0 * inv_l * br[..., 1, 2] + inv_l**2 * br[..., 1, 1]
+            b12 = br[..., 2, 3] - inv_l * br[..., 1, 3]
+            a11 = np.where(shear, b11, a11)
+            a12 = np.where(shear, b12, a12)
+            a22 = np.where(shear, br[..., 3, 3], a22)
+        det = a11 * a22 - a12**2
+        s_rr = np.where(det < 0, 1, np.where(a11 + a22 < 0, 2, 0))
+        out[..., 1] = pinned.astype(int) - s_rr
+    else:
+        b = table.L * np.sqrt(np.sqrt(w**2 * table.rhoS / table.EI))
+        i = np.floor(b / math.pi)
+        # 1 - cosh b cos b has the sign of 1 / cosh b - cos b; 1 / cosh b without overflow
+        e = np.exp(-b)
+        sgn = np.sign(2.0 * e / (1.0 + e * e) - np.cos(b))
+        parity = 1.0 - 2.0 * (i % 2)
+        j = i - 0.5 * (1.0 - parity * sgn)
+        # below b = pi (i = 0) no clamped-clamped root (the first is b = 4.730), and the sign
+        # would be lost to cancellation as b -> 0
+        out[..., 1] = np.where(i == 0, 0, j).astype(int)
+    return out
 
 
-def count(manipulator: Manipulator, theory: str, omega) -> np.ndarray:
-    """J(omega): the number of natural frequencies of ``manipulator`` strictly below omega.
+#: phi = 12 E I / (k G S L^2) above which a Timoshenko member's end-rotation inertia is read
+#: on its deformation coordinates (:func:`member_counts`); below it the nodal determinant
+#: keeps at least 12 / phi of its terms.
+SHEAR_DOMINATED = 12.0
 
-    Rigid-body (0 Hz) modes count as below any omega > 0.
 
-    Parameters
+@dataclass(frozen=True)
+class Determinant:
+    """f = det B / prod det D_p at a batch of m trial frequencies (B the assembled matrix with
+    the chosen member blocks in bordered form, D_p their end matrices): what the root
+    refinement needs.
+
+    Attributes
     ----------
-    manipulator : Manipulator
-    theory : {"timoshenko", "euler-bernoulli", "inextensible"}
-    omega : float or array_like, shape (m,)
-        Circular frequencies, rad/s, > 0.
-
-    Returns
-    -------
-    ndarray of int, shape (m,)
+    sign, logabs : ndarray, shape (m,)
+        f = sign exp(logabs), up to a positive constant; it changes sign at roots only, not
+        at the bordered blocks' poles.
+    sign_k : ndarray, shape (m,)
+        The sign (-1)^s of det K.
+    near : ndarray of bool, shape (m, n, 2)
+        The member blocks (axial, bending) near a pole of their stiffness.
     """
-    omega = _check_omega(omega)
-    return evaluate(dof_map(manipulator, theory), omega)["j"]
+
+    sign: np.ndarray
+    logabs: np.ndarray
+    sign_k: np.ndarray
+    near: np.ndarray
 
 
-__all__ = [
-    "NEAR_POLE",
-    "bordered",
-    "count",
-    "evaluate",
-    "evaluate_dense",
-    "j0",
-    "member_j0",
-    "near_pole",
-    "negative_count",
-]
+@dataclass(frozen=True)
+class Count(Determinant):
+    """The Wittrick-Williams count J = J0 + s{K} at a batch of m trial frequencies, with the
+    determinant of :class:`Determinant`.
+
+    Attributes
+    ----------
+    j, j0, s : ndarray of int, shape (m,)
+        J, J0 (the clamped-clamped member frequencies below omega) and s{K} (negative
+        eigenvalues of K).
+    members : ndarray of int, shape (m, n, 2)
+        Each member's clamped-clamped counts (axial, bending).
+    mask : ndarray of bool, shape (m, n, 2)
+        The member blocks kept in bordered form.
+    """
+
+    j: np.ndarray
+    j0: np.ndarray
+    s: np.ndarray
+    members: np.ndarray
+    mask: np.ndarray
+
+
+#: A :class:`Determinant` or a :class:`Count`.
+D = TypeVar("D", bound=Determinant)
+
+
+def concatenated(parts: list[D]) -> D:
+    """One :class:`Determinant` or :class:`Count` of several batches, in order."""
+    first = parts[0]
+    return type(first)(
+        **{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(first)}
+    )
+
+
+def make_count(
+    counts: np.ndarray,
+    near: np.ndarray,
+    use: np.ndarray,
+    s: np.ndarray,
+    sign: np.ndarray,
+    logabs: np.ndarray,
+) -> Count:
+    """The :class:`Count` from the members' clamped-clamped ``counts`` (m, n, 2), the blocks
+    ``near`` a pole and those bordered (``use``), the inertia ``s`` and f = ``sign``
+    exp(``logabs``), each (m,)."""
+    j0 = counts.sum(axis=(1, 2))
+    return Count(
+        sign=sign,
+        logabs=logabs,
+        sign_k=np.where(s % 2 == 0, 1.0, -1.0),
+        near=near,
+        j=j0 + s,
+        j0=j0,
+        s=s,
+        members=counts,
+        mask=use,
+    )

@@ -23,7 +23,7 @@ large entries (a rigid-body motion of a stiff member must cost nothing), which k
 the stiffness ratio of precision: 1e-10 and worse was measured. On deformation coordinates
 each stiffness acts on its own coordinates, and a member's rigid-body motions enter through
 its matrix on (U0, V0, Psi0), which is purely inertial and computed as such, without
-cancellation (:mod:`analytic._ds_members`, ``local_rel``).
+cancellation (:mod:`analytic.dynamic_stiffness.stiffness`, ``local_rel``).
 
 Every quantity is carried in scaled DOFs q_hat = q / scale, a frequency-independent
 congruence that keeps the assembled matrix O(1) without changing its inertia.
@@ -36,9 +36,10 @@ from functools import cached_property
 
 import numpy as np
 
-from analytic._ds_chain import Chain, chain
-from analytic._ds_members import MemberTable, evaluate_members, member_table
-from analytic._ds_solve import Plan, Postures, make_plan, make_postures
+from analytic.dynamic_stiffness.chain import Chain, chain
+from analytic.dynamic_stiffness.roots import ChainPlan, Postures, make_chain_plan, make_postures
+from analytic.dynamic_stiffness.stiffness import evaluate_members
+from analytic.member.constants import MemberTable, member_table
 from flexmodes.model import Manipulator
 
 
@@ -67,7 +68,7 @@ class DofMap:
     scale : ndarray, shape (N,)
         q = scale * q_hat.
     chain : Chain
-        The data of the link-by-link factorisation (:mod:`analytic._ds_chain`).
+        The data of the link-by-link factorisation (:mod:`analytic.dynamic_stiffness.chain`).
     """
 
     table: MemberTable
@@ -95,7 +96,7 @@ class DofMap:
     @cached_property
     def gather_rel(self) -> np.ndarray:
         """Deformation coordinates of each member from scaled DOFs, shape (n, 6, N): the
-        coordinates of ``local_rel`` (:class:`analytic._ds_members.MemberEval`)."""
+        coordinates of ``local_rel`` (:class:`analytic.dynamic_stiffness.stiffness.MemberEval`)."""
         out = self.relative * self.scale[None, None, :]
         out.setflags(write=False)
         return out
@@ -114,14 +115,14 @@ class DofMap:
 
 def dof_map(manipulator: Manipulator, theory: str) -> DofMap:
     """The :class:`DofMap` of ``manipulator`` under ``theory``."""
-    plan = make_plan(manipulator, theory)
+    plan = make_chain_plan(manipulator, theory)
     angles = np.array([[j.angle_deg for j in manipulator.joints[1:]]])
     return dof_map_of(plan, make_postures(plan, angles), 0)
 
 
-def dof_map_of(plan: Plan, ps: Postures, p: int) -> DofMap:
+def dof_map_of(plan: ChainPlan, ps: Postures, p: int) -> DofMap:
     """The :class:`DofMap` of posture ``p`` of ``ps`` (the same DOFs, operators and scaling
-    as the posture-batched solver's, :mod:`analytic._ds_solve`)."""
+    as the posture-batched solver's, :mod:`analytic.dynamic_stiffness.roots`)."""
     geo = ps.geo
     arrays = {
         "gather": geo.gather[p].copy(),
@@ -167,8 +168,9 @@ def assemble_hat(dofs: DofMap, omega: np.ndarray, *, local: np.ndarray | None = 
 
     K_hat(omega) = sum_i G_i^T K_i(omega) G_i + S (K_springs - omega^2 M_bodies) S with
     G_i = gather_rel[i] and K_i the member stiffness on its deformation coordinates
-    (U0, V0, Psi0, e, b, r) (``local_rel`` of :func:`analytic._ds_members.evaluate_members`,
-    which may be passed as ``local`` to avoid recomputing it).
+    (U0, V0, Psi0, e, b, r) (``local_rel`` of
+    :func:`analytic.dynamic_stiffness.stiffness.evaluate_members`, which may be passed as ``local``
+    to avoid recomputing it).
     """
     omega = np.asarray(omega, dtype=float)
     if local is None:

@@ -4,8 +4,8 @@ Each link is cut into s_i equal pieces; on every piece the trial functions are t
 static solutions of its field equations (cubic V, quadratic Psi with the constant shear strain
 of the Timoshenko theory, linear U; U constant for an inextensible link), which are
 conforming, so the eigenvalues of the pencil (K(0), -dK/d(omega^2)(0)) of the pieces
-(:func:`analytic._ds_structure.member_pencil`), assembled with the joint springs and bodies on
-the deformation coordinates of the cut chain, are Rayleigh-Ritz values: by the min-max
+(:func:`analytic.dynamic_stiffness.structure.member_pencil`), assembled with the joint springs and
+bodies on the deformation coordinates of the cut chain, are Rayleigh-Ritz values: by the min-max
 principle the k-th of them is an upper bound on the k-th natural frequency of the
 manipulator, and they converge to it as the pieces shrink (the static shapes of the pieces are
 exact at omega = 0; errors fall like h^2 for the axial and h^4 for the bending motion).
@@ -13,7 +13,7 @@ exact at omega = 0; errors fall like h^2 for the axial and h^4 for the bending m
 Two cuttings, s and a finer s', give two upper bounds; their difference is a conservative
 size of the finer one's error (at least three times that error when the error falls at least
 like h^2 and s' >= 2 s). The solver puts its first Wittrick-Williams counts just below the
-finer bound (:mod:`analytic._ds_solve`), where they bracket the roots in one batch.
+finer bound (:mod:`analytic.dynamic_stiffness.roots`), where they bracket the roots in one batch.
 """
 
 from __future__ import annotations
@@ -23,8 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analytic._ds_structure import Layout, geometry, layout, member_pencil
-from analytic.fields import MemberTable, _wavenumbers
+from analytic.dynamic_stiffness.structure import Layout, geometry, layout, member_pencil
+from analytic.member.constants import MemberTable
+from flexmodes.formulas import bending_wavenumbers
 
 #: Sub-pieces per half wavelength of the fastest wave of a link at the top wanted frequency
 #: in the finer model: 3 pieces of Hermite-cubic-like shapes put the bending frequency error
@@ -69,7 +70,7 @@ class ChainSpec:
         """The largest wavenumber of each link at omega (bending sqrt(-mu_-) and, unless
         inextensible, axial omega / c), 1/m, shape (n,)."""
         t = self.table
-        _, mu_minus, _, _ = _wavenumbers(
+        _, mu_minus, _, _ = bending_wavenumbers(
             omega * omega, t.EI, t.rhoS, t.rhoI, t.kGS, timoshenko=t.timoshenko
         )
         k = np.sqrt(-mu_minus)

@@ -3,12 +3,13 @@
 The dynamic-stiffness solver's root finding, vectorised over postures (a posture map is many
 postures of one chain; :func:`analytic.dynamic_stiffness.natural_modes` is one):
 
-1. *Estimates.* Two Rayleigh-Ritz models of exact static shapes (:mod:`analytic._ds_ritz`)
-   give, for every posture, an upper bound on each wanted natural frequency and a
-   conservative size of its error (the coarser model's bound less the finer one's).
-2. *One count.* The Wittrick-Williams count J (:mod:`analytic.wittrick_williams`, factored
-   link by link, :mod:`analytic._ds_chain`) is evaluated, in one batch for all postures, at a
-   cluster of CLUSTER + 1 points spanning that error just below each bound. Where the
+1. *Estimates.* Two Rayleigh-Ritz models of exact static shapes
+   (:mod:`analytic.dynamic_stiffness.estimates`) give, for every posture, an upper bound on each
+   wanted natural frequency and a conservative size of its error (the coarser model's bound less the
+   finer one's).
+2. *One count.* The Wittrick-Williams count J (:mod:`analytic.dynamic_stiffness.counting`, factored
+   link by link, :mod:`analytic.dynamic_stiffness.chain`) is evaluated, in one batch for all
+   postures, at a cluster of CLUSTER + 1 points spanning that error just below each bound. Where the
    estimates are as good as they claim, every root is now bracketed between two cluster points
    holding one count and no member pole, and the determinant values at the cluster points
    give a first estimate of it (the root of the cubic through the four points around the
@@ -16,8 +17,9 @@ postures of one chain; :func:`analytic.dynamic_stiffness.natural_modes` is one):
    bracketed so (close or repeated roots, a member pole beside a root, a bound that was not
    one) is split by bisection on J until it is, as without estimates: the count, not the
    estimate, decides what is bracketed, so nothing is missed.
-3. *Refinement.* All (posture, root) pairs together, by safeguarded secant steps on close
-   pairs of points on det B / prod det D_p (:func:`_refine`); a first estimate that is poor
+3. *Refinement.* All (posture, root) pairs together, from det B / prod det D_p at five
+   points around each estimate (:data:`STENCIL`), the root of the quartic through them kept
+   inside the bracket (:func:`_refine`); a first estimate that is poor
    gets a multisection of its bracket first.
 
 Without estimates (a Ritz model too large for the modes asked) the brackets come from a
@@ -27,20 +29,21 @@ geometric ladder of counts and bisection.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal, overload
 
 import numpy as np
 
-from analytic._ds_chain import Chain, chain, factor
-from analytic._ds_members import (
+from analytic.dynamic_stiffness.chain import Chain, chain, factor
+from analytic.dynamic_stiffness.counting import Count, Determinant, concatenated, make_count
+from analytic.dynamic_stiffness.estimates import DOFS_PER_MODE, ChainSpec, estimates
+from analytic.dynamic_stiffness.stiffness import (
     AXIAL,
     BENDING,
     MemberEval,
-    count_result,
     evaluate_members,
     members_for_count,
 )
-from analytic._ds_ritz import DOFS_PER_MODE, ChainSpec, estimates
-from analytic._ds_structure import (
+from analytic.dynamic_stiffness.structure import (
     Geometry,
     Layout,
     geometry,
@@ -48,14 +51,9 @@ from analytic._ds_structure import (
     member_pencil,
     static_reference_omega,
 )
-from analytic._probes import measured, pairs, secant_distance
-from analytic.fields import (
-    MemberTable,
-    check_shear,
-    member_table,
-    regime_breakpoints,
-    shear_parameter,
-)
+from analytic.member.constants import MemberTable, check_shear, member_table, shear_parameter
+from analytic.member.wavenumbers import regime_breakpoints
+from analytic.probes import measured, pairs, secant_distance
 from flexmodes.errors import SolverError
 from flexmodes.model import Manipulator, check_theory
 
@@ -73,7 +71,7 @@ MAX_REFINE = 200
 
 #: A root whose estimated relative accuracy is worse than this (or than the ``rtol`` asked,
 #: if looser) is a failure (SolverError); the estimates seen are 1e-16 to 1e-12 (the last
-#: secant step, an upper bound).
+#: stencil step, an upper bound).
 FAIL_RTOL = 1e-8
 
 #: Every refined root is checked by the count: J must step by one across
@@ -108,7 +106,7 @@ PAIR_RTOL = 1e-13
 STENCIL = np.array([-1.0, -0.5, 0.0, 0.5, 1.0])
 
 #: A bracket whose first estimate is less certain than this (relative) is multisected into
-#: this many parts before the secant steps.
+#: this many parts before the stencil steps.
 MULTISECT = 8
 MULTISECT_RTOL = 1e-4
 
@@ -139,12 +137,12 @@ LADDER = 32
 
 
 # --------------------------------------------------------------------------------------------
-# Plan: everything about a chain that no posture and no frequency changes
+# ChainPlan: everything about a chain that no posture and no frequency changes
 # --------------------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
-class Plan:
+class ChainPlan:
     """The posture-independent data of one manipulator under one theory.
 
     Attributes
@@ -156,7 +154,8 @@ class Plan:
     lay : Layout
     k0, m1 : ndarray, shape (n, 6, 6)
         Static stiffness and mass (-dK/d(omega^2) at 0) of every member on its deformation
-        coordinates (:func:`analytic._ds_structure.member_pencil`): they size the DOF scaling.
+        coordinates (:func:`analytic.dynamic_stiffness.structure.member_pencil`): they size the DOF
+        scaling.
     w_ref : float
         The links' smallest first clamped-free bending frequency, rad/s.
     zero : int
@@ -182,8 +181,8 @@ class Plan:
     floor: float
 
 
-def make_plan(manipulator: Manipulator, theory: str) -> Plan:
-    """The :class:`Plan` of ``manipulator`` under ``theory``."""
+def make_chain_plan(manipulator: Manipulator, theory: str) -> ChainPlan:
+    """The :class:`ChainPlan` of ``manipulator`` under ``theory``."""
     check_theory(theory)
     table = member_table(manipulator.links, theory)
     check_shear(
@@ -202,7 +201,7 @@ def make_plan(manipulator: Manipulator, theory: str) -> Plan:
     k0, m1 = member_pencil(
         table.L, table.EI, table.ES, table.kGS, table.rhoS, table.rhoI, table.axially_rigid
     )
-    return Plan(
+    return ChainPlan(
         manipulator=manipulator,
         theory=theory,
         table=table,
@@ -259,7 +258,7 @@ class Postures:
         return self.angles.shape[0]
 
 
-def make_postures(plan: Plan, angles_deg: np.ndarray) -> Postures:
+def make_postures(plan: ChainPlan, angles_deg: np.ndarray) -> Postures:
     """The :class:`Postures` of ``plan`` at ``angles_deg`` (P, n - 1), degrees."""
     angles = np.asarray(angles_deg, dtype=float)
     spec = plan.spec
@@ -295,13 +294,11 @@ def dense_determinant(
     omega: np.ndarray,
     post: np.ndarray,
     mask: np.ndarray,
-    *,
-    count: bool = False,
-) -> dict[str, np.ndarray]:
+) -> Determinant:
     """Sign and log |det| (and the inertia) of the assembled, bordered dynamic stiffness at
     each frequency.
 
-    The matrix is that of :func:`analytic.wittrick_williams.bordered` (the member blocks of
+    The matrix is that of :func:`analytic.dynamic_stiffness.bordered.bordered` (the member blocks of
     ``mask`` in bordered form), in one size for the whole batch: every block bordered at
     some frequency of the batch has its rows, filled with the decoupled [[I, 0], [0, -I]]
     where it is not bordered. Its determinant comes from LU with partial pivoting (LAPACK
@@ -318,16 +315,12 @@ def dense_determinant(
         Posture of each frequency.
     mask : ndarray of bool, shape (m, n, 2)
         Blocks (axial, bending) to border.
-    count : bool
-        Also s{K}, the negative eigenvalues of K: those of B (symmetric eigenvalues, all
-        matrices in one call) less the bordered rows' share, with the determinant's sign
-        deciding the one eigenvalue a rounding might misplace (the eigenvalue nearest zero is
-        only good to eps ||B||, LU's determinant to its small pivot).
-
     Returns
     -------
-    dict with ``sign``, ``logabs`` (f = det B / prod det D_p, which changes sign at the
-    roots only) and ``sign_k`` ((-1)^s{K}), each (m,); with ``count`` also ``s`` (m,) int.
+    Determinant
+        ``sign``, ``logabs`` (f = det B / prod det D_p, which changes sign at the roots
+        only), ``sign_k`` ((-1)^s{K}), each (m,), and ``near`` (the members' blocks near a
+        pole).
     """
     m, n = mask.shape[0], mask.shape[1]
     table = members.table
@@ -353,10 +346,7 @@ def dense_determinant(
     d_log = np.zeros(m)
     if total == ndof:
         sign, logabs = np.linalg.slogdet(k)
-        out = {"sign": sign, "logabs": logabs, "sign_k": sign}
-        if count:
-            out["s"] = _inertia(k, sign)
-        return out
+        return Determinant(sign=sign, logabs=logabs, sign_k=sign, near=members.near)
     out = np.zeros((m, total, total))
     out[:, :ndof, :ndof] = k
     offset = ndof
@@ -401,21 +391,7 @@ def dense_determinant(
     # the bordered (or filler) rows add inertia (k, k) each: s{K} = neg(B) - shift
     shift = 4 * bend.size + 2 * axial.size
     sign_k = sign * (1.0 if shift % 2 == 0 else -1.0)
-    result = {"sign": sign * d_sign, "logabs": logabs - d_log, "sign_k": sign_k}
-    if count:
-        result["s"] = _inertia(out, sign) - shift
-    return result
-
-
-def _inertia(mats: np.ndarray, det_sign: np.ndarray) -> np.ndarray:
-    """Negative eigenvalues of symmetric matrices (m, N, N), consistent with the sign of
-    their determinant (from LU) where the eigenvalue nearest zero is within rounding of 0."""
-    lam = np.linalg.eigvalsh(mats)
-    neg = np.count_nonzero(lam < 0, axis=1)
-    rows = np.arange(lam.shape[0])
-    small = lam[rows, np.argmin(np.abs(lam), axis=1)]
-    flip = (np.where(neg % 2 == 0, 1.0, -1.0) != det_sign) & (det_sign != 0)
-    return neg + np.where(flip, np.where(small < 0, -1, 1), 0)
+    return Determinant(sign=sign * d_sign, logabs=logabs - d_log, sign_k=sign_k, near=members.near)
 
 
 class Counter:
@@ -424,7 +400,7 @@ class Counter:
 
     Parameters
     ----------
-    plan : Plan
+    plan : ChainPlan
     ps : Postures
     dense : bool
         Refine on the assembled (bordered) matrix instead of the link-by-link
@@ -433,14 +409,14 @@ class Counter:
         1e-12 on extreme stiffness contrasts).
     """
 
-    def __init__(self, plan: Plan, ps: Postures, dense: bool) -> None:
+    def __init__(self, plan: ChainPlan, ps: Postures, dense: bool) -> None:
         self.plan = plan
         self.ps = ps
         self.dense = dense
         self.batches = 0
         self.frequencies = 0
 
-    def _run(self, omega, post, mask, refine: bool) -> dict:
+    def _run(self, omega, post, mask, refine: bool) -> Determinant:
         table = self.plan.table
         if refine:
             # f, not J, is wanted: the trial frequencies stay where they are
@@ -449,11 +425,29 @@ class Counter:
         else:
             omega, members, use = members_for_count(table, omega, mask)
         if refine and self.dense:
-            out = dense_determinant(self.ps, members, omega, post, use)
-            out["near"] = members.near
-            return out
+            return dense_determinant(self.ps, members, omega, post, use)
         s, sign, logabs, _, _ = factor(self.ps.chain, omega, members, use, posture=post)
-        return count_result(members, use, s, sign, logabs)
+        return make_count(members.counts, members.near, use, s, sign, logabs)
+
+    @overload
+    def __call__(
+        self,
+        omega: np.ndarray,
+        post: np.ndarray,
+        mask: np.ndarray | None = None,
+        *,
+        refine: Literal[False] = False,
+    ) -> Count: ...
+
+    @overload
+    def __call__(
+        self,
+        omega: np.ndarray,
+        post: np.ndarray,
+        mask: np.ndarray | None = None,
+        *,
+        refine: bool,
+    ) -> Determinant: ...
 
     def __call__(
         self,
@@ -462,7 +456,7 @@ class Counter:
         mask: np.ndarray | None = None,
         *,
         refine: bool = False,
-    ) -> dict:
+    ) -> Determinant:
         """J, member counts, sign and log |f|, sign of det K and the blocks near a pole at
         ``omega`` (m,) of postures ``post`` (m,); with ``refine`` only what the refinement
         needs (no J), from the dense matrix on short chains."""
@@ -483,12 +477,12 @@ class Counter:
             )
             for a in range(0, omega.size, step)
         ]
-        return {key: np.concatenate([part[key] for part in parts]) for key in parts[0]}
+        return concatenated(parts)
 
-    def _one(self, omega, post, mask, refine: bool) -> dict:
+    def _one(self, omega, post, mask, refine: bool) -> Determinant:
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             out = self._run(omega, post, mask, refine)
-            bad = ~(np.isfinite(out["logabs"]) | (out["logabs"] == -np.inf))
+            bad = ~(np.isfinite(out.logabs) | (out.logabs == -np.inf))
             if np.any(bad):
                 # a trial frequency exactly on a member pole: step off it by a few ulps
                 omega = np.where(bad, omega * (1.0 + 4.0 * np.finfo(float).eps), omega)
@@ -575,7 +569,7 @@ def _monotone(values: np.ndarray, post: np.ndarray) -> np.ndarray:
     return np.maximum.accumulate(v + offset, axis=0) - offset
 
 
-def _merge(points: Points, omega, post, ev: dict) -> Points:
+def _merge(points: Points, omega, post, ev: Count) -> Points:
     om = np.concatenate([points.omega, omega])
     pp = np.concatenate([points.post, post])
     order = np.lexsort((om, pp))
@@ -587,11 +581,11 @@ def _merge(points: Points, omega, post, ev: dict) -> Points:
     return Points(
         omega=om,
         post=pp,
-        j=_monotone(cat(points.j, ev["j"]), pp),
-        members=_monotone(cat(points.members, ev["members"]), pp),
-        sign=cat(points.sign, ev["sign"]),
-        logabs=cat(points.logabs, ev["logabs"]),
-        near=cat(points.near, ev["near"]),
+        j=_monotone(cat(points.j, ev.j), pp),
+        members=_monotone(cat(points.members, ev.members), pp),
+        sign=cat(points.sign, ev.sign),
+        logabs=cat(points.logabs, ev.logabs),
+        near=cat(points.near, ev.near),
     )
 
 
@@ -608,7 +602,7 @@ def _origin(count: int, n: int, zero: int) -> Points:
     )
 
 
-def _clusters(plan: Plan, ps: Postures, wanted: int) -> tuple[np.ndarray, np.ndarray] | None:
+def _clusters(plan: ChainPlan, ps: Postures, wanted: int) -> tuple[np.ndarray, np.ndarray] | None:
     """Trial frequencies just below the Ritz bounds of the wanted flexible modes: (omega,
     posture), or None when the finer Ritz model would be too large."""
     spec = plan.spec
@@ -814,7 +808,7 @@ def _refine(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Refine the simple root in each bracket (lo, hi) to the relative tolerance ``rtol``.
 
-    The function is f = det B / prod det D_p (:func:`analytic.wittrick_williams.evaluate`),
+    The function is f = det B / prod det D_p (:func:`analytic.dynamic_stiffness.bordered.evaluate`),
     B the assembled matrix with *every* bending block, and the axial blocks near a pole, in
     bordered form. Why every bending block: K sums the members' stiffnesses into shared DOFs;
     where one member is far stiffer than the motion it takes part in (a stout link moving
@@ -906,10 +900,10 @@ def _refine(
             continue
         k2 = pr.size
         rows4 = np.arange(k2)
-        sk = ev["sign_k"][k_ms:].reshape(k2, width)
-        fsgn = ev["sign"][k_ms:].reshape(k2, width)
-        flog = ev["logabs"][k_ms:].reshape(k2, width)
-        near = ev["near"][k_ms:].reshape(k2, width, n, 2)
+        sk = ev.sign_k[k_ms:].reshape(k2, width)
+        fsgn = ev.sign[k_ms:].reshape(k2, width)
+        flog = ev.logabs[k_ms:].reshape(k2, width)
+        near = ev.near[k_ms:].reshape(k2, width, n, 2)
         left = sk == sign_lo[pr][:, None]
         nl = left.sum(axis=1)
         # in exact arithmetic the points left of the root come first
@@ -969,7 +963,7 @@ def _misplaced(counter, post, lo, hi, j_lo, roots, rel) -> np.ndarray:
     below = np.maximum(lo, roots - w)
     above = np.minimum(hi, roots + w)
     ev = counter(np.concatenate([below, above]), np.concatenate([post, post]))
-    j = ev["j"]
+    j = ev.j
     n = roots.size
     return (j[:n] != j_lo) | (j[n:] != j_lo + 1)
 
@@ -982,7 +976,7 @@ def _bisect_by_count(counter, post, lo, hi, j_lo) -> tuple[np.ndarray, np.ndarra
         if todo.size == 0:
             break
         mid = 0.5 * (lo[todo] + hi[todo])
-        up = counter(mid, post[todo])["j"] > j_lo[todo]
+        up = counter(mid, post[todo]).j > j_lo[todo]
         hi[todo] = np.where(up, mid, hi[todo])
         lo[todo] = np.where(up, lo[todo], mid)
     root = 0.5 * (lo + hi)
@@ -1023,7 +1017,7 @@ def _root_free(points: Points, cells: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
 
 def _probe(counter, plan, post, roots, j_lo, mask, below, above) -> np.ndarray:
-    """The accuracy of refined roots measured around them (:mod:`analytic._probes`),
+    """The accuracy of refined roots measured around them (:mod:`analytic.probes`),
     relative, shape (r,).
 
     The sign test is the count, which must be ``j_lo`` at root (1 - d) and ``j_lo`` + 1 at
@@ -1050,7 +1044,7 @@ def _probe(counter, plan, post, roots, j_lo, mask, below, above) -> np.ndarray:
             np.concatenate([post[at], post[at]]),
             np.concatenate([m[at], m[at]]),
         )
-        j, sgn, la = ev["j"], ev["sign"], ev["logabs"]
+        j, sgn, la = ev.j, ev.sign, ev.logabs
         fails[rows, cols] = (j[:k] != j_lo[at]) | (j[k:] != j_lo[at] + 1)
         with np.errstate(over="ignore", invalid="ignore"):
             ratio = sgn[k:] * sgn[:k] * np.exp(la[k:] - la[:k])
@@ -1067,8 +1061,8 @@ def _multisection_step(ev, k_ms, ms, pts, sign_lo, lo, hi, x, err, mask, accurac
     estimates of :func:`_estimate` from the samples around it (one posture per bracket)."""
     r = ms.size
     width = MULTISECT + 1
-    sgn = ev["sign_k"][:k_ms].reshape(r, width)
-    near = ev["near"][:k_ms]
+    sgn = ev.sign_k[:k_ms].reshape(r, width)
+    near = ev.near[:k_ms]
     # the sign at lo is (-1)^s; the change happens after the last point with that sign
     same = sgn[:, 1:-1] == sign_lo[ms][:, None]
     k = same.sum(axis=1)  # interior points left of the root (monotone in exact arithmetic)
@@ -1077,8 +1071,8 @@ def _multisection_step(ev, k_ms, ms, pts, sign_lo, lo, hi, x, err, mask, accurac
     owner = np.repeat(rows, width)
     xs, e = _estimate(
         pts.reshape(-1),
-        ev["sign"][:k_ms],
-        ev["logabs"][:k_ms],
+        ev.sign[:k_ms],
+        ev.logabs[:k_ms],
         near,
         np.zeros((k_ms, n, 2), dtype=int),
         owner,
@@ -1132,7 +1126,7 @@ class Roots:
 
 
 def find_roots(
-    plan: Plan, ps: Postures, wanted: int, rtol: float, dense: bool, *, probe: bool = True
+    plan: ChainPlan, ps: Postures, wanted: int, rtol: float, dense: bool, *, probe: bool = True
 ) -> Roots:
     """Every natural frequency above 0 of each posture up to count ``wanted`` (rigid-body
     modes included in the count), bracketed by the count and refined to ``rtol``; with
@@ -1213,12 +1207,12 @@ def find_roots(
 
 
 __all__ = [
+    "ChainPlan",
     "Counter",
-    "Plan",
     "Postures",
     "Roots",
     "dense_determinant",
     "find_roots",
-    "make_plan",
+    "make_chain_plan",
     "make_postures",
 ]

@@ -1,7 +1,7 @@
 """The members of the dynamic-stiffness method: their exact stiffness, counts and poles.
 
-The member basis is that of :mod:`analytic.fields` (its kernel
-:func:`analytic.fields.basis_states`, all members and frequencies at once); this module turns
+The member basis is that of :mod:`analytic.member.basis` (its kernel
+:func:`analytic.member.basis.basis_states`, all members and frequencies at once); this module turns
 its end states into what the dynamic-stiffness method needs: each member's stiffness on its
 deformation coordinates (without cancellation in the low regime, from the kernel's inertial
 parts of the transfer matrices), its clamped-clamped counts, whether it is near a pole, and
@@ -20,8 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analytic._lazy import lapack as _lapack
-from analytic.fields import MemberTable, _wavenumbers, basis_states, end_bending, member_table
+from analytic.dynamic_stiffness.counting import member_counts, off_count_jumps
+from analytic.member.basis import basis_states, end_bending
+from analytic.member.constants import MemberTable, member_table
 
 __all__ = ["MemberTable", "evaluate_members", "member_table"]
 
@@ -33,62 +34,14 @@ BENDING = np.array([1, 2, 4, 5])
 _FORCE_SIGNS = np.array([-1.0, -1.0, 1.0, 1.0])[:, None]
 
 
-def ldl_inertia(matrices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Negative eigenvalue count and log |det| of each symmetric matrix, from LDL^T.
-
-    LAPACK ``dsytrf`` (Bunch-Kaufman diagonal pivoting, backward stable) factors
-    P A P^T = L D L^T with D block diagonal (1x1 and 2x2 blocks); by Sylvester's law of inertia
-    A and D have the same number of negative eigenvalues, and det A = det D. A 2x2 block
-    [[a, b], [b, c]] has one negative eigenvalue if a c - b^2 < 0, else two if a + c < 0, else
-    none. An exactly zero pivot (a singular matrix) counts as non-negative.
-    """
-    a = np.asarray(matrices, dtype=float)
-    m, size = a.shape[0], a.shape[-1]
-    if size == 0:
-        return np.zeros(m, dtype=int), np.zeros(m)
-    lapack = _lapack()  # scipy.linalg, imported on first use (analytic._lazy)
-    factors = np.empty((m, size, size))
-    piv = np.empty((m, size), dtype=int)
-    for i in range(m):
-        # a C-ordered symmetric matrix is its own Fortran transpose
-        ldu, ipiv, info = lapack.dsytrf(a[i], lower=1)
-        if info < 0:  # pragma: no cover - an argument error inside LAPACK
-            raise RuntimeError(f"dsytrf rejected argument {-info}")
-        factors[i] = ldu
-        piv[i] = ipiv
-    rows = np.arange(size)
-    diag = factors[:, rows, rows]
-    sub = np.zeros((m, size))
-    sub[:, :-1] = factors[:, rows[1:], rows[:-1]]
-    two = piv < 0
-    # position within a run of 2x2-block markers: blocks pair up from the start of a run (two
-    # adjacent 2x2 blocks make a run of four)
-    pos = np.broadcast_to(rows, (m, size))
-    last_single = np.maximum.accumulate(np.where(two, -1, pos), axis=1)
-    first = two & ((pos - last_single - 1) % 2 == 0)
-    single = ~two
-    a22 = np.concatenate([diag[:, 1:], np.zeros((m, 1))], axis=1)
-    det2 = diag * a22 - sub**2
-    in_block = np.where(det2 < 0, 1, np.where(diag + a22 < 0, 2, 0))
-    neg = np.count_nonzero(single & (diag < 0), axis=1) + np.where(first, in_block, 0).sum(1)
-    with np.errstate(divide="ignore"):
-        logs = np.where(single, np.log(np.abs(diag)), 0.0)
-        logs += np.where(first, np.log(np.abs(det2)), 0.0)
-    return neg, logs.sum(axis=1)
-
-
-def end_states(table: MemberTable, omega: np.ndarray) -> np.ndarray:
-    """End states of every member, (m, n, 2, 6, 6): :func:`analytic.fields.end_states`."""
-    return basis_states(table, np.asarray(omega, dtype=float)).states
-
-
 def end_matrices(states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """End displacement and end force matrices of the basis.
 
     Parameters
     ----------
     states : ndarray, shape (..., 2, 6, 6)
-        End states as returned by :func:`end_states` (or member_states at [0, L]).
+        End states as returned by :func:`~analytic.member.basis.end_states` (or member_states at [0,
+        L]).
 
     Returns
     -------
@@ -167,7 +120,7 @@ def _bending_relative_low(
     """Bending dynamic stiffness on the deformation coordinates (V0, Psi0, b, r), b = VL - V0
     - L Psi0, r = PsiL - Psi0, for low-regime pairs, shape (P, 4, 4), without cancellation,
     from the inertial parts Delta = Phi - Phi0 (P, 4, 4) of their transfer matrices on the
-    reference-scaled states (:func:`analytic.fields.basis_states` with ``inertial=True``).
+    reference-scaled states (:func:`analytic.member.basis.basis_states` with ``inertial=True``).
 
     On reference-scaled states y = (V / L, Psi, T / F, M / (F L)), xi = x / L, the static
     transfer matrix is the cubic Phi0 = [[R, G], [0, H]] with R = [[1, 1], [0, 1]] (a rigid
@@ -259,7 +212,8 @@ def local_stiffness(
 ) -> np.ndarray:
     """6x6 local dynamic stiffness of every member, shape (m, n, 6, 6), f = K d.
 
-    ``states`` (from :func:`end_states`) may be passed to avoid recomputing them.
+    ``states`` (from :func:`~analytic.member.basis.end_states`) may be passed to avoid recomputing
+    them.
     """
     omega = np.asarray(omega, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
@@ -276,8 +230,8 @@ def local_stiffness(
 #: entries outgrow their pole-free size by more than this factor (:func:`_growth`): K_i then
 #: carries a rank-one term of that relative size, whose rounding (eps times the factor)
 #: would blur the count and the roots nearby. The solver keeps such a block in bordered form
-#: instead (:func:`analytic.wittrick_williams.bordered`). Away from poles the growth measure
-#: stays below about 50 (box and stubby links, 1 to 3e6 rad/s, both theories), so at 1e3 a
+#: instead (:func:`analytic.dynamic_stiffness.bordered.bordered`). Away from poles the growth
+#: measure stays below about 50 (box and stubby links, 1 to 3e6 rad/s, both theories), so at 1e3 a
 #: block left in K loses at most about 1e-13 of relative precision.
 NEAR_POLE = 1e3
 
@@ -300,137 +254,6 @@ def _axial_growth(kappa: np.ndarray) -> np.ndarray:
     return 1.0 / np.abs(np.sinc(kappa / math.pi)) / np.maximum(1.0, kappa)
 
 
-#: A frequency within this relative distance of a jump of a member's clamped-clamped count
-#: (a clamped-clamped or, for Timoshenko, a pinned-pinned member frequency, or the cut-off)
-#: is on the jump to rounding: the closed-form count and the computed stiffness, whose sign
-#: the rest of J comes from, need not jump at the same floating-point number.
-ON_JUMP_RTOL = 8.0 * np.finfo(float).eps
-
-#: Such a frequency is counted this much (relative) below, where both have jumped or neither:
-#: J counts the natural frequencies strictly below omega, so the value just below is its value.
-OFF_JUMP_RTOL = 64.0 * np.finfo(float).eps
-
-
-def off_count_jumps(table: MemberTable, omega: np.ndarray) -> np.ndarray:
-    """``omega`` (m,), with each frequency on a jump of some member's count moved
-    :data:`OFF_JUMP_RTOL` below it, for the Wittrick-Williams count.
-
-    The jumps come from the closed forms of :func:`member_counts`: omega L / (pi c) an
-    integer (axial); cos b cosh b = 1 (Euler-Bernoulli); k_a L / pi or k_b L / pi an integer,
-    or omega = omega_c (Timoshenko).
-    """
-    omega = np.asarray(omega, dtype=float)
-    w = omega[:, None]
-    tol = ON_JUMP_RTOL
-    on = np.zeros(omega.shape, dtype=bool)
-
-    def near_integer(x: np.ndarray) -> np.ndarray:
-        k = np.rint(x)
-        return np.any((k >= 1) & (np.abs(x - k) <= tol * np.maximum(x, 1.0)), axis=1)
-
-    if not table.axially_rigid:
-        on |= near_integer(w * table.L / (math.pi * table.wave_speed))
-    if table.timoshenko:
-        mu_plus, mu_minus, _, _ = _wavenumbers(
-            w**2, table.EI, table.rhoS, table.rhoI, table.kGS, timoshenko=True
-        )
-        ka = np.sqrt(np.maximum(-mu_minus, 0.0)) * table.L / math.pi
-        kb = np.sqrt(np.maximum(-mu_plus, 0.0)) * table.L / math.pi
-        on |= near_integer(ka) | near_integer(kb)
-        on |= np.any(np.abs(w / table.cutoff_omega[None, :] - 1.0) <= tol, axis=1)
-    else:
-        b = table.L * np.sqrt(np.sqrt(w**2 * table.rhoS / table.EI))
-        e = np.exp(-b)
-        # 1 / cosh b - cos b vanishes at the jumps; b carries a rounding of eps b
-        g = 2.0 * e / (1.0 + e * e) - np.cos(b)
-        on |= np.any((b > math.pi) & (np.abs(g) <= 4.0 * tol * np.maximum(b, 1.0)), axis=1)
-    return np.where(on, omega * (1.0 - OFF_JUMP_RTOL), omega)
-
-
-def member_counts(
-    table: MemberTable,
-    omega: np.ndarray,
-    bending: np.ndarray,
-    wn=None,
-    bending_rel: np.ndarray | None = None,
-) -> np.ndarray:
-    """Clamped-clamped natural frequencies of every member below omega, (m, n, 2) int.
-
-    Column 0 counts the axial ones, column 1 the bending ones (formulas in
-    :mod:`analytic.wittrick_williams`). ``bending`` is the bending dynamic stiffness on
-    (V0, Psi0, VL, PsiL) at omega, shape (m, n, 4, 4) (its end-rotation block serves the
-    Timoshenko count); ``bending_rel`` the same on the deformation coordinates (V0, Psi0, b,
-    r) (the ``local_rel`` bending block of :class:`MemberEval`), used for the members that
-    shear dominates; ``wn`` the wavenumbers (mu_+, mu_-) of
-    :func:`analytic.fields.basis_states`, each (m, n), recomputed when not given.
-
-    The Timoshenko count needs s{K_rr}, the inertia of the member's end-rotation stiffness
-    with both ends held (V0 = VL = 0). On (Psi0, PsiL) its determinant is a difference of
-    nearly equal products where shear dominates (entries E I (4 + phi) / (L (1 + phi)) and
-    E I (2 - phi) / (L (1 + phi)), phi = 12 E I / (k G S L^2): the determinant is 12 / phi of
-    their products, lost to rounding on a link far shorter than its depth, whose count then
-    came out -1 and hid a natural frequency). Where phi > SHEAR_DOMINATED the same inertia is
-    read off the congruent matrix on (b, r), Psi0 = -b / L, PsiL = r - b / L, whose entries
-    come from the deformation-coordinate stiffness without that cancellation (on slender
-    members at high frequency that form cancels instead, so the nodal one serves them).
-    """
-    m = omega.size
-    w = omega[:, None]
-    out = np.zeros((m, table.n, 2), dtype=int)
-    if not table.axially_rigid:
-        kappa = w * table.L / table.wave_speed
-        out[..., 0] = np.floor(kappa / math.pi).astype(int)
-    if table.timoshenko:
-        if wn is None:
-            bs = basis_states(table, omega)
-            wn = (bs.mu_plus, bs.mu_minus)
-        mu_p, mu_m = wn[0], wn[1]
-        ka = np.sqrt(np.maximum(-mu_m, 0.0))
-        kb = np.sqrt(np.maximum(-mu_p, 0.0))
-        above = w > table.cutoff_omega[None, :]
-        pinned = np.floor(ka * table.L / math.pi) + np.where(
-            above, 1.0 + np.floor(kb * table.L / math.pi), 0.0
-        )
-        a11, a22, a12 = bending[..., 1, 1], bending[..., 3, 3], bending[..., 1, 3]
-        if bending_rel is not None:
-            phi = np.real(12.0 * table.EI / (table.kGS * table.L**2))  # (a complex modulus)
-            shear = np.broadcast_to(phi > SHEAR_DOMINATED, a11.shape)
-            br, inv_l = bending_rel, 1.0 / table.L
-            b11 = br[..., 2, 2] - 2.0 * inv_l * br[..., 1, 2] + inv_l**2 * br[..., 1, 1]
-            b12 = br[..., 2, 3] - inv_l * br[..., 1, 3]
-            a11 = np.where(shear, b11, a11)
-            a12 = np.where(shear, b12, a12)
-            a22 = np.where(shear, br[..., 3, 3], a22)
-        det = a11 * a22 - a12**2
-        s_rr = np.where(det < 0, 1, np.where(a11 + a22 < 0, 2, 0))
-        out[..., 1] = pinned.astype(int) - s_rr
-    else:
-        b = table.L * np.sqrt(np.sqrt(w**2 * table.rhoS / table.EI))
-        i = np.floor(b / math.pi)
-        # 1 - cosh b cos b has the sign of 1 / cosh b - cos b; 1 / cosh b without overflow
-        e = np.exp(-b)
-        sgn = np.sign(2.0 * e / (1.0 + e * e) - np.cos(b))
-        parity = 1.0 - 2.0 * (i % 2)
-        j = i - 0.5 * (1.0 - parity * sgn)
-        # below b = pi (i = 0) no clamped-clamped root (the first is b = 4.730), and the sign
-        # would be lost to cancellation as b -> 0
-        out[..., 1] = np.where(i == 0, 0, j).astype(int)
-    return out
-
-
-#: phi = 12 E I / (k G S L^2) above which a Timoshenko member's end-rotation inertia is read
-#: on its deformation coordinates (:func:`member_counts`); below it the nodal determinant
-#: keeps at least 12 / phi of its terms.
-SHEAR_DOMINATED = 12.0
-
-
-def near_pole(table: MemberTable, omega: np.ndarray) -> np.ndarray:
-    """Which member blocks are near a pole of their dynamic stiffness at ``omega``, shape
-    (m, n, 2) bool (block 0 axial, 1 bending; see :data:`NEAR_POLE`). The axial block of an
-    inextensible link has no pole."""
-    return evaluate_members(table, np.asarray(omega, dtype=float)).near
-
-
 @dataclass(frozen=True)
 class MemberEval:
     """Everything about the members at a batch of frequencies (see :func:`evaluate_members`).
@@ -447,8 +270,8 @@ class MemberEval:
         :func:`_bending_relative_low`): what the assembly uses.
     d_bending_rel, f_bending_rel : ndarray, shape (m, n, 4, 4)
         The bending end matrices on (V0, Psi0, b, r): d = D c, f = F c for the basis
-        coefficients c (the basis of :func:`end_states`; any basis serves the bordered
-        matrices, a change of basis being a congruence of their coefficient block).
+        coefficients c (the basis of :func:`~analytic.member.basis.end_states`; any basis serves the
+        bordered matrices, a change of basis being a congruence of their coefficient block).
     kappa : ndarray, shape (m, n)
         omega L / c of every member (for :meth:`axial_rel`).
     table : MemberTable
@@ -470,7 +293,8 @@ class MemberEval:
     def axial_rel(self, i: int) -> tuple[np.ndarray, np.ndarray]:
         """The axial end matrices of member i on (U0, e), shape (m, 2, 2) each: rows U0 and
         UL - U0 of D, and the conjugate forces f(U0) + f(UL), f(UL) of F, in closed form
-        (1 - cos kappa = 2 sin^2(kappa / 2)), for the basis of :func:`end_states`."""
+        (1 - cos kappa = 2 sin^2(kappa / 2)), for the basis of
+        :func:`~analytic.member.basis.end_states`."""
         t = self.table
         L, f, es = t.L[i], t.force_scale[i], t.ES[i]
         kappa = self.kappa[:, i]
@@ -608,20 +432,3 @@ def members_for_count(table: MemberTable, omega, mask) -> tuple[np.ndarray, Memb
     mem = evaluate_members(table, omega)
     use = mem.near if mask is None else np.asarray(mask, dtype=bool)
     return omega, mem, use
-
-
-def count_result(mem: MemberEval, use: np.ndarray, s, sign, logabs) -> dict[str, np.ndarray]:
-    """The dict of :func:`analytic.wittrick_williams.evaluate` from the members, the bordered
-    blocks ``use``, the inertia ``s`` and f = ``sign`` exp(``logabs``), each (m,)."""
-    j0 = mem.counts.sum(axis=(1, 2))
-    return {
-        "j": j0 + s,
-        "j0": j0,
-        "s": s,
-        "members": mem.counts,
-        "sign": sign,
-        "sign_k": np.where(s % 2 == 0, 1.0, -1.0),
-        "logabs": logabs,
-        "mask": use,
-        "near": mem.near,
-    }

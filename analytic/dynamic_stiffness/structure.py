@@ -1,6 +1,6 @@
 """The degrees of freedom of a chain and their assembly operators, vectorised over postures.
 
-The DOFs are the *deformation coordinates* of :mod:`analytic._ds_assembly` (psi1(0) for an
+The DOFs are the *deformation coordinates* of :mod:`analytic.dynamic_stiffness.dofs` (psi1(0) for an
 elastic shoulder; per link its extension e_i, unless inextensible, its deflection b_i and
 bending rotation r_i; dpsi_{i+1} for an elastic joint after it). Their numbering
 (:class:`Layout`) depends only on which joints are elastic and on the theory; the operators that
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analytic.fields import exact_cos_sin_deg
+from analytic.member.constants import exact_cos_sin_deg
 
 
 @dataclass(frozen=True)

@@ -31,366 +31,24 @@ ordering: 0, 1 axial; 2..5 bending.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
 
-from flexmodes.model import Link, check_theory
-
-#: Growth exponent above which the closed-form (decaying-exponential) bending basis is used.
-#: e^-TAU = 0.05 keeps the two end-decaying exponentials well separated; below it the balanced
-#: matrix exponential grows at most by about e^TAU = 20.
-TAU = 3.0
-#: Oscillation exponent z2 = sqrt(|mu_-|) L above which, when z1 <= TAU, the trigonometric pair
-#: of mu_- is taken in closed form (hybrid regime) rather than through the matrix exponential,
-#: whose accuracy degrades like eps * z2^2.
-Z2_HYBRID = 6.0
-
-U, V, PSI, N, T, M = range(6)
-
-
-@dataclass(frozen=True)
-class Member:
-    """The constants of one link under one theory.
-
-    Attributes
-    ----------
-    L : float
-        Length, m.
-    EI, ES, kGS : float
-        Bending (N m^2), axial (N) and shear (N) stiffness; kGS is ``inf`` for the
-        Euler-Bernoulli theories.
-    rhoS, rhoI : float
-        Mass per length (kg/m) and rotary inertia per length (kg m); rhoI is 0 for the
-        Euler-Bernoulli theories.
-    theory : str
-    """
-
-    L: float
-    EI: float
-    ES: float
-    kGS: float
-    rhoS: float
-    rhoI: float
-    theory: str
-
-    @property
-    def axially_rigid(self) -> bool:
-        """True for the inextensible theory."""
-        return self.theory == "inextensible"
-
-    @property
-    def timoshenko(self) -> bool:
-        """True when shear deformation and rotary inertia are modelled."""
-        return self.theory == "timoshenko"
-
-    @property
-    def force_scale(self) -> float:
-        """Reference force F = E I / L^2, N (moments are scaled by F L)."""
-        return self.EI / self.L**2
-
-    @property
-    def state_scales(self) -> np.ndarray:
-        """Reference sizes of (U, V, Psi, N, T, M): (L, L, 1, F, F, F L), shape (6,)."""
-        f = self.force_scale
-        return np.array([self.L, self.L, 1.0, f, f, f * self.L])
-
-    @property
-    def wave_speed(self) -> float:
-        """Bar wave speed sqrt(E S / (rho S)), m/s."""
-        return math.sqrt(self.ES / self.rhoS)
-
-    @property
-    def cutoff_omega(self) -> float:
-        """Timoshenko cut-off sqrt(k G S / (rho I)), rad/s (``inf`` for Euler-Bernoulli)."""
-        return math.sqrt(self.kGS / self.rhoI) if self.timoshenko else math.inf
-
-
-def member(link: Link, theory: str) -> Member:
-    """The :class:`Member` constants of ``link`` under ``theory``."""
-    check_theory(theory)
-    tim = theory == "timoshenko"
-    return Member(
-        L=float(link.length),
-        EI=link.EI,
-        ES=link.ES,
-        kGS=link.kGS if tim else math.inf,
-        rhoS=link.rhoS,
-        rhoI=link.rhoI if tim else 0.0,
-        theory=theory,
-    )
-
+from analytic.member.constants import PSI, M, Member, MemberTable, N, T, U, V, member, member_table
+from analytic.member.wavenumbers import regime_of
+from analytic.request import check_omega
+from flexmodes.formulas import bending_wavenumbers
+from flexmodes.model import Link
 
 # --------------------------------------------------------------------------------------------
 # Wavenumbers
 # --------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class Wavenumbers:
-    """Roots mu = s^2 of the bending characteristic equation, for each frequency.
-
-    Attributes
-    ----------
-    mu_plus, mu_minus : ndarray, shape (m,)
-        mu_+ (> 0 below the cut-off, < 0 above) and mu_- (< 0), 1/m^2.
-    g_plus, g_minus : ndarray, shape (m,)
-        mu_+ + q and mu_- + q with q = omega^2 rho / (k G), computed without cancellation
-        (their product is -omega^2 rho S / (E I)); 1/m^2.
-    """
-
-    mu_plus: np.ndarray
-    mu_minus: np.ndarray
-    g_plus: np.ndarray
-    g_minus: np.ndarray
-
-
-def wavenumbers(mem: Member, omega: np.ndarray) -> Wavenumbers:
-    """Bending wavenumbers of ``mem`` at circular frequencies ``omega`` (rad/s, shape (m,))."""
-    w2 = np.asarray(omega, dtype=float) ** 2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        mu_p, mu_m, g_p, g_m = _wavenumbers(w2, mem.EI, mem.rhoS, mem.rhoI, mem.kGS, mem.timoshenko)
-    return Wavenumbers(mu_plus=mu_p, mu_minus=mu_m, g_plus=g_p, g_minus=g_m)
-
-
-def regime_breakpoints(mem: Member) -> np.ndarray:
-    """Circular frequencies (rad/s, ascending) where the bending basis switches regime.
-
-    The omega > 0 where sqrt(|mu_+|) L = TAU or sqrt(|mu_-|) L = Z2_HYBRID and :func:`regime`
-    changes value: one for Euler-Bernoulli; for Timoshenko up to five.
-    """
-    if not mem.timoshenko:
-        return np.array([(TAU / mem.L) ** 2 * math.sqrt(mem.EI / mem.rhoS)])
-    EI, rhoI, rhoS, kGS = mem.EI, mem.rhoI, mem.rhoS, mem.kGS
-    a = EI * rhoS / (kGS * rhoI)  # E / (k G)
-    A = rhoI * rhoS / kGS
-    candidates = []
-    # mu = +-m0 solves E I mu^2 + w rho I (1 + a) mu + w (w rho^2 I / kG - rho S) = 0, a
-    # quadratic in w = omega^2; keep the roots where the root in question is mu_+ or mu_-
-    for z in (TAU, Z2_HYBRID):
-        m0 = (z / mem.L) ** 2
-        for sign in (1.0, -1.0):
-            roots = np.roots([A, sign * rhoI * (1.0 + a) * m0 - rhoS, EI * m0**2])
-            candidates += [
-                math.sqrt(w.real) for w in roots if abs(w.imag) <= 1e-12 * abs(w) and w.real > 0
-            ]
-    found = []
-    for om in sorted(candidates):
-        lo, hi = regime(mem, np.array([om * (1 - 1e-9), om * (1 + 1e-9)]))
-        if lo != hi:
-            found.append(om)
-    return np.array(found)
-
-
 # --------------------------------------------------------------------------------------------
 # Many members at once
 # --------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class MemberTable:
-    """The constants of several members under one theory, as arrays of shape (n,).
-
-    The attributes mirror :class:`Member`: ``L`` (m), ``EI`` (N m^2), ``ES`` (N), ``kGS``
-    (N, ``inf`` for the Euler-Bernoulli theories), ``rhoS`` (kg/m), ``rhoI`` (kg m, 0 for the
-    Euler-Bernoulli theories); ``theory`` is common to all members.
-    """
-
-    L: np.ndarray
-    EI: np.ndarray
-    ES: np.ndarray
-    kGS: np.ndarray
-    rhoS: np.ndarray
-    rhoI: np.ndarray
-    theory: str
-
-    @property
-    def n(self) -> int:
-        """Number of members."""
-        return self.L.size
-
-    @property
-    def timoshenko(self) -> bool:
-        """Shear deformation and rotary inertia modelled."""
-        return self.theory == "timoshenko"
-
-    @property
-    def axially_rigid(self) -> bool:
-        """Inextensible members."""
-        return self.theory == "inextensible"
-
-    @property
-    def force_scale(self) -> np.ndarray:
-        """F = E I / L^2 of each member, N."""
-        return self.EI / self.L**2
-
-    @property
-    def wave_speed(self) -> np.ndarray:
-        """Bar wave speed sqrt(E S / (rho S)) of each member, m/s."""
-        return np.sqrt(self.ES / self.rhoS)
-
-    @property
-    def cutoff_omega(self) -> np.ndarray:
-        """Timoshenko cut-off sqrt(k G S / (rho I)), rad/s (``inf`` for Euler-Bernoulli)."""
-        if not self.timoshenko:
-            return np.full(self.n, np.inf)
-        return np.sqrt(self.kGS / self.rhoI)
-
-    @cached_property
-    def bending_refs(self) -> tuple[np.ndarray, np.ndarray]:
-        """Reference sizes of the bending end displacements (L, 1, L, 1) and end forces
-        (F, F L, F, F L), shape (n, 4) each."""
-        one = np.ones_like(self.L)
-        f = self.force_scale
-        return (
-            np.stack([self.L, one, self.L, one], axis=1),
-            np.stack([f, f * self.L, f, f * self.L], axis=1),
-        )
-
-    @cached_property
-    def refs(self) -> np.ndarray:
-        """Reference sizes (L, 1, F, F L) of the bending states (V, Psi, T, M), shape (n, 4)."""
-        f = self.force_scale
-        return np.stack([self.L, np.ones_like(self.L), f, f * self.L], axis=1)
-
-    @cached_property
-    def distinct(self) -> tuple[MemberTable, np.ndarray] | None:
-        """The table of the distinct members and each member's row in it, shape (n,) of int,
-        or None when all members differ (identical links share their evaluations)."""
-        keys = np.stack([self.L, self.EI, self.ES, self.kGS, self.rhoS, self.rhoI], axis=1)
-        _, first, index = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-        if first.size == self.n:
-            return None
-        order = np.sort(first)
-        index = np.asarray(index).ravel()
-        # rows in order of first appearance
-        rank = np.empty(first.size, dtype=int)
-        rank[np.argsort(first)] = np.arange(first.size)
-        sub = MemberTable(
-            *(getattr(self, f)[order] for f in ("L", "EI", "ES", "kGS", "rhoS", "rhoI")),
-            theory=self.theory,
-        )
-        return sub, rank[index]
-
-    def member(self, i: int) -> Member:
-        """Member i as a :class:`Member`."""
-        return Member(
-            L=float(self.L[i]),
-            EI=float(self.EI[i]),
-            ES=float(self.ES[i]),
-            kGS=float(self.kGS[i]),
-            rhoS=float(self.rhoS[i]),
-            rhoI=float(self.rhoI[i]),
-            theory=self.theory,
-        )
-
-
-def shear_parameter(table: MemberTable) -> np.ndarray:
-    """sigma = E I / (k G S L^2) of each member, shape (n,) (0 for the Euler-Bernoulli
-    theories): about (h / L)^2 E / (12 k G) for a section of depth h, so a link far shorter
-    than its depth has a huge one (2.6e12 for a 1e-8 m steel link 10 mm deep)."""
-    if not table.timoshenko:
-        return np.zeros(table.n)
-    return table.EI / (table.kGS * table.L**2)
-
-
-def check_shear(table: MemberTable, limit: float, method: str, remedy: str) -> None:
-    """Raise :class:`flexmodes.errors.SolverError` naming the first link whose
-    :func:`shear_parameter` exceeds ``limit``, for the exact ``method`` (with ``remedy``)."""
-    from flexmodes.errors import SolverError
-
-    sigma = shear_parameter(table)
-    over = np.flatnonzero(sigma > limit)
-    if over.size:
-        i = int(over[0])
-        raise SolverError(
-            "analytic",
-            f"link {i + 1} is so short for its depth that its shear parameter "
-            f"E I / (k G S L^2) = {float(sigma[i]):.3g} exceeds {limit:g}, beyond which the "
-            f"{method} method cannot state its accuracy; {remedy}",
-        )
-
-
-def exact_cos_sin_deg(angles_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """cos and sin of angles in degrees, exact at multiples of 90 degrees (so that the axial and
-    bending motions of a straight or folded chain stay exactly decoupled). Any shape.
-
-    The angles are reduced to (-360, 360) degrees first (``np.fmod`` is exact), so that an
-    angle of any size keeps its value modulo a turn: ``np.radians(1e20)`` has lost it.
-    """
-    reduced = np.fmod(np.asarray(angles_deg, dtype=float), 360.0)
-    r = np.mod(reduced, 360.0)
-    quarter = np.isin(r, (0.0, 90.0, 180.0, 270.0))
-    rad = np.radians(reduced)
-    c, s = np.cos(rad), np.sin(rad)
-    k = np.where(quarter, r / 90.0, 0.0).astype(int)
-    exact_c = np.array([1.0, 0.0, -1.0, 0.0])[k]
-    exact_s = np.array([0.0, 1.0, 0.0, -1.0])[k]
-    return np.where(quarter, exact_c, c), np.where(quarter, exact_s, s)
-
-
-def member_table(members: Sequence[Link] | Sequence[Member], theory: str | None) -> MemberTable:
-    """The :class:`MemberTable` of ``members``: links under ``theory``, or :class:`Member`
-    constants (``theory`` ignored; all must share one theory)."""
-    items = [m if isinstance(m, Member) else member(m, theory) for m in members]
-    if not items:
-        raise ValueError("members: expected at least one link or member, got none")
-    theories = {m.theory for m in items}
-    if len(theories) != 1:
-        raise ValueError(f"members: expected one theory, got {sorted(theories)}")
-
-    def col(name: str) -> np.ndarray:
-        out = np.array([float(getattr(m, name)) for m in items])
-        out.setflags(write=False)
-        return out
-
-    return MemberTable(
-        L=col("L"),
-        EI=col("EI"),
-        ES=col("ES"),
-        kGS=col("kGS"),
-        rhoS=col("rhoS"),
-        rhoI=col("rhoI"),
-        theory=items[0].theory,
-    )
-
-
-def _wavenumbers(w2, EI, rhoS, rhoI, kGS, timoshenko: bool):
-    """mu_+, mu_-, g_+, g_- (see :class:`Wavenumbers`) for broadcastable arrays."""
-    if not timoshenko:
-        a2 = np.sqrt(w2 * rhoS / EI)
-        return a2, -a2, a2, -a2
-    a = EI * rhoS / (kGS * rhoI)  # E / (k G)
-    b = w2 * rhoI * (1.0 + a)
-    disc = np.sqrt((w2 * rhoI * (1.0 - a)) ** 2 + 4.0 * w2 * rhoS * EI)
-    bd = b + disc
-    mu_minus = -bd / (2.0 * EI)
-    # c / EI with c = omega^2 rho S (omega^2 / omega_c^2 - 1), factored to keep its sign exact
-    w_over = np.sqrt(w2 * rhoI / kGS)
-    c = w2 * rhoS * (w_over - 1.0) * (w_over + 1.0)
-    pos = np.real(bd) > 0  # real part: complex moduli (a loss factor) pass through
-    mu_plus = np.where(pos, -2.0 * c / np.where(pos, bd, 1.0), 0.0)
-    q = w2 * rhoS / kGS
-    g_plus = mu_plus + q
-    g_minus = mu_minus + q
-    prod = -w2 * rhoS / EI
-    # recompute the factor that suffered more cancellation from the exact product
-    tiny = np.finfo(float).tiny
-    canc_plus = (np.abs(mu_plus) + q) / np.maximum(np.abs(g_plus), tiny)
-    canc_minus = (np.abs(mu_minus) + q) / np.maximum(np.abs(g_minus), tiny)
-    use_minus = (canc_plus > canc_minus) & (g_minus != 0)
-    use_plus = (canc_plus <= canc_minus) & (g_plus != 0)
-    g_plus2 = np.where(use_minus, prod / np.where(use_minus, g_minus, 1.0), g_plus)
-    g_minus2 = np.where(use_plus, prod / np.where(use_plus, g_plus, 1.0), g_minus)
-    return mu_plus, mu_minus, g_plus2, g_minus2
-
-
-def _regime_of(mu_plus, mu_minus, length) -> np.ndarray:
-    z1 = np.sqrt(np.abs(mu_plus)) * length
-    z2 = np.sqrt(np.abs(mu_minus)) * length
-    return np.where(z1 > TAU, 2, np.where(z2 > Z2_HYBRID, 1, 0))
 
 
 _PADE13 = (
@@ -652,12 +310,12 @@ def end_bending(table: MemberTable, omega: np.ndarray) -> EndBending:
     big = m * n
     w2m = np.multiply.outer(omega * omega, np.ones(n))
     with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
-        mu_p, mu_m, g_p, g_m = _wavenumbers(
+        mu_p, mu_m, g_p, g_m = bending_wavenumbers(
             w2m, table.EI, table.rhoS, table.rhoI, table.kGS, table.timoshenko
         )
         mu_p, mu_m = np.broadcast_to(mu_p, (m, n)), np.broadcast_to(mu_m, (m, n))
         g_p, g_m = np.broadcast_to(g_p, (m, n)), np.broadcast_to(g_m, (m, n))
-        which = _regime_of(mu_p, mu_m, table.L)
+        which = regime_of(mu_p, mu_m, table.L)
         flat = which.reshape(big)
         member_of = np.tile(np.arange(n), m)
         w2 = w2m.reshape(big)
@@ -797,12 +455,12 @@ def basis_states(
     ends = x is None
     w2m = np.broadcast_to((omega**2)[:, None], (m, n))
     with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
-        mu_p, mu_m, g_p, g_m = _wavenumbers(
+        mu_p, mu_m, g_p, g_m = bending_wavenumbers(
             w2m, table.EI, table.rhoS, table.rhoI, table.kGS, table.timoshenko
         )
         mu_p, mu_m = np.broadcast_to(mu_p, (m, n)), np.broadcast_to(mu_m, (m, n))
         g_p, g_m = np.broadcast_to(g_p, (m, n)), np.broadcast_to(g_m, (m, n))
-        which = _regime_of(mu_p, mu_m, table.L) if basis is None else basis
+        which = regime_of(mu_p, mu_m, table.L) if basis is None else basis
         # complex moduli (a structural loss factor): a complex basis; the entire pair of the
         # hybrid regime is real-only, so those pairs take the transfer matrix instead
         dtype = np.result_type(table.EI, table.ES, table.kGS, float)
@@ -928,26 +586,7 @@ def end_states(
         of basis function b of member k at omega[i]; the same as :func:`member_states` at
         [0, L_k].
     """
-    return basis_states(table, _checked_omega(omega), basis=basis).states
-
-
-def _checked_omega(omega) -> np.ndarray:
-    omega = np.atleast_1d(np.asarray(omega, dtype=float))
-    if omega.ndim != 1 or np.any(omega < 0) or not np.all(np.isfinite(omega)):
-        raise ValueError(f"omega must be finite circular frequencies >= 0 (rad/s); got {omega!r}")
-    return omega
-
-
-def regime(mem: Member, omega: np.ndarray) -> np.ndarray:
-    """Which bending basis is used at each frequency, shape (m,) of int.
-
-    0: balanced matrix exponential (low frequency: both growth and oscillation small);
-    1: hybrid, entire rotation-normalised pair for mu_+ with the trigonometric pair for mu_-
-    (near the Timoshenko cut-off, where mu_+ passes through 0 but mu_- is large);
-    2: closed forms with end-decaying exponentials (z1 = sqrt(|mu_+|) L > TAU).
-    """
-    wn = wavenumbers(mem, np.asarray(omega, dtype=float))
-    return _regime_of(wn.mu_plus, wn.mu_minus, mem.L)
+    return basis_states(table, check_omega(omega), basis=basis).states
 
 
 def member_states(
@@ -987,57 +626,3 @@ def member_states(
     table = member_table([mem], None)
     forced = None if basis is None else int(basis)
     return basis_states(table, omega, x[None, :], basis=forced).states[:, 0]
-
-
-_GL_T, _GL_W = np.polynomial.legendre.leggauss(16)
-
-
-def gauss_rule(mem: Member, omega: float) -> tuple[np.ndarray, np.ndarray]:
-    """Composite Gauss-Legendre points (m) and weights on [0, L] that integrate products of the
-    fields of ``mem`` at ``omega`` to machine precision: 16 points on every segment of at most
-    half a wavelength of the fastest field (a degree-31 rule on half a period).
-
-    Returns
-    -------
-    x, w : ndarray, shape (p,)
-    """
-    wn = wavenumbers(mem, np.array([float(omega)]))
-    k_max = max(
-        math.sqrt(abs(float(wn.mu_minus[0]))),
-        0.0 if mem.axially_rigid else float(omega) / mem.wave_speed,
-    )
-    segments = max(1, math.ceil(k_max * mem.L / math.pi))
-    h = mem.L / segments
-    left = h * np.arange(segments)
-    x = (left[:, None] + 0.5 * h * (_GL_T[None, :] + 1.0)).ravel()
-    w = np.tile(0.5 * h * _GL_W, segments)
-    return x, w
-
-
-def strain_energies(mem: Member, omega: float, coefficients: np.ndarray) -> tuple[float, float]:
-    """Axial and flexural (bending + shear) strain energy of one member's field.
-
-    Parameters
-    ----------
-    mem : Member
-    omega : float
-        Circular frequency, rad/s.
-    coefficients : ndarray, shape (6,)
-        Coefficients of the basis of :func:`member_states` at ``omega``.
-
-    Returns
-    -------
-    axial, flexural : float
-        Strain energies, J (per unit amplitude of the coefficients). The axial energy of an
-        inextensible member is 0.
-    """
-    x, w = gauss_rule(mem, omega)
-    states = member_states(mem, None, np.array([omega]), x)[0] @ coefficients
-    if mem.axially_rigid:
-        axial = 0.0
-    else:
-        axial = 0.5 * float(np.sum(w * states[:, N] ** 2) / mem.ES)
-    flex = 0.5 * float(np.sum(w * states[:, M] ** 2) / mem.EI)
-    if mem.timoshenko:
-        flex += 0.5 * float(np.sum(w * states[:, T] ** 2) / mem.kGS)
-    return axial, flex

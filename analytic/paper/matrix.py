@@ -1,6 +1,6 @@
 """The seed paper's exact method: the block characteristic matrix M(omega) and its roots.
 
-With the six basis coefficients of every link (:func:`analytic.fields.member_states`) as
+With the six basis coefficients of every link (:func:`analytic.member.basis.member_states`) as
 unknowns, the section conditions of ``docs/FORMULATION.md`` are 6 n linear homogeneous
 equations M(omega) c = 0. :func:`characteristic_matrix` assembles M block by block for any n:
 
@@ -18,12 +18,12 @@ equations M(omega) c = 0. :func:`characteristic_matrix` assembles M block by blo
   with the payload M_n, J_n.
 
 Columns 6 (i - 1) .. 6 i - 1 hold link i's basis functions in the order of
-:func:`analytic.fields.member_states` (0, 1 axial; 2..5 bending). F = E I / L^2 of the link, and
-L_r, F_r are the geometric means of the two links' values at a joint. All rows are then
+:func:`analytic.member.basis.member_states` (0, 1 axial; 2..5 bending). F = E I / L^2 of the link,
+and L_r, F_r are the geometric means of the two links' values at a joint. All rows are then
 dimensionless and of order one for unit basis functions.
 
 :func:`natural_modes` finds every root of det M(omega) below the requested one (see
-:mod:`analytic._paper_roots` for how none is missed) and the null vectors of M at the roots.
+:mod:`analytic.paper.roots` for how none is missed) and the null vectors of M at the roots.
 """
 
 from __future__ import annotations
@@ -33,21 +33,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analytic.fields import (
+from analytic.member.basis import basis_states
+from analytic.member.constants import (
     Member,
     MemberTable,
-    basis_states,
     check_shear,
     exact_cos_sin_deg,
     member,
     member_table,
-    regime,
-    regime_breakpoints,
 )
-from analytic.shapes import ExactModes
+from analytic.member.wavenumbers import regime, regime_breakpoints
 from flexmodes.model import Manipulator, check_theory
 
-__all__ = ["characteristic_matrix", "natural_modes"]
+__all__ = ["characteristic_matrix"]
 
 _U, _V, _PSI, _N, _T, _M = range(6)
 
@@ -82,15 +80,15 @@ class Plan:
     breakpoints : ndarray, shape (K,)
         Every link's regime breakpoints, rad/s, ascending, distinct.
     labels : ndarray of int, shape (K + 1, n)
-        The bending basis (:func:`analytic.fields.regime`) of each link in each interval between
-        consecutive breakpoints (interval 0 is [0, breakpoints[0]]).
+        The bending basis (:func:`analytic.member.wavenumbers.regime`) of each link in each interval
+        between consecutive breakpoints (interval 0 is [0, breakpoints[0]]).
     decoupled : bool
         True when every joint angle theta_2..theta_n is a multiple of 180 degrees: axial and
         bending equations then decouple exactly.
     n_pins : int
         Joints of stiffness 0 (each a 0 Hz rigid-body mode).
     table : MemberTable
-        The distinct members, for :func:`analytic.fields.basis_states`.
+        The distinct members, for :func:`analytic.member.basis.basis_states`.
     distinct_labels : ndarray of int, shape (K + 1, len(distinct))
         ``labels`` of the first link of each distinct member.
     """
@@ -172,7 +170,7 @@ def make_plan(manipulator: Manipulator, theory: str) -> Plan:
     )
 
 
-def end_states(plan: Plan, omega: np.ndarray, interval: np.ndarray | None) -> list[np.ndarray]:
+def link_end_states(plan: Plan, omega: np.ndarray, interval: np.ndarray | None) -> list[np.ndarray]:
     """States at both ends of every link's basis functions.
 
     Parameters
@@ -183,7 +181,7 @@ def end_states(plan: Plan, omega: np.ndarray, interval: np.ndarray | None) -> li
     interval : ndarray of int, shape (m,), or None
         Regime interval of each frequency whose bending basis is to be used (so that a
         breakpoint can be evaluated in the basis of either side); None lets the kernel
-        :func:`analytic.fields.basis_states` choose.
+        :func:`analytic.member.basis.basis_states` choose.
 
     Returns
     -------
@@ -196,14 +194,16 @@ def end_states(plan: Plan, omega: np.ndarray, interval: np.ndarray | None) -> li
     return [states[:, w] for w in plan.which]
 
 
-def assemble(plan: Plan, omega: np.ndarray, states: list[np.ndarray]) -> np.ndarray:
+def characteristic_from_states(
+    plan: Plan, omega: np.ndarray, states: list[np.ndarray]
+) -> np.ndarray:
     """The characteristic matrix from the link end states (see the module docstring).
 
     Parameters
     ----------
     plan : Plan
     omega : ndarray, shape (m,)
-    states : list of n arrays, shape (m, 2, 6, 6), from :func:`end_states`
+    states : list of n arrays, shape (m, 2, 6, 6), from :func:`link_end_states`
 
     Returns
     -------
@@ -266,7 +266,7 @@ def assemble(plan: Plan, omega: np.ndarray, states: list[np.ndarray]) -> np.ndar
 
 
 def term_weights(plan: Plan, omega: np.ndarray) -> np.ndarray:
-    """How strongly each end state enters the rows of :func:`assemble`.
+    """How strongly each end state enters the rows of :func:`characteristic_from_states`.
 
     ``out[m, i, e, s]`` is the sum of the squared coefficients with which state s at end e
     (0: x = 0, 1: x = L) of link i appears in the rows at omega[m] (a state entering a row
@@ -335,82 +335,10 @@ def characteristic_matrix(manipulator: Manipulator, theory: str, omega) -> np.nd
     -------
     ndarray, shape (m, 6 n, 6 n)
         Rows and columns as in the module docstring; dimensionless. Its null vectors are the
-        basis coefficients of :func:`analytic.fields.member_states` (link i in columns
+        basis coefficients of :func:`analytic.member.basis.member_states` (link i in columns
         6 (i - 1) .. 6 i - 1) of a natural mode. Built on the kernel of
-        :func:`analytic.fields.member_states`, in the basis it chooses at each frequency.
+        :func:`analytic.member.basis.member_states`, in the basis it chooses at each frequency.
     """
     plan = make_plan(manipulator, theory)
     omega = np.atleast_1d(np.asarray(omega, dtype=float))
-    return assemble(plan, omega, end_states(plan, omega, None))
-
-
-def natural_modes(
-    manipulator: Manipulator,
-    *,
-    theory: str,
-    modes: int,
-    oversampling: float = 1.0,
-    decouple: bool = True,
-    rtol: float = 1e-12,
-) -> ExactModes:
-    """The ``modes`` lowest natural frequencies from the roots of det M(omega).
-
-    Parameters
-    ----------
-    manipulator : Manipulator
-    theory : {"timoshenko", "euler-bernoulli", "inextensible"}
-    modes : int
-        Number of lowest modes, >= 1; a pin's rigid-body mode counts (omega = 0.0).
-    oversampling : float
-        Multiplies the density of the scan grid (1 is the default resolution, about six grid
-        cells per expected root); > 0.
-    decouple : bool
-        Where every joint angle is a multiple of 180 degrees, search the axial and the bending
-        determinants separately (exact: coincident axial and bending frequencies then come
-        out as a double root with one vector of each kind). False searches the one
-        determinant, which exercises the close-pair search; for testing.
-    rtol : float
-        Relative tolerance of the root refinement, in (0, 1e-2]: the bracket width at which
-        Chandrupatla's iteration stops (never below 4 ulps).
-
-    Returns
-    -------
-    ExactModes
-        ``omega`` (rad/s, ascending, pins' rigid-body modes exactly 0.0) and the basis
-        coefficients; ``details`` holds ``accuracy`` (the estimated relative accuracy of
-        each frequency, measured around its root: see
-        :func:`analytic._paper_roots._accuracy`; 0 for a rigid-body mode, which is exact),
-        ``residuals`` (||M c|| / (||M||_2 ||c||) of each mode), ``max_residual``,
-        ``multiplicities``, ``null_singular_value`` and ``next_singular_value`` (of the
-        scaled matrix at each root: the null direction and the gap above it),
-        ``decoupled`` (axial and bending searched apart), ``grid_points``, ``evaluations``
-        (characteristic matrices formed),
-        ``lowest_root_bound_rad_s`` (no root lies below it), ``suspect_windows`` and
-        ``zoom_rounds`` (the close-pair search) and ``notes``.
-
-    Raises
-    ------
-    ValueError
-        For an unknown theory, ``modes`` < 1, ``oversampling`` <= 0 or ``rtol`` outside
-        (0, 1e-2].
-    flexmodes.errors.SolverError
-        When a root or its null vector cannot be resolved.
-    """
-    from analytic._paper_roots import find_modes
-
-    check_theory(theory)
-    if isinstance(modes, bool) or not isinstance(modes, int) or modes < 1:
-        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
-    if not (isinstance(oversampling, int | float) and math.isfinite(oversampling)):
-        raise ValueError(f"oversampling must be a finite number > 0; got {oversampling!r}")
-    if oversampling <= 0:
-        raise ValueError(f"oversampling must be a finite number > 0; got {oversampling!r}")
-    if not isinstance(decouple, bool):
-        raise ValueError(f"decouple must be True or False; got {decouple!r}")
-    from analytic.dynamic_stiffness import check_rtol
-
-    check_rtol(rtol)
-    plan = make_plan(manipulator, theory)
-    return find_modes(
-        plan, modes=modes, oversampling=float(oversampling), decouple=decouple, rtol=float(rtol)
-    )
+    return characteristic_from_states(plan, omega, link_end_states(plan, omega, None))

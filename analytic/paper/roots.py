@@ -16,8 +16,8 @@ machine precision:
    sum_i L_i (k_axial + k_bending + k_second-spectrum) / pi. The grid is uniform in
    R G(omega) + R_log ln(omega): about R cells per expected root, and relative steps of at most
    1 / R_log where lumped bodies and springs rather than waves set the roots. Each link's
-   regime breakpoints (:func:`analytic.fields.regime_breakpoints`) are grid points, evaluated
-   in the basis of either side; signs are never compared across them.
+   regime breakpoints (:func:`analytic.member.wavenumbers.regime_breakpoints`) are grid points,
+   evaluated in the basis of either side; signs are never compared across them.
 3. *Two tests per cell.* The matrix is used with columns of comparable size and rows scaled to
    unit norm (positive factors: the determinant keeps its sign and continuity).
 
@@ -50,9 +50,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import elementwise
 
-from analytic._probes import measured, pairs, secant_distance
-from analytic.fields import wavenumbers
-from analytic.paper import Plan, assemble, end_states, term_weights
+from analytic.member.wavenumbers import wavenumbers
+from analytic.paper.matrix import Plan, characteristic_from_states, link_end_states, term_weights
+from analytic.probes import measured, pairs, secant_distance
 from analytic.shapes import ExactModes
 from flexmodes.errors import SolverError
 
@@ -159,7 +159,7 @@ def _raw(
     """The characteristic matrix with columns of comparable size, and the column sizes.
 
     Column b is divided by the size of its basis function: the root sum of squares of every
-    term it contributes to the rows before cancellation (:func:`analytic.paper.term_weights`,
+    term it contributes to the rows before cancellation (:func:`analytic.paper.matrix.term_weights`,
     so that the inertia of a heavy body counts) and of its reference-scaled end states. That
     size never vanishes, even where the column itself does (a basis function that meets every
     condition it enters, such as the second axial function of a single link at an axial
@@ -173,7 +173,7 @@ def _raw(
     size : ndarray, shape (m, 6 n)
     """
     stats.evaluations += int(omega.size)
-    states = end_states(plan, omega, interval)
+    states = link_end_states(plan, omega, interval)
     weights = term_weights(plan, omega)
     size = np.concatenate(
         [
@@ -188,7 +188,7 @@ def _raw(
         ],
         axis=1,
     )
-    return assemble(plan, omega, states) / size[:, None, :], size
+    return characteristic_from_states(plan, omega, states) / size[:, None, :], size
 
 
 def _equilibrate(mc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -939,7 +939,7 @@ def _finish(
 def _accuracy(plan, systems, roots: list, stats: _Stats, rtol: float) -> np.ndarray:
     """The estimated relative accuracy of each found root (omega, multiplicity, system).
 
-    Measured around the root as for the dynamic-stiffness method (:mod:`analytic._probes`),
+    Measured around the root as for the dynamic-stiffness method (:mod:`analytic.probes`),
     the sign test being det's (it must change across root (1 -/+ d)); at least the
     refinement's tolerance. A root several models located within CLUSTER_RTOL (a multiple
     root) is known to that.

@@ -25,8 +25,8 @@ import pytest
 from arm_strategies import MATERIALS
 
 import analytic
-from analytic._ds_chain import condense_joint
-from analytic.wittrick_williams import count, member_j0
+from analytic.dynamic_stiffness.bordered import count, member_j0
+from analytic.dynamic_stiffness.chain import condense_joint
 from flexmodes.errors import AccuracyWarning, SolverError
 from flexmodes.model import Circle, Joint, Link, Manipulator, Material, Rectangle, Tube
 
@@ -374,7 +374,7 @@ def short_link_arm(middle: float) -> Manipulator:
 
 #: (arm, theory, modes asked, modes checked against the reference (1-based), method).
 CHECKED = [
-    # before the series condensation of a pin (analytic._ds_chain.condense_joint) the
+    # before the series condensation of a pin (analytic.dynamic_stiffness.chain.condense_joint) the
     # dynamic-stiffness root of mode 7 was 3.6e-4 off, mode 3 8e-9 (claimed 1e-11)
     (wire_arm, "inextensible", 52, (3, 7), "dynamic-stiffness"),
     (wire_arm, "inextensible", 52, (3, 7), "paper"),
@@ -495,7 +495,7 @@ def four_pins() -> Manipulator:
 
 @pytest.mark.parametrize("theory", ["timoshenko", "euler-bernoulli", "inextensible"])
 def test_both_methods_return_every_rigid_body_mode_of_a_mechanism(theory: str) -> None:
-    """Before the lower bound accepted a longer secant step (analytic._paper_roots) the
+    """Before the lower bound accepted a longer secant step (analytic.paper.roots) the
     paper method refused such arms: 'no lower bound on the lowest natural frequency was
     found'. The count of the dynamic-stiffness method starts at the mobility."""
     arm = four_pins()

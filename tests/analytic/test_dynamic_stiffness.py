@@ -20,7 +20,6 @@ import mpmath
 import numpy as np
 import pytest
 
-from analytic._ds_members import end_matrices, end_states, evaluate_members, member_table
 from analytic.dynamic_stiffness import (
     assemble,
     dofs,
@@ -28,18 +27,11 @@ from analytic.dynamic_stiffness import (
     member_stiffness_from_basis,
     natural_modes,
 )
-from analytic.fields import (
-    PSI,
-    M,
-    N,
-    T,
-    U,
-    V,
-    gauss_rule,
-    member,
-    member_states,
-    regime_breakpoints,
-)
+from analytic.dynamic_stiffness.stiffness import end_matrices, evaluate_members
+from analytic.member.basis import end_states, member_states
+from analytic.member.constants import PSI, M, N, T, U, V, member, member_table
+from analytic.member.energies import gauss_rule
+from analytic.member.wavenumbers import regime_breakpoints
 from analytic.shapes import sample_modes
 from flexmodes import Box, Custom, Joint, Link, Manipulator, Material, Rectangle, load_case
 from flexmodes.model import stations

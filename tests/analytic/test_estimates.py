@@ -27,14 +27,16 @@ import numpy as np
 import pytest
 
 import analytic
-import analytic._ds_solve as solve_mod
-from analytic._ds_members import evaluate_members
-from analytic._ds_ritz import Estimates, ritz_frequencies, ritz_model
-from analytic._ds_solve import find_roots, make_plan, make_postures
-from analytic._ds_structure import member_pencil
+import analytic.dynamic_stiffness.roots as solve_mod
 from analytic.dynamic_stiffness import natural_modes
-from analytic.fields import PSI, U, V, gauss_rule, member, member_states, member_table
-from analytic.wittrick_williams import count
+from analytic.dynamic_stiffness.bordered import count
+from analytic.dynamic_stiffness.estimates import Estimates, ritz_frequencies, ritz_model
+from analytic.dynamic_stiffness.roots import find_roots, make_chain_plan, make_postures
+from analytic.dynamic_stiffness.stiffness import evaluate_members
+from analytic.dynamic_stiffness.structure import member_pencil
+from analytic.member.basis import member_states
+from analytic.member.constants import PSI, U, V, member, member_table
+from analytic.member.energies import gauss_rule
 from flexmodes import Custom, Joint, Link, Manipulator, Material, Rectangle, load_case
 
 CASES = Path(__file__).resolve().parents[2] / "cases"
@@ -123,7 +125,7 @@ def test_timoshenko_member_mass_is_the_kinetic_energy_of_the_exact_static_shapes
     name: str,
 ) -> None:
     """int rho S (U_i U_j + V_i V_j) + rho I Psi_i Psi_j over the exact member fields at
-    omega = 0 (analytic.fields) of unit end displacements, on the deformation coordinates."""
+    omega = 0 (analytic.member.basis) of unit end displacements, on the deformation coordinates."""
     link = LINKS[name]
     mem = member(link, "timoshenko")
     x, w = gauss_rule(mem, 0.0)
@@ -166,7 +168,7 @@ def test_ritz_frequencies_are_upper_bounds_that_converge(name: str, theory: str)
     arm = _arms()[name]
     modes = 8
     exact = analytic.natural_modes(arm, theory=theory, modes=modes, method="paper").omega
-    plan = make_plan(arm, theory)
+    plan = make_chain_plan(arm, theory)
     shift = (plan.w_ref / 8.0) ** 2
     errors = []
     # from eight DOFs per mode (the thick cantilever's shear modes are pre-asymptotic below)
@@ -196,7 +198,7 @@ def test_one_batch_of_counts_brackets_every_root_of_the_three_link_arm(
     angles: tuple[float, float], theory: str
 ) -> None:
     arm = load_case(CASES / "three_link_industrial.toml").with_angles(list(angles))
-    plan = make_plan(arm, theory)
+    plan = make_chain_plan(arm, theory)
     ps = make_postures(plan, _angles(arm))
     counter = solve_mod.Counter(plan, ps, dense=True)
     om, post = solve_mod._clusters(plan, ps, 10)
@@ -233,10 +235,10 @@ def test_estimates_too_large_to_be_worth_building_are_not_built(
     """A thick link and 200 modes want a finer Ritz model of thousands of DOFs (dense
     O(N^3) eigenproblems, minutes): above max_dofs no estimate is made, and the search goes
     on without (the ladder and bisection), with every root found."""
-    import analytic._ds_ritz as ritz_mod
+    import analytic.dynamic_stiffness.estimates as ritz_mod
 
     arm = load_case(CASES / "cantilever_thick.toml")
-    plan = make_plan(arm, "euler-bernoulli")
+    plan = make_chain_plan(arm, "euler-bernoulli")
     ps = make_postures(plan, _angles(arm))
     sizes: list[int] = []
     real = ritz_mod.ritz_frequencies
@@ -350,7 +352,7 @@ def test_postures_batched_equal_one_by_one() -> None:
     """find_roots on several postures at once gives each posture's roots alone."""
     arm = load_case(CASES / "three_link_industrial.toml")
     angles = np.array([[45.0, 90.0], [0.0, 0.0], [-120.0, 30.0], [170.0, -170.0]])
-    plan = make_plan(arm, "timoshenko")
+    plan = make_chain_plan(arm, "timoshenko")
     together = find_roots(plan, make_postures(plan, angles), 8, 1e-12, dense=True)
     for p, row in enumerate(angles):
         alone = find_roots(plan, make_postures(plan, row[None]), 8, 1e-12, dense=True)

@@ -447,9 +447,9 @@ def test_every_mode_is_a_null_vector_of_the_characteristic_matrix(
     method: str, case_name: str
 ) -> None:
     """Residual check, independent of the method: the public characteristic matrix (built on
-    analytic.fields.member_states) annihilates every mode's coefficients,
+    analytic.member.basis.member_states) annihilates every mode's coefficients,
     ||M(omega_j) c_j|| <= RESIDUAL_RTOL ||M(omega_j)|| ||c_j||."""
-    from analytic.paper import characteristic_matrix
+    from analytic.paper.matrix import characteristic_matrix
 
     residual_rtol = 1e-10  # a null vector to ~1e-15, in a basis equal to fields' to ~1e-13
     case = load_case(CASES / f"{case_name}.toml")

@@ -17,7 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import analytic
-from analytic.paper import characteristic_matrix
+from analytic.paper.matrix import characteristic_matrix
 from flexmodes import Box, Circle, Joint, Link, Manipulator, Material, Rectangle, Tube
 
 METHODS_UNDER_TEST = ("paper", "dynamic-stiffness")

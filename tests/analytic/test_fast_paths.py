@@ -1,8 +1,8 @@
 """The fast paths of the exact solver against the plain ones they replace.
 
-- The link-by-link factorisation (analytic._ds_chain) gives the same Wittrick-Williams count,
-  the same sign and the same determinant (up to a constant factor) as the Bunch-Kaufman
-  LDL^T of the assembled matrix (analytic.wittrick_williams.evaluate_dense), by
+- The link-by-link factorisation (analytic.dynamic_stiffness.chain) gives the same Wittrick-Williams
+  count, the same sign and the same determinant (up to a constant factor) as the Bunch-Kaufman
+  LDL^T of the assembled matrix (analytic.dynamic_stiffness.bordered.evaluate_dense), by
   Haynsworth's inertia additivity: no reference values, the two computations of one thing.
 - A chain longer than DENSE_DOFS (refined and its modes found by back substitution) gives
   the frequencies and shapes of the assembled-matrix path.
@@ -20,9 +20,10 @@ import pytest
 
 import analytic
 import analytic.dynamic_stiffness as ds
-from analytic._ds_assembly import dof_map
+from analytic.dynamic_stiffness.bordered import evaluate, evaluate_dense
+from analytic.dynamic_stiffness.dofs import dof_map
+from analytic.dynamic_stiffness.modes import BACKSUB_RTOL
 from analytic.shapes import sample_modes
-from analytic.wittrick_williams import evaluate, evaluate_dense
 from flexmodes import Joint, Link, Manipulator, Material, Rectangle, load_case
 
 CASES = Path(__file__).resolve().parents[2] / "cases"
@@ -92,9 +93,9 @@ def test_chain_factorisation_is_the_assembled_ldl(theory: str, mode: str) -> Non
                 mask[..., 0] = False
         chain = evaluate(dm, omega, mask=mask)
         dense = evaluate_dense(dm, omega, mask=mask)
-        np.testing.assert_array_equal(chain["s"], dense["s"], err_msg=label)
-        np.testing.assert_array_equal(chain["sign"], dense["sign"], err_msg=label)
-        d1, d2 = np.diff(chain["logabs"]), np.diff(dense["logabs"])
+        np.testing.assert_array_equal(chain.s, dense.s, err_msg=label)
+        np.testing.assert_array_equal(chain.sign, dense.sign, err_msg=label)
+        d1, d2 = np.diff(chain.logabs), np.diff(dense.logabs)
         assert np.abs(d1 - d2).max() < LOGDET_ATOL, label
 
 
@@ -108,7 +109,7 @@ def test_long_chain_back_substitution_matches_the_assembled_matrix(
     monkeypatch.setattr(ds, "DENSE_DOFS", 10**6)
     plain = ds.natural_modes(arm, theory=theory, modes=12)
     np.testing.assert_allclose(fast.omega, plain.omega, rtol=LONG_RTOL)
-    assert max(fast.details["residual"]) < ds.BACKSUB_RTOL
+    assert max(fast.details["residual"]) < BACKSUB_RTOL
     u1, v1 = sample_modes(arm, theory, fast)
     u2, v2 = sample_modes(arm, theory, plain)
     a = np.concatenate([u1, v1], axis=2).reshape(12, -1)
@@ -252,7 +253,7 @@ def test_every_refined_root_is_where_the_count_steps(arm: str) -> None:
     """Each simple root has J = k just below it and k + 1 just above (the determinant the
     refinement works on can be bent by rounding; the count cannot), and the paper method
     agrees on the arm that showed it (its roots are the determinant's, on another matrix)."""
-    from analytic.wittrick_williams import count
+    from analytic.dynamic_stiffness.bordered import count
 
     manip = _ill_conditioned_four_links() if arm == "ill-conditioned" else dict(_variants())[arm]
     theory = "euler-bernoulli"
@@ -274,7 +275,7 @@ def test_a_root_the_count_rejects_is_found_again(broken: str, monkeypatch) -> No
     """A refinement that lands 1e-7 off (on purpose): the count rejects it; the root is
     refined again on the link-by-link factorisation, or, if that is off too, bisected on the
     count to VERIFY_RTOL."""
-    import analytic._ds_solve as solve_mod
+    import analytic.dynamic_stiffness.roots as solve_mod
 
     arm = load_case(CASES / "three_link_industrial.toml")
     right = ds.natural_modes(arm, theory="timoshenko", modes=8).omega

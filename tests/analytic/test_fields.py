@@ -1,4 +1,4 @@
-"""The bounded member basis of analytic.fields against the field equations themselves.
+"""The bounded member basis of analytic.member.basis against the field equations themselves.
 
 Reference: the first-order form y' = A(omega) y of the field equations of
 docs/FORMULATION.md, state y = (U, V, Psi, N, T, M), integrated exactly over a short step by
@@ -17,21 +17,10 @@ import pytest
 from scipy.linalg import subspace_angles
 
 import analytic
-from analytic.fields import (
-    TAU,
-    Z2_HYBRID,
-    basis_states,
-    end_states,
-    exact_cos_sin_deg,
-    expm_batch,
-    member,
-    member_states,
-    member_table,
-    regime,
-    regime_breakpoints,
-    strain_energies,
-    wavenumbers,
-)
+from analytic.member.basis import basis_states, end_states, expm_batch, member_states
+from analytic.member.constants import exact_cos_sin_deg, member, member_table
+from analytic.member.energies import strain_energies
+from analytic.member.wavenumbers import TAU, Z2_HYBRID, regime, regime_breakpoints, wavenumbers
 from flexmodes import Box, Joint, Link, Manipulator, Material, Rectangle, load_case
 
 CASES = Path(__file__).resolve().parents[2] / "cases"

@@ -1,4 +1,4 @@
-"""The exact solver's deferred import of scipy.linalg (analytic._lazy).
+"""The exact solver's deferred import of scipy.linalg (analytic.linalg).
 
 In a fresh interpreter (a subprocess), since what is imported is a property of the process.
 """
@@ -18,18 +18,18 @@ _PROBE = textwrap.dedent(
     import json, sys
     from threadpoolctl import ThreadpoolController
     import analytic
-    from analytic import _lazy
+    from analytic import linalg
 
-    before = _lazy.blas_controller()
+    before = linalg.blas_controller()
     loaded_early = "scipy.linalg" in sys.modules
-    lapack = _lazy.lapack()
-    after = _lazy.blas_controller()
+    lapack = linalg.lapack()
+    after = linalg.blas_controller()
     print(json.dumps({
         "loaded_early": loaded_early,
         "is_lapack": lapack is sys.modules["scipy.linalg.lapack"],
-        "seconds": _lazy.IMPORT_TIME.seconds,
-        "again": _lazy.lapack() is lapack,
-        "seconds_again": _lazy.IMPORT_TIME.seconds,
+        "seconds": linalg.IMPORT_TIME.seconds,
+        "again": linalg.lapack() is lapack,
+        "seconds_again": linalg.IMPORT_TIME.seconds,
         "before": sorted(lib.filepath for lib in before.lib_controllers),
         "after": sorted(lib.filepath for lib in after.lib_controllers),
         "now": sorted(lib.filepath for lib in ThreadpoolController().lib_controllers),
@@ -39,7 +39,7 @@ _PROBE = textwrap.dedent(
 
 
 def test_scipy_is_imported_on_first_use_and_then_thread_limited() -> None:
-    """``import analytic`` leaves scipy out; :func:`analytic._lazy.lapack` imports it once,
+    """``import analytic`` leaves scipy out; :func:`analytic.linalg.lapack` imports it once,
     records the time it took, and the BLAS controller made afterwards sees the libraries
     scipy brought (its own OpenBLAS in the wheels), so the one-thread limit covers them."""
     out = subprocess.run(

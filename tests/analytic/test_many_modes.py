@@ -18,7 +18,7 @@ import pytest
 from arm_strategies import ten_link_chain
 
 from analytic.dynamic_stiffness import natural_modes
-from analytic.wittrick_williams import count
+from analytic.dynamic_stiffness.bordered import count
 from flexmodes import Manipulator, load_case
 from flexmodes.cli import main
 

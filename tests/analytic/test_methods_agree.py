@@ -1,6 +1,6 @@
 """The two exact methods check each other: the paper's block characteristic matrix (its
 determinant's roots) and the dynamic stiffness with Wittrick-Williams counting share only the
-member basis of analytic.fields, so their agreement tests the assembly, the root finding and
+member basis of analytic.member.basis, so their agreement tests the assembly, the root finding and
 the mode shapes of each.
 
 Every case in cases/, every theory, the postures 0, 45 and 90 degrees (theta_2 ... theta_n all

@@ -17,8 +17,9 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from analytic.fields import member_states
-from analytic.paper import characteristic_matrix, natural_modes
+from analytic.member.basis import member_states
+from analytic.paper import natural_modes
+from analytic.paper.matrix import characteristic_matrix
 from flexmodes import Joint, Link, Manipulator, Material, Rectangle, load_case
 
 CASES = Path(__file__).resolve().parents[2] / "cases"
@@ -68,7 +69,7 @@ def test_characteristic_matrix_is_block_bidiagonal_and_vectorised() -> None:
 
 
 def test_characteristic_matrix_rows_are_the_section_conditions() -> None:
-    """Assembled from analytic.fields.member_states by hand for a two-link arm: the base row
+    """Assembled from analytic.member.basis.member_states by hand for a two-link arm: the base row
     V_1(0) / L_1, the elbow's transverse force balance and the tip moment balance."""
     case = _two_link(50.0, 30.0)
     omega = 777.0
@@ -233,7 +234,7 @@ def test_lower_bound_survives_an_ill_conditioned_matrix(theory: str) -> None:
     added to the slope: still below the first elastic root, 1.076 rad/s here (the count J of
     the dynamic-stiffness method puts exactly one root, the pin's, below 1.07 rad/s and two
     below 1.08), which the old bound (1.079 rad/s) started the scan above and so missed."""
-    from analytic.wittrick_williams import count
+    from analytic.dynamic_stiffness.bordered import count
 
     case = _soft_link_under_heavy_ones()
     np.testing.assert_array_equal(count(case, theory, np.array([1.07, 1.08])), [1, 2])
@@ -270,7 +271,7 @@ def test_no_root_refined_twice_on_four_identical_inextensible_links() -> None:
     on the next extension, are its zoom's. They used to add their sign change as a second
     event, and the one root at 340.479 rad/s came out twice (found in 1 of 6000 random arms;
     the dynamic-stiffness count and fem at 128 el/link agree on one root)."""
-    from analytic.wittrick_williams import count
+    from analytic.dynamic_stiffness.bordered import count
 
     def link(m: float, j: float) -> Link:
         sec = Rectangle(width=0.03, thickness=0.0013084623415703014)

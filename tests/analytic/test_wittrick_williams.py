@@ -28,7 +28,7 @@ from scipy.linalg import null_space
 from scipy.optimize import brentq
 
 from analytic.dynamic_stiffness import assemble, dofs
-from analytic.wittrick_williams import count, evaluate, member_j0, negative_count
+from analytic.dynamic_stiffness.bordered import count, evaluate, member_j0, negative_count
 from flexmodes import Joint, Link, Manipulator, Material, Rectangle, load_case
 
 CASES = Path(__file__).resolve().parents[2] / "cases"
@@ -265,6 +265,6 @@ def test_bordering_leaves_the_count_unchanged() -> None:
     omega = np.geomspace(0.2, 8.0, 200) * _first_clamped(arm.links[0])
     plain = evaluate(dm, omega, mask=np.zeros((omega.size, arm.n_links, 2), dtype=bool))
     full = evaluate(dm, omega, mask=np.ones((omega.size, arm.n_links, 2), dtype=bool))
-    np.testing.assert_array_equal(plain["j"], full["j"])
-    np.testing.assert_array_equal(plain["sign_k"], full["sign_k"])
-    np.testing.assert_array_equal(plain["sign"], plain["sign_k"])  # nothing bordered
+    np.testing.assert_array_equal(plain.j, full.j)
+    np.testing.assert_array_equal(plain.sign_k, full.sign_k)
+    np.testing.assert_array_equal(plain.sign, plain.sign_k)  # nothing bordered

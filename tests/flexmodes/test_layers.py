@@ -59,7 +59,8 @@ def _named_modules(contract: dict) -> set[str]:
 def test_the_repository_keeps_its_layers():
     run = _lint(ROOT)
     assert run.returncode == 0, run.stdout + run.stderr
-    assert "1 kept, 0 broken" in run.stdout, run.stdout
+    # the layers of the code, those inside analytic/ and inside analytic/member/
+    assert "3 kept, 0 broken" in run.stdout, run.stdout
 
 
 def test_every_hub_module_and_package_is_in_a_layer():
@@ -93,8 +94,25 @@ def test_the_declared_exceptions_are_only_the_lazy_modal_dispatch():
             "\nimport flexmodes.cli\n",
             "validation is not allowed to import flexmodes.cli",
         ),
+        # the two exact methods check each other, so neither may use the other
+        (
+            "analytic/paper/matrix.py",
+            "\nimport analytic.dynamic_stiffness.roots\n",
+            "analytic.paper is not allowed to import analytic.dynamic_stiffness",
+        ),
+        (
+            "analytic/member/constants.py",
+            "\nimport analytic.member.basis\n",
+            "analytic.member.constants is not allowed to import analytic.member.basis",
+        ),
     ],
-    ids=["core-imports-validation", "analytic-imports-fem", "validation-imports-cli"],
+    ids=[
+        "core-imports-validation",
+        "analytic-imports-fem",
+        "validation-imports-cli",
+        "paper-imports-dynamic-stiffness",
+        "member-constants-import-basis",
+    ],
 )
 def test_a_deliberate_violation_breaks_the_contract(tmp_path, module, line, message):
     for package in PACKAGES:

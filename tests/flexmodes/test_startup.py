@@ -75,7 +75,7 @@ def loaded_packages(argv: list[str] | None) -> set[str]:
         pytest.param(
             ["check", str(CASES / "two_link_paper.toml")], ("scipy", "analytic", "fem"), id="check"
         ),
-        # the exact solver imports scipy.linalg on first use (LAPACK dsytrf, analytic._lazy):
+        # the exact solver imports scipy.linalg on first use (LAPACK dsytrf, analytic.linalg):
         # at a trial frequency near a member's pole, which the accuracy probes beside each
         # root reach on most arms; it never needs fem
         pytest.param(["solve", str(CASES / "two_link_paper.toml")], ("fem",), id="analytic"),
