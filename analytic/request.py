@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from flexmodes.model import check_theory
+from flexmodes.model import check_modes, check_theory
 
 METHODS: tuple[str, ...] = ("dynamic-stiffness", "paper")
 
@@ -22,8 +22,7 @@ def check_request(theory: str, modes: int, method: str) -> None:
     check_theory(theory)
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
-    if isinstance(modes, bool) or not isinstance(modes, int) or modes < 1:
-        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
+    check_modes(modes)
 
 
 #: Loosest ``rtol`` accepted: the brackets must hold a single root well before that.

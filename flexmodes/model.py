@@ -44,6 +44,19 @@ def check_theory(theory: str) -> Theory:
     return theory
 
 
+def check_modes(modes: int) -> int:
+    """Return ``modes`` if it is an integer >= 1 (not a bool), else raise ``ValueError``.
+
+    Examples
+    --------
+    >>> check_modes(3)
+    3
+    """
+    if isinstance(modes, bool) or not isinstance(modes, int) or modes < 1:
+        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
+    return modes
+
+
 def reduce_deg(angle_deg: float) -> float:
     """``angle_deg`` reduced modulo 360 degrees into (-360, 360), the sign kept.
 

@@ -51,7 +51,7 @@ from analytic.request import (
 from analytic.shapes import ExactModes
 from flexmodes.blas import one_blas_thread
 from flexmodes.errors import SolverError
-from flexmodes.model import Link, Manipulator, check_theory
+from flexmodes.model import Link, Manipulator, check_modes, check_theory
 
 #: Chains with at most this many DOFs are refined, and their mode vectors found, on the
 #: assembled matrix (pivoted LDL^T, SVD; O(N^3) but small); longer ones on the link-by-link
@@ -203,8 +203,7 @@ def natural_modes(
         When a root cannot be bracketed or refined.
     """
     check_theory(theory)
-    if isinstance(modes, bool) or not isinstance(modes, int) or modes < 1:
-        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
+    check_modes(modes)
     check_rtol(rtol)
     # thousands of tiny factorisations: a multithreaded BLAS only slows them down
     with one_blas_thread():
@@ -292,8 +291,7 @@ def sweep_frequencies(
         searched posture by posture, so that the error is that posture's).
     """
     check_theory(theory)
-    if isinstance(modes, bool) or not isinstance(modes, int) or modes < 1:
-        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
+    check_modes(modes)
     check_rtol(rtol)
     if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
         raise ValueError(f"batch must be an integer >= 1; got {batch!r}")

@@ -217,11 +217,11 @@ class Count(Determinant):
     mask: np.ndarray
 
 
-#: A :class:`Determinant` or a :class:`Count`.
-D = TypeVar("D", bound=Determinant)
+# a Determinant or a Count
+_Batch = TypeVar("_Batch", bound=Determinant)
 
 
-def concatenated(parts: list[D]) -> D:
+def concatenated(parts: list[_Batch]) -> _Batch:
     """One :class:`Determinant` or :class:`Count` of several batches, in order."""
     first = parts[0]
     return type(first)(

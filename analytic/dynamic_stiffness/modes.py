@@ -175,50 +175,79 @@ def mode_shapes(
         dtype=int,
     )
     if simple.size:
-        sub = members.take(simple)
-        *_, stages, _ = factor(ch, roots[simple], sub, sub.near, keep=True)
-        # the most singular pivot starts the vector; the next one is a second opinion where
-        # a part of the chain is near its own resonance (the better residual wins)
-        best, best_q, best_res = None, None, np.full(simple.size, np.inf)
-        for rank in range(min(2, 2 * n)):
-            vec, q = chain_modes(ch, stages, rank)
-            res = _residual(dm, sub.local_rel, roots[simple], q / dm.scale)
-            better = res < best_res
-            best = vec if best is None else np.where(better[:, None, None], vec, best)
-            best_q = q if best_q is None else np.where(better[:, None], q, best_q)
-            best_res = np.minimum(res, best_res)
-        good = best_res <= BACKSUB_RTOL
-        d_loc[start[simple[good]]] = best[good]
-        d_rel[start[simple[good]]] = np.einsum("kan,mn->mka", dm.relative, best_q[good])
-        residual[start[simple[good]]] = best_res[good]
-        simple = simple[good]
+        simple = _back_substituted(dm, members, roots, simple, start, d_loc, d_rel, residual)
     rest = np.setdiff1d(np.arange(roots.size), simple)
     if rest.size:
-        step = max(1, SHAPE_CHUNK_BYTES // (24 * dm.n_dofs**2))
-        for c in sorted({int(mult[j]) for j in rest if not flagged[j]}):
-            every = [int(j) for j in rest if mult[j] == c and not flagged[j]]
-            for a in range(0, len(every), step):
-                group = every[a : a + step]
-                _null_space_vectors(dm, roots, local, group, c, start, d_loc, d_rel, residual)
-        for j in rest:
-            if not flagged[j]:
-                continue
-            c = int(mult[j])
-            vecs, blocks, res = _augmented(
-                dm, float(roots[j]), states[j : j + 1], local[j : j + 1], flagged[j], c
-            )
-            d_loc[start[j] : start[j] + c] = np.einsum("kan,nc->cka", dm.gather_hat, vecs)
-            d_rel[start[j] : start[j] + c] = np.einsum("kan,nc->cka", dm.gather_rel, vecs)
-            residual[start[j] : start[j] + c] = res
-            for (i, kind), values in blocks.items():
-                for k in range(c):
-                    extra[(start[j] + k, i, kind)] = values[:, k]
+        _assembled_vectors(
+            dm, roots, mult, rest, flagged, states, local, start, d_loc, d_rel, residual, extra
+        )
+    coef = _member_coefficients(table, members, owner, d_rel, extra)
+    if table.axially_rigid:
+        _inextensible_axial(table, ch, roots, owner, d_loc, states, coef)
+    return coef, residual, [bool(flagged[j]) for j in owner]
+
+
+def _back_substituted(dm, members, roots, simple, start, d_loc, d_rel, residual) -> np.ndarray:
+    """The vectors of the simple roots ``simple`` (indices) by back substitution through the
+    link-by-link factorisation, into ``d_loc``, ``d_rel`` and ``residual``; returns the roots
+    whose vector passed :data:`BACKSUB_RTOL` (the others go to the assembled matrix)."""
+    ch, n = dm.chain, dm.table.n
+    sub = members.take(simple)
+    stages = factor(ch, roots[simple], sub, sub.near, keep=True).stages
+    # the most singular pivot starts the vector; the next one is a second opinion where
+    # a part of the chain is near its own resonance (the better residual wins)
+    best, best_q, best_res = None, None, np.full(simple.size, np.inf)
+    for rank in range(min(2, 2 * n)):
+        vec, q = chain_modes(ch, stages, rank)
+        res = _residual(dm, sub.local_rel, roots[simple], q / dm.scale)
+        better = res < best_res
+        best = vec if best is None else np.where(better[:, None, None], vec, best)
+        best_q = q if best_q is None else np.where(better[:, None], q, best_q)
+        best_res = np.minimum(res, best_res)
+    good = best_res <= BACKSUB_RTOL
+    d_loc[start[simple[good]]] = best[good]
+    d_rel[start[simple[good]]] = np.einsum("kan,mn->mka", dm.relative, best_q[good])
+    residual[start[simple[good]]] = best_res[good]
+    return simple[good]
+
+
+def _assembled_vectors(
+    dm, roots, mult, rest, flagged, states, local, start, d_loc, d_rel, residual, extra
+) -> None:
+    """The vectors of the roots ``rest`` (indices) from the assembled matrix: its null space
+    (SVD) where no member block is flagged, else the augmented matrix of :func:`_augmented`,
+    whose bordered blocks' coefficients go to ``extra``; into ``d_loc``, ``d_rel`` and
+    ``residual``."""
+    step = max(1, SHAPE_CHUNK_BYTES // (24 * dm.n_dofs**2))
+    for c in sorted({int(mult[j]) for j in rest if not flagged[j]}):
+        every = [int(j) for j in rest if mult[j] == c and not flagged[j]]
+        for a in range(0, len(every), step):
+            group = every[a : a + step]
+            _null_space_vectors(dm, roots, local, group, c, start, d_loc, d_rel, residual)
+    for j in rest:
+        if not flagged[j]:
+            continue
+        c = int(mult[j])
+        vecs, blocks, res = _augmented(
+            dm, float(roots[j]), states[j : j + 1], local[j : j + 1], flagged[j], c
+        )
+        d_loc[start[j] : start[j] + c] = np.einsum("kan,nc->cka", dm.gather_hat, vecs)
+        d_rel[start[j] : start[j] + c] = np.einsum("kan,nc->cka", dm.gather_rel, vecs)
+        residual[start[j] : start[j] + c] = res
+        for (i, kind), values in blocks.items():
+            for k in range(c):
+                extra[(start[j] + k, i, kind)] = values[:, k]
+
+
+def _member_coefficients(table, members, owner, d_rel, extra) -> np.ndarray:
+    """Each mode's member coefficients c = D^{-1} d, shape (M, n, 6), from the deformation
+    coordinates ``d_rel`` (M, n, 6), the blocks solved in bordered form taken from ``extra``."""
     # member coefficients c = D^{-1} d, batched over modes and members, on the deformation
     # coordinates (V0, Psi0, b, r) and (U0, e): the elastic parts b, r and e come straight
     # from the DOFs, and D's rows for them without cancellation (MemberEval), so that a
     # member moving nearly rigidly keeps the relative precision of its deformation
     at = members.take(owner)
-    coef = np.zeros((total, n, 6))
+    coef = np.zeros(d_rel.shape)
     # the blocks solved in bordered form keep their coefficients from there; their D may be
     # exactly singular (a root on a clamped-clamped frequency), so it is not solved with
     d_bend = at.d_bending_rel.copy()
@@ -236,22 +265,27 @@ def mode_shapes(
             coef[:, :, 0:2] = np.linalg.solve(d_ax, rhs[..., None])[..., 0]
     for (mode, i, kind), values in extra.items():
         coef[mode, i, block(kind)[1]] = values
-    if table.axially_rigid:
-        # U = c0 L everywhere; the axial force N(0) = c1 F is the reaction found by the
-        # axial equilibrium of each joint, from the tip inwards (FORMULATION.md)
-        w2 = roots[owner] ** 2
-        u = d_loc[:, :, 0]  # (M, n)
-        coef[:, :, 0] = u / table.L[None, :]
-        t0 = np.einsum("mkb,mkb->mk", states[owner][:, :, 0, T, 2:6], coef[:, :, 2:6])
-        n0 = np.zeros((total, n))
-        for i in range(n - 1, -1, -1):
-            n_end = w2 * ch.tip_mass[i] * u[:, i]
-            if i + 1 < n:
-                c, sn = float(np.ravel(ch.cos[i])[0]), float(np.ravel(ch.sin[i])[0])
-                n_end = n_end + n0[:, i + 1] * c - t0[:, i + 1] * sn
-            n0[:, i] = n_end + w2 * table.rhoS[i] * table.L[i] * u[:, i]
-        coef[:, :, 1] = n0 / table.force_scale[None, :]
-    return coef, residual, [bool(flagged[j]) for j in owner]
+    return coef
+
+
+def _inextensible_axial(table, ch, roots, owner, d_loc, states, coef) -> None:
+    """The axial coefficients of inextensible links, into ``coef``: U = c0 L, and the axial
+    force N(0) = c1 F as the reaction of each joint's axial equilibrium, tip inwards."""
+    n, total = table.n, owner.size
+    # U = c0 L everywhere; the axial force N(0) = c1 F is the reaction found by the
+    # axial equilibrium of each joint, from the tip inwards (FORMULATION.md)
+    w2 = roots[owner] ** 2
+    u = d_loc[:, :, 0]  # (M, n)
+    coef[:, :, 0] = u / table.L[None, :]
+    t0 = np.einsum("mkb,mkb->mk", states[owner][:, :, 0, T, 2:6], coef[:, :, 2:6])
+    n0 = np.zeros((total, n))
+    for i in range(n - 1, -1, -1):
+        n_end = w2 * ch.tip_mass[i] * u[:, i]
+        if i + 1 < n:
+            c, sn = float(np.ravel(ch.cos[i])[0]), float(np.ravel(ch.sin[i])[0])
+            n_end = n_end + n0[:, i + 1] * c - t0[:, i + 1] * sn
+        n0[:, i] = n_end + w2 * table.rhoS[i] * table.L[i] * u[:, i]
+    coef[:, :, 1] = n0 / table.force_scale[None, :]
 
 
 #: A back-substituted mode vector whose residual exceeds this is taken from the assembled

@@ -11,7 +11,7 @@ from analytic.paper.matrix import characteristic_matrix, make_plan
 from analytic.paper.roots import find_modes
 from analytic.request import check_rtol
 from analytic.shapes import ExactModes
-from flexmodes.model import Manipulator, check_theory
+from flexmodes.model import Manipulator, check_modes, check_theory
 
 
 def natural_modes(
@@ -67,8 +67,7 @@ def natural_modes(
         When a root or its null vector cannot be resolved.
     """
     check_theory(theory)
-    if isinstance(modes, bool) or not isinstance(modes, int) or modes < 1:
-        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
+    check_modes(modes)
     if not (isinstance(oversampling, int | float) and math.isfinite(oversampling)):
         raise ValueError(f"oversampling must be a finite number > 0; got {oversampling!r}")
     if oversampling <= 0:
