@@ -271,8 +271,6 @@ def factor(
     neg = np.zeros(m, dtype=int)
     logabs = np.zeros(m)
     sign = np.ones(m)
-    kd = ch.d_local.size
-    xs = np.array([0, 1, 2])
     stages: list[Stage] = []
     w = np.zeros((m, 3, 3))  # outer part on Y of the current link
     for i in range(ch.n - 1, -1, -1):
@@ -280,99 +278,14 @@ def factor(
         body[:, 0, 0] = body[:, 1, 1] = -w2 * ch.tip_mass[i]
         body[:, 2, 2] = -w2 * ch.tip_inertia[i]
         zb = w + body
-        k_loc = members.local_rel[:, i]
-        kinds = [kind for kind in (0, 1) if mask[:, i, kind].any()]
-        if kinds:
-            k_loc = k_loc.copy()
-        blocks, size = [], kd
-        for kind in kinds:
-            rows = AXIAL if kind == 0 else BENDING
-            on = mask[:, i, kind]
-            k_loc[np.ix_(on, rows, rows)] = 0.0
-            k = rows.size
-            blocks.append((kind, size, k))
-            size += 2 * k
-        e0 = np.zeros((m, size, size))
-        b0 = np.zeros((m, 3, size))
-        e0[:, :kd, :kd] = k_loc[:, ch.d_local[:, None], ch.d_local[None, :]]
-        b0[:, :, :kd] = k_loc[:, xs[:, None], ch.d_local[None, :]]
-        a0 = k_loc[:, xs[:, None], xs[None, :]]
-        for kind, off, k in blocks:
-            on = mask[:, i, kind]
-            h, dp, g = _block_data(members, i, kind)
-            c, lam = slice(off, off + k), slice(off + k, off + 2 * k)
-            on3 = on[:, None, None]
-            eye = np.eye(k)
-            e0[:, c, c] = np.where(on3, h, eye)
-            e0[:, lam, lam] = np.where(on3, 0.0, -eye)
-            e0[:, lam, c] = dp * on3
-            e0[:, c, lam] = np.swapaxes(dp, -1, -2) * on3
-            gd = g[:, ch.d_local]
-            e0[:, lam, :kd] = -gd[None] * on3
-            e0[:, :kd, lam] = -gd.T[None] * on3
-            b0[:, :, lam] = -g[:, xs].T[None] * on3
-            # the bordered blocks' det D_p, divided out of det B
-            sd, ld = np.linalg.slogdet(dp)
-            sign *= np.where(on, sd, 1.0)
-            logabs -= np.where(on, ld, 0.0)
-            neg -= k  # the bordered (or filler) rows add inertia (k, k)
-        pz = zb[:, ch.p_rows[:, None], ch.p_rows[None, :]]
-        e = e0.copy()
-        e[:, :kd, :kd] += pz
-        s = np.ones(size)
-        s[:kd] = 1.0 / np.sqrt(ch.d_scale[i])
-        e_hat = e * s[None, :, None] * s[None, None, :]
-        # a trial frequency on a member's pole (or what follows from one): no number; the
-        # caller steps off it
-        bad = ~np.all(np.isfinite(e_hat), axis=(1, 2))
-        if np.any(bad):
-            e_hat[bad] = np.eye(size)
-            logabs[bad] = np.nan
-        if blocks:
-            # the bordered pivot (zero diagonal block, entries of both signs): inertia and
-            # determinant from Bunch-Kaufman LDL^T, whose pivoting keeps the small pivot that
-            # the root makes accurate (a symmetric eigensolver is only good to eps ||E|| there,
-            # which moved roots by 1e-12 near member poles)
-            ng, la = ldl_inertia(e_hat)
-        else:
-            # a 3x3 (2x2) pivot on statically scaled coordinates: its determinant from LU
-            # (accurate to the small pivot), its inertia in closed form from that sign
-            sd, la = np.linalg.slogdet(e_hat)
-            ng = small_inertia(e_hat, sd)
-        neg += ng
-        sign *= np.where(ng % 2 == 0, 1.0, -1.0)
-        logabs += la
+        e0, b0, a0, blocks, _ = _stage_matrices(ch, members, mask, i, neg, sign, logabs)
+        e_hat, s, la = _pivot(ch, e0, zb, i, bool(blocks), neg, sign, logabs)
         if i == 0 and ch.shoulder_k is None:
             if keep:
                 stages.append(Stage(e_hat, s, None, None, None, None))
             return Factored(neg, sign, logabs, stages[::-1] if keep else None, None)
-        # condensation onto X_i
-        rhs = np.zeros((m, size, 6))
-        rhs[:, :, 0:3] = np.swapaxes(b0, -1, -2)
-        rhs[:, :kd, 3:6] = zb[:, ch.p_rows, :]
-        # a pivot exactly singular at a trial frequency (a part of the chain on its own
-        # resonance): no condensation; marked so that the caller steps off the frequency
-        singular = ~np.isfinite(la)
-        try:
-            if np.any(singular):
-                raise np.linalg.LinAlgError
-            y = np.linalg.solve(e_hat, rhs * s[None, :, None]) * s[None, :, None]
-        except np.linalg.LinAlgError:
-            # (LDL^T's pivoting may pass a matrix on which LU breaks down)
-            singular |= np.linalg.slogdet(e_hat)[0] == 0
-            e_hat = np.where(singular[:, None, None], np.eye(size), e_hat)
-            logabs[singular] = np.nan
-            y = np.linalg.solve(e_hat, rhs * s[None, :, None]) * s[None, :, None]
-        y1, y2 = y[:, :, 0:3], y[:, :, 3:6]
-        length = ch.length[i]
-        r = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, length], [0.0, 0.0, 1.0]])
-        wz = zb - zb[:, :, ch.p_rows] @ y2[:, :kd]
-        series = (e0 @ y2)[:, :kd]  # P^T (Zb - Zb P E^-1 P^T Zb), without cancellation
-        wz[:, ch.p_rows, :] = series
-        wz[:, :, ch.p_rows] = np.swapaxes(series, -1, -2)
-        cross = (b0 @ y2) @ r
-        z = a0 - b0 @ y1 - cross - np.swapaxes(cross, -1, -2) + r.T @ wz @ r
-        z = 0.5 * (z + np.swapaxes(z, -1, -2))
+        # (e_hat comes back replaced by I where it was singular)
+        z, y1, y2, e_hat = _condensed(ch, e_hat, s, la, e0, b0, a0, zb, i, logabs)
         if i == 0:
             piv = z[:, 2, 2] + ch.shoulder_k
             neg += piv < 0
@@ -395,16 +308,142 @@ def factor(
             z = condense_joint(z, joint_piv, kj)
         if keep:
             stages.append(Stage(e_hat, s, y1, y2, joint_piv, joint_z))
-        c, sn = cos[i - 1], sin[i - 1]
-        t = np.zeros((m, 3, 3))
-        t[:, 0, 0] = c
-        t[:, 0, 1] = sn
-        t[:, 1, 0] = -sn
-        t[:, 1, 1] = c
-        t[:, 2, 2] = 1.0
-        w = np.swapaxes(t, -1, -2) @ z @ t
-        w = 0.5 * (w + np.swapaxes(w, -1, -2))
+        w = _turned(z, cos[i - 1], sin[i - 1])
     raise AssertionError("unreachable")  # pragma: no cover
+
+
+def _stage_matrices(ch: Chain, members: MemberEval, mask: np.ndarray, i: int, neg, sign, logabs):
+    """Link i's own matrices on its unknowns (its deformation coordinates d_i, then the
+    coefficients and multipliers of its blocks kept in bordered form): E0 (m, k, k), the
+    coupling B0 to its start X_i (m, 3, k) and A0 on X_i (m, 3, 3), with the bordered blocks
+    and the size k. The bordered blocks' det D_p and inertia shift go into ``neg``, ``sign``
+    and ``logabs`` (in place)."""
+    m = mask.shape[0]
+    kd = ch.d_local.size
+    xs = np.array([0, 1, 2])
+    k_loc = members.local_rel[:, i]
+    kinds = [kind for kind in (0, 1) if mask[:, i, kind].any()]
+    if kinds:
+        k_loc = k_loc.copy()
+    blocks, size = [], kd
+    for kind in kinds:
+        rows = AXIAL if kind == 0 else BENDING
+        on = mask[:, i, kind]
+        k_loc[np.ix_(on, rows, rows)] = 0.0
+        k = rows.size
+        blocks.append((kind, size, k))
+        size += 2 * k
+    e0 = np.zeros((m, size, size))
+    b0 = np.zeros((m, 3, size))
+    e0[:, :kd, :kd] = k_loc[:, ch.d_local[:, None], ch.d_local[None, :]]
+    b0[:, :, :kd] = k_loc[:, xs[:, None], ch.d_local[None, :]]
+    a0 = k_loc[:, xs[:, None], xs[None, :]]
+    for kind, off, k in blocks:
+        on = mask[:, i, kind]
+        h, dp, g = _block_data(members, i, kind)
+        c, lam = slice(off, off + k), slice(off + k, off + 2 * k)
+        on3 = on[:, None, None]
+        eye = np.eye(k)
+        e0[:, c, c] = np.where(on3, h, eye)
+        e0[:, lam, lam] = np.where(on3, 0.0, -eye)
+        e0[:, lam, c] = dp * on3
+        e0[:, c, lam] = np.swapaxes(dp, -1, -2) * on3
+        gd = g[:, ch.d_local]
+        e0[:, lam, :kd] = -gd[None] * on3
+        e0[:, :kd, lam] = -gd.T[None] * on3
+        b0[:, :, lam] = -g[:, xs].T[None] * on3
+        # the bordered blocks' det D_p, divided out of det B
+        sd, ld = np.linalg.slogdet(dp)
+        sign *= np.where(on, sd, 1.0)
+        logabs -= np.where(on, ld, 0.0)
+        neg -= k  # the bordered (or filler) rows add inertia (k, k)
+    return e0, b0, a0, blocks, size
+
+
+def _pivot(ch: Chain, e0: np.ndarray, zb: np.ndarray, i: int, bordered: bool, neg, sign, logabs):
+    """Link i's pivot block E = E0 + P^T Zb P, scaled by ``s`` (shape (k,)) to E_hat, its
+    inertia and log |det| added to ``neg``, ``sign`` and ``logabs`` (in place); returns
+    E_hat, s and the pivot's log |det| (m,) (NaN at a frequency on a member's pole)."""
+    kd = ch.d_local.size
+    size = e0.shape[-1]
+    pz = zb[:, ch.p_rows[:, None], ch.p_rows[None, :]]
+    e = e0.copy()
+    e[:, :kd, :kd] += pz
+    s = np.ones(size)
+    s[:kd] = 1.0 / np.sqrt(ch.d_scale[i])
+    e_hat = e * s[None, :, None] * s[None, None, :]
+    # a trial frequency on a member's pole (or what follows from one): no number; the
+    # caller steps off it
+    bad = ~np.all(np.isfinite(e_hat), axis=(1, 2))
+    if np.any(bad):
+        e_hat[bad] = np.eye(size)
+        logabs[bad] = np.nan
+    if bordered:
+        # the bordered pivot (zero diagonal block, entries of both signs): inertia and
+        # determinant from Bunch-Kaufman LDL^T, whose pivoting keeps the small pivot that
+        # the root makes accurate (a symmetric eigensolver is only good to eps ||E|| there,
+        # which moved roots by 1e-12 near member poles)
+        ng, la = ldl_inertia(e_hat)
+    else:
+        # a 3x3 (2x2) pivot on statically scaled coordinates: its determinant from LU
+        # (accurate to the small pivot), its inertia in closed form from that sign
+        sd, la = np.linalg.slogdet(e_hat)
+        ng = small_inertia(e_hat, sd)
+    neg += ng
+    sign *= np.where(ng % 2 == 0, 1.0, -1.0)
+    logabs += la
+    return e_hat, s, la
+
+
+def _condensed(ch: Chain, e_hat, s, la, e0, b0, a0, zb, i: int, logabs):
+    """The chain from link i to the tip condensed onto link i's start X_i: Z (m, 3, 3), with
+    Y1 = E^-1 B0^T and Y2 = E^-1 P^T Zb (m, k, 3) for back substitution, and E_hat; a pivot
+    singular at a trial frequency is replaced by I there and marks ``logabs`` NaN (in
+    place)."""
+    m, size = e_hat.shape[0], e_hat.shape[-1]
+    kd = ch.d_local.size
+    # condensation onto X_i
+    rhs = np.zeros((m, size, 6))
+    rhs[:, :, 0:3] = np.swapaxes(b0, -1, -2)
+    rhs[:, :kd, 3:6] = zb[:, ch.p_rows, :]
+    # a pivot exactly singular at a trial frequency (a part of the chain on its own
+    # resonance): no condensation; marked so that the caller steps off the frequency
+    singular = ~np.isfinite(la)
+    try:
+        if np.any(singular):
+            raise np.linalg.LinAlgError
+        y = np.linalg.solve(e_hat, rhs * s[None, :, None]) * s[None, :, None]
+    except np.linalg.LinAlgError:
+        # (LDL^T's pivoting may pass a matrix on which LU breaks down)
+        singular |= np.linalg.slogdet(e_hat)[0] == 0
+        e_hat = np.where(singular[:, None, None], np.eye(size), e_hat)
+        logabs[singular] = np.nan
+        y = np.linalg.solve(e_hat, rhs * s[None, :, None]) * s[None, :, None]
+    y1, y2 = y[:, :, 0:3], y[:, :, 3:6]
+    length = ch.length[i]
+    r = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, length], [0.0, 0.0, 1.0]])
+    wz = zb - zb[:, :, ch.p_rows] @ y2[:, :kd]
+    series = (e0 @ y2)[:, :kd]  # P^T (Zb - Zb P E^-1 P^T Zb), without cancellation
+    wz[:, ch.p_rows, :] = series
+    wz[:, :, ch.p_rows] = np.swapaxes(series, -1, -2)
+    cross = (b0 @ y2) @ r
+    z = a0 - b0 @ y1 - cross - np.swapaxes(cross, -1, -2) + r.T @ wz @ r
+    z = 0.5 * (z + np.swapaxes(z, -1, -2))
+    return z, y1, y2, e_hat
+
+
+def _turned(z: np.ndarray, c: np.ndarray, sn: np.ndarray) -> np.ndarray:
+    """Z (m, 3, 3) turned into the frame of the link before, T^T Z T, by the joint angle of
+    cos ``c`` and sin ``sn`` (m,)."""
+    m = z.shape[0]
+    t = np.zeros((m, 3, 3))
+    t[:, 0, 0] = c
+    t[:, 0, 1] = sn
+    t[:, 1, 0] = -sn
+    t[:, 1, 1] = c
+    t[:, 2, 2] = 1.0
+    w = np.swapaxes(t, -1, -2) @ z @ t
+    return 0.5 * (w + np.swapaxes(w, -1, -2))
 
 
 def chain_modes(
