@@ -40,8 +40,7 @@ import numpy as np
 from analytic.dynamic_stiffness.dofs import DofMap, assemble_hat, dof_map, dof_map_of
 from analytic.dynamic_stiffness.modes import mode_shapes
 from analytic.dynamic_stiffness.roots import REPEAT_RTOL, find_roots, make_chain_plan, make_postures
-from analytic.dynamic_stiffness.stiffness import AXIAL, BENDING, end_matrices, local_stiffness
-from analytic.member.basis import member_states
+from analytic.dynamic_stiffness.stiffness import local_stiffness
 from analytic.member.constants import member_table
 from analytic.request import (
     DEFAULT_RTOL,  # the one default of both exact methods
@@ -85,39 +84,6 @@ def member_stiffness(link: Link, theory: str, omega) -> np.ndarray:
     """
     omega = check_omega(omega)
     return local_stiffness(member_table([link], theory), omega)[:, 0]
-
-
-def member_stiffness_from_basis(link: Link, theory: str, omega) -> np.ndarray:
-    """:func:`member_stiffness` computed from :func:`analytic.member.basis.member_states` itself.
-
-    The reference for the lean evaluation: K = F D^{-1} with the basis states at x = 0 and L
-    (axial and bending blocks solved separately; the inextensible axial block as in
-    :func:`member_stiffness`). Shape (m, 6, 6).
-    """
-    omega = check_omega(omega)
-    table = member_table([link], theory)
-    states = member_states(link, theory, omega, np.array([0.0, link.length]))
-    d, f = end_matrices(states)
-    out = np.zeros((omega.size, 6, 6))
-    if theory == "inextensible":
-        out[:, AXIAL[:, None], AXIAL[None, :]] = (
-            -0.5 * omega[:, None, None] ** 2 * (link.rhoS * link.length) * np.eye(2)
-        )
-    else:
-        da, fa = d[:, AXIAL][:, :, 0:2], f[:, AXIAL][:, :, 0:2]
-        out[:, AXIAL[:, None], AXIAL[None, :]] = _solve_right(fa, da)
-    db, fb = d[:, BENDING][:, :, 2:6], f[:, BENDING][:, :, 2:6]
-    force = float(table.force_scale[0])
-    sd = np.array([link.length, 1.0, link.length, 1.0])
-    sf = force * np.array([1.0, link.length, 1.0, link.length])
-    k_hat = _solve_right(fb / sf[:, None], db / sd[:, None])
-    out[:, BENDING[:, None], BENDING[None, :]] = k_hat * sf[:, None] / sd[None, :]
-    return 0.5 * (out + np.swapaxes(out, -1, -2))
-
-
-def _solve_right(f: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """F D^{-1} by a solve: D^T X^T = F^T."""
-    return np.swapaxes(np.linalg.solve(np.swapaxes(d, -1, -2), np.swapaxes(f, -1, -2)), -1, -2)
 
 
 # --------------------------------------------------------------------------------------------
@@ -335,7 +301,6 @@ __all__ = [
     "check_rtol",
     "dofs",
     "member_stiffness",
-    "member_stiffness_from_basis",
     "natural_modes",
     "sweep_frequencies",
 ]

@@ -19,10 +19,9 @@ from analytic.dynamic_stiffness.chain import Chain, factor
 from analytic.dynamic_stiffness.counting import Count, make_count
 from analytic.dynamic_stiffness.dofs import DofMap, assemble_hat, dof_map
 from analytic.dynamic_stiffness.stiffness import (
-    AXIAL,
-    BENDING,
     NEAR_POLE,
     MemberEval,
+    block,
     evaluate_members,
     members_for_count,
 )
@@ -65,11 +64,6 @@ def member_j0(link: Link, theory: str, omega) -> np.ndarray:
     """
     table = member_table([link], theory)
     return evaluate_members(table, check_omega(omega)).counts.sum(axis=(1, 2))
-
-
-def block(kind: int) -> tuple[np.ndarray, slice]:
-    """Local end-DOF indices and basis columns of block ``kind`` (0 axial, 1 bending)."""
-    return (AXIAL, slice(0, 2)) if kind == 0 else (BENDING, slice(2, 6))
 
 
 class Bordered(NamedTuple):

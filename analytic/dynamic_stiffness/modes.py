@@ -16,12 +16,12 @@ import math
 
 import numpy as np
 
-from analytic.dynamic_stiffness.bordered import block
 from analytic.dynamic_stiffness.chain import chain_modes, factor
 from analytic.dynamic_stiffness.dofs import DofMap, apply_hat, assemble_hat
 from analytic.dynamic_stiffness.stiffness import (
     AXIAL,
     BENDING,
+    block,
     end_matrices,
     evaluate_members,
 )

@@ -432,3 +432,8 @@ def members_for_count(table: MemberTable, omega, mask) -> tuple[np.ndarray, Memb
     mem = evaluate_members(table, omega)
     use = mem.near if mask is None else np.asarray(mask, dtype=bool)
     return omega, mem, use
+
+
+def block(kind: int) -> tuple[np.ndarray, slice]:
+    """Local end-DOF indices and basis columns of block ``kind`` (0 axial, 1 bending)."""
+    return (AXIAL, slice(0, 2)) if kind == 0 else (BENDING, slice(2, 6))

@@ -24,14 +24,14 @@ from analytic.dynamic_stiffness import (
     assemble,
     dofs,
     member_stiffness,
-    member_stiffness_from_basis,
     natural_modes,
 )
-from analytic.dynamic_stiffness.stiffness import end_matrices, evaluate_members
+from analytic.dynamic_stiffness.stiffness import AXIAL, BENDING, end_matrices, evaluate_members
 from analytic.member.basis import end_states, member_states
 from analytic.member.constants import PSI, M, N, T, U, V, member, member_table
 from analytic.member.energies import gauss_rule
 from analytic.member.wavenumbers import regime_breakpoints
+from analytic.request import check_omega
 from analytic.shapes import sample_modes
 from flexmodes import Box, Custom, Joint, Link, Manipulator, Material, Rectangle, load_case
 from flexmodes.model import stations
@@ -78,6 +78,40 @@ CONDITION_RTOL = 1e-9
 
 #: Rigid-body mode shapes: a rotation about a joint to rounding.
 RIGID_RTOL = 1e-10
+
+
+def member_stiffness_from_basis(link: Link, theory: str, omega) -> np.ndarray:
+    """The test reference for :func:`analytic.dynamic_stiffness.member_stiffness`, from
+    :func:`analytic.member.basis.member_states` itself.
+
+    The reference for the lean evaluation: K = F D^{-1} with the basis states at x = 0 and L
+    (axial and bending blocks solved separately; the inextensible axial block as in
+    :func:`member_stiffness`). Shape (m, 6, 6).
+    """
+    omega = check_omega(omega)
+    table = member_table([link], theory)
+    states = member_states(link, theory, omega, np.array([0.0, link.length]))
+    d, f = end_matrices(states)
+    out = np.zeros((omega.size, 6, 6))
+    if theory == "inextensible":
+        out[:, AXIAL[:, None], AXIAL[None, :]] = (
+            -0.5 * omega[:, None, None] ** 2 * (link.rhoS * link.length) * np.eye(2)
+        )
+    else:
+        da, fa = d[:, AXIAL][:, :, 0:2], f[:, AXIAL][:, :, 0:2]
+        out[:, AXIAL[:, None], AXIAL[None, :]] = _solve_right(fa, da)
+    db, fb = d[:, BENDING][:, :, 2:6], f[:, BENDING][:, :, 2:6]
+    force = float(table.force_scale[0])
+    sd = np.array([link.length, 1.0, link.length, 1.0])
+    sf = force * np.array([1.0, link.length, 1.0, link.length])
+    k_hat = _solve_right(fb / sf[:, None], db / sd[:, None])
+    out[:, BENDING[:, None], BENDING[None, :]] = k_hat * sf[:, None] / sd[None, :]
+    return 0.5 * (out + np.swapaxes(out, -1, -2))
+
+
+def _solve_right(f: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """F D^{-1} by a solve: D^T X^T = F^T."""
+    return np.swapaxes(np.linalg.solve(np.swapaxes(d, -1, -2), np.swapaxes(f, -1, -2)), -1, -2)
 
 
 def _frequencies(mem) -> np.ndarray:
