@@ -152,7 +152,7 @@ from exudyn.itemInterface import (
 )
 
 from flexmodes.errors import AccuracyWarning, OptionError, SolverError
-from flexmodes.formulas import bending_wavenumbers
+from flexmodes.formulas import largest_bending_wavenumber
 from flexmodes.model import STATIONS_PER_LINK, Manipulator, check_theory, stations
 from flexmodes.results import Accuracy, ModalResult, make_result
 
@@ -1826,7 +1826,7 @@ def link_wavenumbers(manipulator: Manipulator, *, theory: str, omega: float) -> 
     tim = theory == "timoshenko"
     rho_i = np.array([link.rhoI if tim else 0.0 for link in links])
     kgs = np.array([link.kGS if tim else np.inf for link in links])
-    bending = np.sqrt(-bending_wavenumbers(w2, ei, rho_s, rho_i, kgs, tim).mu_minus)
+    bending = largest_bending_wavenumber(w2, ei, rho_s, rho_i, kgs, tim)
     return np.maximum(bending, axial)
 
 

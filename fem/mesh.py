@@ -41,7 +41,7 @@ import math
 
 import numpy as np
 
-from flexmodes.formulas import bending_wavenumbers
+from flexmodes.formulas import largest_bending_wavenumber
 from flexmodes.model import Link, Manipulator, check_theory
 
 #: C of the error law, f_h / f - 1 = C (k h)^4 (see the module docstring).
@@ -76,7 +76,7 @@ def wavenumbers(link: Link, omega: np.ndarray, theory: str) -> tuple[np.ndarray,
     w2 = np.asarray(omega, float) ** 2
     tim = theory == "timoshenko"
     rho_i, kgs = (link.rhoI, link.kGS) if tim else (0.0, np.inf)
-    bending = np.sqrt(-bending_wavenumbers(w2, link.EI, link.rhoS, rho_i, kgs, tim).mu_minus)
+    bending = largest_bending_wavenumber(w2, link.EI, link.rhoS, rho_i, kgs, tim)
     axial = np.sqrt(w2) / link.material.wave_speed
     if theory == "inextensible":
         axial = np.zeros_like(axial)

@@ -9,7 +9,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["WavenumberSquares", "bending_wavenumbers"]
+__all__ = ["WavenumberSquares", "bending_wavenumbers", "largest_bending_wavenumber"]
 
 
 class WavenumberSquares(NamedTuple):
@@ -25,6 +25,31 @@ class WavenumberSquares(NamedTuple):
     mu_minus: np.ndarray
     g_plus: np.ndarray
     g_minus: np.ndarray
+
+
+def _minus_root_numerator(w2, EI, rhoS, rhoI, kGS):
+    """b + sqrt(disc) = -2 E I mu_- of the Timoshenko quadratic (:func:`bending_wavenumbers`)."""
+    a = EI * rhoS / (kGS * rhoI)  # E / (k G)
+    b = w2 * rhoI * (1.0 + a)
+    disc = np.sqrt((w2 * rhoI * (1.0 - a)) ** 2 + 4.0 * w2 * rhoS * EI)
+    return b + disc
+
+
+def largest_bending_wavenumber(w2, EI, rhoS, rhoI, kGS, timoshenko: bool) -> np.ndarray:
+    """sqrt(-mu_-), the wavenumber of the oscillating bending pair: the largest of the motion
+    at omega (``w2`` = omega^2; the other arguments as in :func:`bending_wavenumbers`), 1/m.
+
+    Euler-Bernoulli: (omega^2 rho S / (E I))^(1/4). Only mu_- is formed, so that a frequency
+    far above any mode (a mesh or budget estimate) raises no overflow in the other roots.
+
+    Examples
+    --------
+    >>> float(largest_bending_wavenumber(16.0, 1.0, 1.0, 0.0, float("inf"), timoshenko=False))
+    2.0
+    """
+    if not timoshenko:
+        return (w2 * rhoS / EI) ** 0.25
+    return np.sqrt(_minus_root_numerator(w2, EI, rhoS, rhoI, kGS) / (2.0 * EI))
 
 
 def bending_wavenumbers(w2, EI, rhoS, rhoI, kGS, timoshenko: bool) -> WavenumberSquares:
@@ -52,10 +77,7 @@ def bending_wavenumbers(w2, EI, rhoS, rhoI, kGS, timoshenko: bool) -> Wavenumber
     if not timoshenko:
         a2 = np.sqrt(w2 * rhoS / EI)
         return WavenumberSquares(a2, -a2, a2, -a2)
-    a = EI * rhoS / (kGS * rhoI)  # E / (k G)
-    b = w2 * rhoI * (1.0 + a)
-    disc = np.sqrt((w2 * rhoI * (1.0 - a)) ** 2 + 4.0 * w2 * rhoS * EI)
-    bd = b + disc
+    bd = _minus_root_numerator(w2, EI, rhoS, rhoI, kGS)
     mu_minus = -bd / (2.0 * EI)
     # c / EI with c = omega^2 rho S (omega^2 / omega_c^2 - 1), factored to keep its sign exact
     w_over = np.sqrt(w2 * rhoI / kGS)

@@ -21,20 +21,9 @@ import stored_outputs
 #: order; a second run on the recording machine agreed bit for bit), so a move changes no bit.
 BITWISE = 0.0
 
-#: The stated accuracy of fem only: its error law now takes the bending wavenumber from the
-#: one shared formula (flexmodes.formulas.bending_wavenumbers), sqrt(sqrt(x)) where it took
-#: x ** 0.25 for Euler-Bernoulli, an ulp apart; the law goes like a power of k h, so the
-#: estimate moves by a few ulps: 7.7e-15 relative at most over the stored problems (16 of
-#: them), while the frequencies and shapes (the same meshes) stay bitwise.
-ERROR_LAW_RTOL = 1e-14
-
 
 @pytest.mark.slow
 @pytest.mark.parametrize("solver", ["fem", "exudyn"])
 def test_discretised_outputs_unchanged(solver: str) -> None:
-    found = stored_outputs.differences(
-        solver,
-        rtol=BITWISE,
-        field_rtol={"frequency_error": ERROR_LAW_RTOL} if solver == "fem" else None,
-    )
+    found = stored_outputs.differences(solver, rtol=BITWISE)
     assert not found, f"{len(found)} outputs changed:\n" + "\n".join(found[:10])
