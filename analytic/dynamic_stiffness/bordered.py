@@ -1,58 +1,33 @@
-"""Wittrick-Williams counting: how many natural frequencies lie below a trial frequency.
+"""The Wittrick-Williams count of a whole structure from its assembled (bordered) matrix.
 
-Wittrick & Williams (Q. J. Mech. Appl. Math. 24 (1971) 263): for a structure described by its
-exact dynamic stiffness matrix K(omega) on the nodal DOFs, the number of natural frequencies
-strictly below omega is
-
-    J(omega) = J0(omega) + s{K(omega)},
-
-where s{K} is the number of negative eigenvalues of K (its inertia, here read off an LDL^T
-factorisation with Bunch-Kaufman pivoting, LAPACK ``dsytrf``, by Sylvester's law) and J0 sums,
-over the members, the natural frequencies below omega of each member with all its end DOFs
-clamped. Joint springs and lumped bodies act on nodal DOFs only and add no J0 term. Any
-nonsingular linear change of the nodal coordinates is a congruence of K and leaves s{K}
-unchanged (the solver uses deformation coordinates, :mod:`analytic._ds_assembly`); members
-near a pole of their K are kept in bordered form, whose inertia is s{K} plus a known shift
-(:func:`bordered`).
-
-Clamped-clamped member counts (each summed over the axial and the bending motion):
-
-- axial bar: floor(omega L / (pi c)), c = sqrt(E / rho) (none for an inextensible link);
-- Euler-Bernoulli beam: i - (1 - (-1)^i sgn(1 - cosh b cos b)) / 2, b = L (omega^2 rho S /
-  (E I))^(1/4), i = floor(b / pi) (Williams & Wittrick 1970), with sgn(1 - cosh b cos b)
-  evaluated as sgn(1 / cosh b - cos b) so that it never overflows;
-- Timoshenko beam: J_pp - s{K_rr}. Applying the theorem to the member alone, pinned at both
-  ends (translations fixed, end rotations free), J_pp = J_cc + s{K_rr} with K_rr the 2x2
-  end-rotation block of its bending dynamic stiffness. The pinned-pinned frequencies are
-  closed form: V = sin(j pi x / L), Psi = cos(j pi x / L) give for each j >= 1 two
-  frequencies, on the branch whose wavenumber at omega is k_a = sqrt(-mu_-) and, above the
-  cut-off omega_c, on the branch with k_b = sqrt(-mu_+); j = 0 gives the thickness-shear mode
-  V = 0, Psi = const at omega_c itself. So J_pp = floor(k_a L / pi) + [omega > omega_c]
-  (1 + floor(k_b L / pi)).
-
-Each formula is checked in tests/analytic/test_wittrick_williams.py against brute-force counts
-of the clamped-clamped member.
+The reference implementation of J(omega) = J0 + s{K} (formulas in
+:mod:`analytic.dynamic_stiffness.counting`): :func:`bordered` builds the assembled dynamic
+stiffness with the member blocks near a pole kept in bordered form, :func:`evaluate_dense`
+reads its inertia and determinant off a Bunch-Kaufman LDL^T (O(n^3) a frequency), and
+:func:`evaluate` / :func:`count` give the same from the link-by-link factorisation of
+:mod:`analytic.dynamic_stiffness.chain` (O(n)), which the solver uses. The tests check one
+against the other and both against brute-force counts.
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
-from analytic._ds_assembly import DofMap, assemble_hat, dof_map
-from analytic._ds_chain import Chain, factor
-from analytic._ds_members import (
-    AXIAL,
-    BENDING,
+from analytic.dynamic_stiffness.chain import Chain, factor
+from analytic.dynamic_stiffness.counting import Count, make_count
+from analytic.dynamic_stiffness.dofs import DofMap, assemble_hat, dof_map
+from analytic.dynamic_stiffness.stiffness import (
     NEAR_POLE,
     MemberEval,
-    MemberTable,
-    count_result,
+    block,
     evaluate_members,
-    ldl_inertia,
-    member_table,
     members_for_count,
-    near_pole,
 )
+from analytic.linalg import ldl_inertia
+from analytic.member.constants import MemberTable, member_table
+from analytic.request import check_omega
 from flexmodes.model import Link, Manipulator
 
 
@@ -88,19 +63,20 @@ def member_j0(link: Link, theory: str, omega) -> np.ndarray:
         Axial plus bending clamped-clamped counts.
     """
     table = member_table([link], theory)
-    return evaluate_members(table, _check_omega(omega)).counts.sum(axis=(1, 2))
+    return evaluate_members(table, check_omega(omega)).counts.sum(axis=(1, 2))
 
 
-def _check_omega(omega) -> np.ndarray:
-    omega = np.atleast_1d(np.asarray(omega, dtype=float))
-    if omega.ndim != 1 or np.any(~np.isfinite(omega)) or np.any(omega < 0):
-        raise ValueError(f"omega must be finite circular frequencies >= 0 (rad/s); got {omega!r}")
-    return omega
+class Bordered(NamedTuple):
+    """The bordered matrix of :func:`bordered` and what its inertia and determinant need."""
 
-
-def block(kind: int) -> tuple[np.ndarray, slice]:
-    """Local end-DOF indices and basis columns of block ``kind`` (0 axial, 1 bending)."""
-    return (AXIAL, slice(0, 2)) if kind == 0 else (BENDING, slice(2, 6))
+    #: B, shape (m, N + 2 sum k_p, N + 2 sum k_p).
+    matrix: np.ndarray
+    #: sum k_p, so that s{K} = s{B} - shift.
+    shift: int
+    #: Sign of the product of det D_p (rows scaled as in B) over the active blocks, (m,).
+    d_sign: np.ndarray
+    #: log |.| of that product, (m,).
+    d_log: np.ndarray
 
 
 def bordered(
@@ -109,7 +85,7 @@ def bordered(
     members: MemberEval,
     blocks: list[tuple[int, int]],
     active: np.ndarray | None = None,
-) -> tuple[np.ndarray, int]:
+) -> Bordered:
     """The assembled dynamic stiffness with member ``blocks`` kept in bordered form.
 
     For a block p of member i (end displacements d_p = G_p q, d_p = D_p c_p, end forces
@@ -131,7 +107,7 @@ def bordered(
     dofs : DofMap
     omega : ndarray, shape (m,)
     members : MemberEval
-        The members at omega (:func:`analytic._ds_members.evaluate_members`).
+        The members at omega (:func:`analytic.dynamic_stiffness.stiffness.evaluate_members`).
     blocks : list of (member, kind)
         kind 0 axial, 1 bending.
     active : ndarray of bool, shape (m, len(blocks)), optional
@@ -141,7 +117,8 @@ def bordered(
 
     Returns
     -------
-    B : ndarray, shape (m, N + 2 sum k_p, N + 2 sum k_p)
+    matrix : ndarray, shape (m, N + 2 sum k_p, N + 2 sum k_p)
+        B.
     shift : int
         sum k_p, so that s{K} = s{B} - shift.
     d_sign, d_log : ndarray, shape (m,)
@@ -149,7 +126,8 @@ def bordered(
         blocks: det B / prod det D_p is free of the zeros det B has at the blocks' poles.
     """
     if not blocks:
-        return assemble_hat(dofs, omega, local=members.local_rel), 0, np.ones(omega.size), 0.0
+        k_hat = assemble_hat(dofs, omega, local=members.local_rel)
+        return Bordered(k_hat, 0, np.ones(omega.size), np.zeros(omega.size))
     m = omega.size
     if active is None:
         active = np.ones((m, len(blocks)), dtype=bool)
@@ -196,10 +174,10 @@ def bordered(
         out[:, lam, :ndof] = -gp[None] * on
         out[:, :ndof, lam] = -gp.T[None] * on
         offset += 2 * k
-    return out, sum(sizes), d_sign, d_log
+    return Bordered(out, sum(sizes), d_sign, d_log)
 
 
-def evaluate(dofs: DofMap, omega, *, mask: np.ndarray | None = None) -> dict[str, np.ndarray]:
+def evaluate(dofs: DofMap, omega, *, mask: np.ndarray | None = None) -> Count:
     """The Wittrick-Williams count and det K at a batch of trial frequencies.
 
     Parameters
@@ -209,23 +187,24 @@ def evaluate(dofs: DofMap, omega, *, mask: np.ndarray | None = None) -> dict[str
         rad/s.
     mask : ndarray of bool, shape (m, n, 2), optional
         Member blocks to keep in bordered form (:func:`bordered`) at each frequency; by
-        default those :func:`near_pole`. Any choice gives the same count.
+        default those near a pole of their stiffness (``near`` of
+        :class:`~analytic.dynamic_stiffness.stiffness.MemberEval`). Any choice gives the same count.
 
     Returns
     -------
-    dict with
+    Count
         ``j`` (m,) = ``j0`` + ``s``; ``j0`` (m,); ``s`` (m,) negative eigenvalues of K;
         ``members`` (m, n, 2) clamped-clamped counts (axial, bending) of each member;
         ``sign`` (m,) and ``logabs`` (m,): f = det B / prod det D_p = sign exp(logabs), B the
         (bordered) matrix, D_p the bordered blocks' end matrices (so that f changes sign at
         roots only, not at the bordered blocks' poles), up to a positive constant;
         ``sign_k`` (m,) the sign (-1)^s of det K; ``mask`` (m, n, 2) as used; ``near``
-        (m, n, 2) the blocks :func:`near_pole` at omega.
+        (m, n, 2) the blocks near a pole at omega.
 
     Notes
     -----
     The inertia and determinant come from the link-by-link block LDL^T of
-    :mod:`analytic._ds_chain` (O(n) a frequency); :func:`bordered` and
+    :mod:`analytic.dynamic_stiffness.chain` (O(n) a frequency); :func:`bordered` and
     :func:`negative_count` give the same from the assembled matrix.
     """
     return evaluate_chain(dofs.table, dofs.chain, omega, mask=mask)
@@ -233,15 +212,15 @@ def evaluate(dofs: DofMap, omega, *, mask: np.ndarray | None = None) -> dict[str
 
 def evaluate_chain(
     table: MemberTable, ch: Chain, omega, *, mask: np.ndarray | None = None
-) -> dict[str, np.ndarray]:
-    """:func:`evaluate` on a member table and a :class:`analytic._ds_chain.Chain` (which may
-    hold several postures, ``omega`` then posture-major)."""
+) -> Count:
+    """:func:`evaluate` on a member table and a :class:`analytic.dynamic_stiffness.chain.Chain`
+    (which may hold several postures, ``omega`` then posture-major)."""
     omega, mem, use = members_for_count(table, omega, mask)
     s, sign, logabs, _, _ = factor(ch, omega, mem, use)
-    return count_result(mem, use, s, sign, logabs)
+    return make_count(mem.counts, mem.near, use, s, sign, logabs)
 
 
-def evaluate_dense(dofs: DofMap, omega, *, mask: np.ndarray | None = None) -> dict[str, np.ndarray]:
+def evaluate_dense(dofs: DofMap, omega, *, mask: np.ndarray | None = None) -> Count:
     """:func:`evaluate` (same parameters and returns) from the assembled (bordered) matrix and
     its Bunch-Kaufman LDL^T (O(n^3) a frequency), whose pivoting keeps every member's rounding
     at its own scale: the solver's final refinement steps use it on chains of up to
@@ -278,7 +257,7 @@ def evaluate_dense(dofs: DofMap, omega, *, mask: np.ndarray | None = None) -> di
         # with them; divided out, the function changes sign at the roots only
         sign[idx] = np.where(neg % 2 == 0, 1.0, -1.0) * d_sign
         logabs[idx] = la - d_log
-    return count_result(mem, use, s, sign, logabs)
+    return make_count(mem.counts, mem.near, use, s, sign, logabs)
 
 
 def j0(manipulator: Manipulator, theory: str, omega) -> np.ndarray:
@@ -289,7 +268,7 @@ def j0(manipulator: Manipulator, theory: str, omega) -> np.ndarray:
     ndarray of int, shape (m,)
     """
     table = member_table(manipulator.links, theory)
-    return evaluate_members(table, _check_omega(omega)).counts.sum(axis=(1, 2))
+    return evaluate_members(table, check_omega(omega)).counts.sum(axis=(1, 2))
 
 
 def count(manipulator: Manipulator, theory: str, omega) -> np.ndarray:
@@ -308,8 +287,8 @@ def count(manipulator: Manipulator, theory: str, omega) -> np.ndarray:
     -------
     ndarray of int, shape (m,)
     """
-    omega = _check_omega(omega)
-    return evaluate(dof_map(manipulator, theory), omega)["j"]
+    omega = check_omega(omega)
+    return evaluate(dof_map(manipulator, theory), omega).j
 
 
 __all__ = [
@@ -320,6 +299,5 @@ __all__ = [
     "evaluate_dense",
     "j0",
     "member_j0",
-    "near_pole",
     "negative_count",
 ]
