@@ -480,6 +480,7 @@ def _mass_norm(model: FemModel, root: sp.csr_matrix | None = None) -> float:
     if root is not None and n <= EXACT_NORM_MAX_DOF:
         mass = root.T @ root
         return float(abs(mass).sum(axis=0).max())
+
     def product(x: np.ndarray) -> np.ndarray:
         if root is None:
             return model.mass_action(x)
