@@ -3,7 +3,8 @@ to each link's rigid motion.
 
 Coordinates. Every link i carries a frame that moves rigidly with its proximal end O_i: its
 motion rho_i = (a_i, b_i, beta_i) is the axial and transverse translation of O_i in the link's
-own axes and the rotation of its first cross-section. The global DOFs of link i are the
+own axes and the rotation of its first cross-section (docs/FORMULATION.md (E.6)). The global
+DOFs of link i are the
 displacements of its nodes *relative to that frame* (the link is a cantilever clamped to its
 frame: the first node has no DOFs of its own) and the bubbles of its elements, plus, at a joint
 spring or a pin, the joint's twist delta_i. The local DOFs of an element (see
@@ -36,12 +37,14 @@ finite-element space, so eigenvalues and modes are those of the usual assembly (
 upper bounds, h^4).
 
 Inextensible links: the relative axial displacement is zero at every node (the link does not
-stretch), so a link moves axially only with its frame, U_i = a_i for every point, and the
+stretch), so a link moves axially only with its frame, U_i = a_i for every point
+(docs/FORMULATION.md (F.11)), and the
 nodes carry (v, psi) only. The axial strain energy is identically zero there; the consistent
 axial mass summed over the link gives rho S L_i a_i^2 / 2, the rigid axial translation's
 kinetic energy.
 
 Joint springs: a spring acts on the twist delta_i alone, k_T delta_i^2 / 2, a diagonal entry
+(the frames satisfy the section conditions docs/FORMULATION.md (C.1, C.2, C.3, C.5, C.6) exactly)
 (never k_T [[1, -1], [-1, 1]] on two absolute rotations, whose difference would lose
 log10(k_T h / (E I)) digits). The body M_i, J_i sits on the last node of link i.
 

@@ -15,7 +15,8 @@ One element of length h carries ten local degrees of freedom, in this order::
 
 with xi = x / h. A bubble vanishes at both nodes, so it is internal to its element.
 
-Axial field: U(xi) = (1 - xi) u_a + xi u_b + 4 xi (1 - xi) a. The quadratic field makes the
+Axial field: U(xi) = (1 - xi) u_a + xi u_b + 4 xi (1 - xi) a (docs/FORMULATION.md (E.1)). The
+quadratic field makes the
 axial frequencies converge as h^4, like the bending ones; the plain linear bar
 (``axial="linear"``, bubble dropped) converges as h^2 only and, wherever axial and bending motion
 couple (any joint angle other than 0 or 180 degrees), drags every coupled mode down to h^2.
@@ -72,7 +73,7 @@ GAUSS_W = 0.5 * _GAUSS_W
 
 
 def deformation(local: np.ndarray, h: float) -> np.ndarray:
-    """Deformation coordinates of local element DOF vectors.
+    """Deformation coordinates of local element DOF vectors, docs/FORMULATION.md (E.5).
 
     Parameters
     ----------
@@ -104,7 +105,8 @@ def deformation(local: np.ndarray, h: float) -> np.ndarray:
 def bending_shapes(
     xi: np.ndarray, h: np.ndarray, phi: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Shape functions of V and Psi, and their x-derivatives, on the seven bending DOFs.
+    """Shape functions of V and Psi, and their x-derivatives, on the seven bending DOFs:
+    docs/FORMULATION.md (E.2, E.3).
 
     The DOFs are (v_a, psi_a, v_b, psi_b, c1, c2, c3): the four nodal values with the
     interdependent (exact static) functions, then the bubbles (V = 4 xi (1 - xi), Psi = 0),
@@ -188,7 +190,7 @@ def bending_shapes(
 def axial_shapes(
     xi: np.ndarray, h: np.ndarray, axial: str = "quadratic"
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Shape functions of U on (u_a, u_b, a) and their x-derivatives.
+    """Shape functions of U on (u_a, u_b, a) and their x-derivatives, docs/FORMULATION.md (E.1).
 
     Parameters
     ----------
@@ -282,7 +284,8 @@ def used_dofs(theory: str, axial: str = "quadratic") -> np.ndarray:
 def element_matrices(
     link: Link, h: np.ndarray, *, theory: str, axial: str = "quadratic"
 ) -> ElementMatrices:
-    """Local element matrices of elements of lengths ``h`` cut from ``link``.
+    """Local element matrices of elements of lengths ``h`` cut from ``link``: the energies
+    docs/FORMULATION.md (E.4) of the shape functions (E.1)-(E.3) and the resultants (F.1).
 
     Parameters
     ----------

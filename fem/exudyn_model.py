@@ -22,9 +22,10 @@ Links
 
 Joints and bodies
 -----------------
-Rigid ties are exact constraints (or a shared node), never penalty springs. A rigid joint of
-the Timoshenko model shares the node of the two links (the element measures rotation relative
-to the reference, so one node serves links at any angle); an elastic joint has a node on each
+Rigid ties are exact constraints (or a shared node), never penalty springs
+(docs/FORMULATION.md (X.1) states the joints). A rigid joint of the Timoshenko model shares
+the node of the two links (the element measures rotation relative to the reference, so one
+node serves links at any angle); an elastic joint has a node on each
 side, ties their translations and joins their rotation coordinates by an
 ``ObjectConnectorCoordinateSpringDamper`` of stiffness k_T (none for a pin). The
 Euler-Bernoulli model ties translations the same way and holds a rigid joint by a constraint
@@ -82,6 +83,7 @@ Both elements converge as h^4 in frequency (tests/fem/test_exudyn_closed_forms.p
 mode carries (:class:`~flexmodes.results.Accuracy`):
 
 - its normwise backward error ||K_z z - lambda M_z z|| / ((||K_z|| + |lambda| ||M_z||) ||z||)
+  (docs/FORMULATION.md (E.10))
   in 1-norms (vector 1-norms and the induced matrix norm, consistent) on the pencil solved, a
   few 1e-16 for a converged solve;
 - an estimate of its relative frequency error: the same model on a second mesh (half the
@@ -682,13 +684,15 @@ class _Builder:
         return self.mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=node, coordinate=coordinate))
 
     def tie(self, node_b: int, coordinate_b: int, node_a: int | None, coordinate_a: int) -> None:
-        """q_b = q_a (q_b = 0 for ``node_a`` None), an exact constraint."""
+        """q_b = q_a (q_b = 0 for ``node_a`` None), an exact constraint:
+        docs/FORMULATION.md (X.1)."""
         mb = self.coordinate_marker(node_b, coordinate_b)
         ma = self.ground_marker if node_a is None else self.coordinate_marker(node_a, coordinate_a)
         self.mbs.AddObject(ObjectConnectorCoordinate(markerNumbers=[mb, ma]))
 
     def spring(self, marker_a: int, marker_b: int, stiffness: float) -> None:
-        """A torsional spring k (q_b - q_a)^2 / 2 between two coordinate markers."""
+        """A torsional spring k (q_b - q_a)^2 / 2 between two coordinate markers:
+        docs/FORMULATION.md (X.1)."""
         self.mbs.AddObject(
             ObjectConnectorCoordinateSpringDamper(
                 markerNumbers=[marker_a, marker_b], stiffness=stiffness, damping=0.0
@@ -1242,7 +1246,8 @@ def reduced_size(manipulator: Manipulator, *, theory: str, elements: int | Seque
 
 
 def relative_coordinates(model: ExudynModel) -> RelativeCoordinates:
-    """The basis B of the constrained model's coordinates (:class:`RelativeCoordinates`).
+    """The basis B of the constrained model's coordinates (:class:`RelativeCoordinates`),
+    q = B z of docs/FORMULATION.md (X.2).
 
     The base frame F_i of link i (translation U and rotation Theta of its first
     cross-section, each a row over z) is that of the end of link i - 1, turned by psi_i; a
@@ -1769,7 +1774,8 @@ def _axial_link_stiffness(model: ExudynModel) -> tuple[sp.csr_matrix, ...]:
 
 
 def axial_energy_fraction(model: ExudynModel, lin: LinearisedSystem, found: Modes) -> np.ndarray:
-    """Axial share of each mode's strain energy, z^T K_axial,z z / z^T K_z z.
+    """Axial share of each mode's strain energy, z^T K_axial,z z / z^T K_z z:
+    docs/FORMULATION.md (S.2).
 
     K_axial is the links' stiffness with bending and shear stiffness (and the joints'
     springs) set to zero (:func:`_axial_link_stiffness`), on the same relative coordinates.
@@ -1803,8 +1809,8 @@ def link_wavenumbers(manipulator: Manipulator, *, theory: str, omega: float) -> 
     The larger of the bending and the axial wavenumber: Euler-Bernoulli
     alpha = (omega^2 rho S / (E I))^(1/4); Timoshenko lambda_2, the root of the oscillating
     pair, lambda_2^2 = (omega^2 rho I (1 + a) + sqrt(D)) / (2 E I), a = E / (k G),
-    D = omega^4 rho^2 I^2 (1 - a)^2 + 4 omega^2 rho S E I (docs/FORMULATION.md; real at
-    every frequency, below and above the cut-off); axial omega / c, c = sqrt(E / rho).
+    D = omega^4 rho^2 I^2 (1 - a)^2 + 4 omega^2 rho S E I (docs/FORMULATION.md (F.5, F.6);
+    real at every frequency, below and above the cut-off); axial omega / c, c = sqrt(E / rho).
 
     Parameters
     ----------
@@ -1899,7 +1905,8 @@ def default_mesh(manipulator: Manipulator, *, theory: str = "timoshenko", modes:
     the ``modes`` lowest natural frequencies, omega_m; each link gets
     N_i = clamp(ceil(C k_i L_i) + MESH_MARGIN, MIN_ELEMENTS, MAX_ELEMENTS), with k_i the
     largest wavenumber of link i at omega_m (:func:`link_wavenumbers`) and C = MESH_FACTOR of
-    the theory. Every requested mode has frequency <= omega_m, hence wavenumbers <= k_i, and
+    the theory (docs/FORMULATION.md (X.3)). Every requested mode has frequency <= omega_m,
+    hence wavenumbers <= k_i, and
     a frequency error of at most about c (k_i h_i)^4 from link i; the coarse omega_m is an
     overestimate (the elements converge from above), which only adds elements.
 
@@ -2193,9 +2200,9 @@ def estimate_error(
     The same model on a second mesh (:func:`_second_mesh`: half, or twice, the elements of
     every link), its frequencies paired with ``found``'s by order, the difference
     extrapolated at the order ORDER (Richardson) and taken relative to the finer mesh's
-    frequency; plus NOISE_FACTOR times the rounding noise of the stiffness and the rounding
-    of the mass condensed on the pins (:class:`Modes`). Conservative where
-    links are refined by different ratios (r is the smallest).
+    frequency (docs/FORMULATION.md (X.3)); plus NOISE_FACTOR times the rounding noise of the
+    stiffness and the rounding of the mass condensed on the pins (:class:`Modes`).
+    Conservative where links are refined by different ratios (r is the smallest).
     """
     start = time.perf_counter()
     counts = _link_elements(elements, manipulator.n_links)

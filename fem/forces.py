@@ -1,6 +1,7 @@
 """Internal forces of the beam elements, recovered by element equilibrium.
 
-Differentiating the element fields (N = E S U', M = E I Psi') loses an order of accuracy and
+Differentiating the element fields (N = E S U', M = E I Psi', docs/FORMULATION.md (F.1)) loses
+an order of accuracy and
 leaves the shear of the cubic Hermite element constant; instead the stress resultants are
 taken from each element's dynamic equilibrium. For a harmonic state q at omega^2 = lambda,
 the element's end forces f = (k - lambda m) q_e are (-N, -T, -M) at its first node
@@ -10,6 +11,8 @@ field equations N' = -lambda rho S U, T' = -lambda rho S V, M' = -T - lambda rho
     N(x) = N(a) - lambda rho S int_a^x U
     T(x) = T(a) - lambda rho S int_a^x V
     M(x) = M(a) - T(a) (x - a) + lambda rho S int_a^x (x - t) V(t) dt - lambda rho I int_a^x Psi
+
+(docs/FORMULATION.md (E.9), integrating docs/FORMULATION.md (F.2, F.3, F.4))
 
 (M' + T + lambda rho I Psi = 0), with the element's own interpolated U, V, Psi, integrated
 exactly by a 4-point Gauss rule on [a, x] (integrands of degree <= 4). The elastic part of

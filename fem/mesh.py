@@ -4,7 +4,7 @@ The error law. On a uniform link whose motion at circular frequency omega has th
 k (bending: kappa with kappa^4 = omega^2 rho S / (E I), or the larger Timoshenko root; axial:
 omega / c), elements of length h put a relative error into the frequency of
 
-    f_h / f - 1 = C (k h)^4 + O((k h)^6),   C = 1 / 1440,
+    f_h / f - 1 = C (k h)^4 + O((k h)^6),   C = 1 / 1440,     docs/FORMULATION.md (E.8)
 
 for the cubic Hermite beam and the quadratic bar alike (their eigenvalue error (k h)^4 / 720),
 and at most that for the completed Timoshenko element (its constant falls from 1/1440 for
@@ -69,8 +69,12 @@ def wavenumbers(link: Link, omega: np.ndarray, theory: str) -> tuple[np.ndarray,
     -------
     bending, axial : ndarray, shape of ``omega``
         1/m. Bending: kappa = (omega^2 rho S / (E I))^(1/4), or for Timoshenko the larger
-        root lambda_2 of docs/FORMULATION.md. Axial: omega / c (zero for the inextensible
+        root lambda_2 of docs/FORMULATION.md (F.6). Axial: omega / c (zero for the inextensible
         theory, whose links do not stretch).
+
+    Notes
+    -----
+    docs/FORMULATION.md (F.9, F.10)
     """
     w2 = np.asarray(omega, float) ** 2
     if theory == "timoshenko":
@@ -90,7 +94,8 @@ def lower_count(manipulator: Manipulator, omega: float, theory: str) -> int:
 
     The sum over links of floor(kappa L / pi) - 1 (at least 0) bending modes of the link
     clamped at both ends (kappa the Euler-Bernoulli wavenumber) and, with axial dynamics,
-    floor(omega L / (pi c)) axial ones (see the module docstring).
+    floor(omega L / (pi c)) axial ones (see the module docstring): the member counts J0 of
+    docs/FORMULATION.md (W.2, W.3), less one for the Timoshenko bound.
     """
     count = 0
     for link in manipulator.links:
@@ -189,7 +194,8 @@ def link_error_terms(
     bending_energy: np.ndarray,
     axial_energy: np.ndarray,
 ) -> np.ndarray:
-    """C (k h)^4 U_part / U of each link and mode: the terms of the error law.
+    """C (k h)^4 U_part / U of each link and mode: the terms of the error law,
+    docs/FORMULATION.md (E.8).
 
     Parameters
     ----------

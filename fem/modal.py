@@ -121,7 +121,8 @@ def local_displacements(
 
 
 def axial_energy_fraction(model: FemModel, vectors: np.ndarray) -> np.ndarray:
-    """phi^T K_axial phi / phi^T K phi of each mode; NaN where phi^T K phi is 0 (rigid body).
+    """phi^T K_axial phi / phi^T K phi of each mode; NaN where phi^T K phi is 0 (rigid body):
+    the axial share docs/FORMULATION.md (S.2).
 
     Both energies are evaluated in deformation coordinates (:meth:`FemModel.energy_matrix`), so
     the fraction of a bending mode is not polluted by the round-off of the stiff axial terms.

@@ -3,7 +3,8 @@
 Rigid-body modes, deflated exactly. In the coordinates of :mod:`fem.assembly` a pin's twist
 has no stiffness and every other DOF has some: the null space of K is spanned exactly by the
 pins' twists, one rigid-body mode per pin (the mobility of the open chain), at exactly 0 Hz.
-The elastic modes are M-orthogonal to them, so they have ``x_p = -M_pp^-1 M_pe x_e`` on the
+The elastic modes are M-orthogonal to them (docs/FORMULATION.md (E.7)), so they have
+``x_p = -M_pp^-1 M_pe x_e`` on the
 pins' twists p and solve ``K_ee x_e = lambda S x_e`` on the other DOFs e, with
 ``S = M_ee - M_ep M_pp^-1 M_pe`` (the mass felt with the pins free) and K_ee positive definite
 (one cantilever block per link, one k_T per joint spring).
@@ -68,7 +69,7 @@ class EigenSolution:
     backward_errors : ndarray, shape (m,)
         Normwise backward error of each pair, ||K phi - lambda M phi||_1 /
         ((||K||_1 + |lambda| ||M||_1) ||phi||_1): the pair is exact for a model whose K and M
-        are perturbed by that much relative to their norms.
+        are perturbed by that much relative to their norms (docs/FORMULATION.md (E.10)).
     path : str
         ``"dense"`` or ``"sparse"``.
     shift : float

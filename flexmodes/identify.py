@@ -9,7 +9,8 @@ residuals and Jacobian. Each parameter is scaled by its starting value (or a nat
 where that is 0), so that the Jacobian's columns are comparable.
 
 Confidence intervals: with J the Jacobian of the weighted residuals r_k = (f_k - f_meas,k) /
-s_k at the solution, the covariance of the parameters is (J^T J)^{-1} times sigma^2. With the
+s_k at the solution, the covariance of the parameters is (J^T J)^{-1} times sigma^2
+(docs/FORMULATION.md (Q.8)). With the
 scatter s_k given (``std_hz``), sigma = 1. Without it the measurements are taken to share one
 relative scatter (s_k = f_meas,k times an unknown fraction, as the errors of a frequency
 estimate are), and sigma = sqrt(sum r^2 / (k - p)) is that fraction, from the residuals. The
@@ -214,8 +215,9 @@ def pair_by_mac(
     theory: Theory = "timoshenko",
     candidates: int | None = None,
 ) -> MacPairs:
-    """Pair each measured mode with a model mode by the MAC of their shapes at the sensor
-    points (a one-to-one assignment maximising the total MAC, scipy's linear_sum_assignment).
+    """Pair each measured mode with a model mode by the MAC (docs/FORMULATION.md (M.1)) of
+    their shapes at the sensor points (a one-to-one assignment maximising the total MAC,
+    scipy's linear_sum_assignment).
 
     Returns
     -------

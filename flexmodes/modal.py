@@ -58,7 +58,8 @@ class ModalData:
     """Complete, mass-normalised modes of one manipulator from one solver.
 
     Shapes are mass-normalised (the kinetic-energy form of the links and bodies of each mode
-    is 1: int rho S (U^2 + V^2) + rho I Psi^2 dx + sum M |u|^2 + J Psi^2 = 1) and signed like
+    is 1: int rho S (U^2 + V^2) + rho I Psi^2 dx + sum M |u|^2 + J Psi^2 = 1,
+    docs/FORMULATION.md (Q.1)) and signed like
     every shape flexmodes reports: the component of largest absolute value of the mode's
     global displacements at the stations is positive (:func:`flexmodes.results.shape_scale`).
     Units of a mass-normalised displacement: m / sqrt(kg) (rad / sqrt(kg) for rotations).
@@ -88,7 +89,7 @@ class ModalData:
         stations (the shapes of :class:`~flexmodes.results.ModalResult`), kg.
     participation : ndarray, shape (m,)
         Gamma_j = phi_j^T M r for a rigid rotation r of the whole arm about O_1 (a base
-        rotation input), kg^(1/2) m.
+        rotation input), kg^(1/2) m; docs/FORMULATION.md (Q.3).
     rigid_inertia : float
         r^T M r: the rotary inertia of links and bodies about O_1, kg m^2 (the sum of all
         modes' effective inertias when the shoulder is clamped).
@@ -362,7 +363,8 @@ def exact_frequency_response(
     omega: Sequence[float] | np.ndarray,
     loss_factor: float | Sequence[float] = 0.0,
 ) -> FrequencyResponse:
-    """The exact receptances from the dynamic stiffness matrix (no modal truncation).
+    """The exact receptances from the dynamic stiffness matrix (no modal truncation),
+    docs/FORMULATION.md (Q.6).
 
     Parameters
     ----------
@@ -482,7 +484,7 @@ class ModalModel:
         """Modal superposition on ``omega`` (rad/s, shape (f,)).
 
         H(omega) = sum_j c_j b_j^T / (omega_j^2 - omega^2 + 2 i zeta_j omega_j omega) + R, times
-        -omega^2 for acceleration outputs (the residual R too).
+        -omega^2 for acceleration outputs (the residual R too): docs/FORMULATION.md (Q.4).
         """
         w = check_grid(omega)
         den = (

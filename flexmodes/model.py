@@ -126,12 +126,14 @@ class Material:
 
 
 def cowper_rectangle(nu: float) -> float:
-    """Cowper (1966) shear coefficient of a solid rectangle: 10(1+nu)/(12+11nu)."""
+    """Cowper (1966) shear coefficient of a solid rectangle: 10(1+nu)/(12+11nu),
+    docs/FORMULATION.md (V.1)."""
     return 10.0 * (1.0 + nu) / (12.0 + 11.0 * nu)
 
 
 def cowper_circle(nu: float) -> float:
-    """Cowper (1966) shear coefficient of a solid circle: 6(1+nu)/(7+6nu)."""
+    """Cowper (1966) shear coefficient of a solid circle: 6(1+nu)/(7+6nu),
+    docs/FORMULATION.md (V.1)."""
     return 6.0 * (1.0 + nu) / (7.0 + 6.0 * nu)
 
 
@@ -139,7 +141,7 @@ def cowper_tube(nu: float, m: float) -> float:
     """Cowper (1966) shear coefficient of a hollow circle, m = inner / outer diameter.
 
     k = 6(1+nu)(1+m^2)^2 / ((7+6nu)(1+m^2)^2 + (20+12nu) m^2). m = 0 is the solid circle;
-    m -> 1 the thin-walled tube 2(1+nu)/(4+3nu).
+    m -> 1 the thin-walled tube 2(1+nu)/(4+3nu) (docs/FORMULATION.md (V.1)).
     """
     p = (1.0 + m * m) ** 2
     return 6.0 * (1.0 + nu) * p / ((7.0 + 6.0 * nu) * p + (20.0 + 12.0 * nu) * m * m)
@@ -153,7 +155,7 @@ def cowper_box(nu: float, m: float, n: float) -> float:
 
     with m = b t_f / (h t_w) and n = b / h on the centre-line dimensions (b the flange width,
     out of plane; h the web depth, in the plane of bending). m = n = 1 is the thin square tube,
-    20(1+nu)/(48+39nu); m -> 0 the rectangle, 10(1+nu)/(12+11nu).
+    20(1+nu)/(48+39nu); m -> 0 the rectangle, 10(1+nu)/(12+11nu) (docs/FORMULATION.md (V.1)).
     """
     num = 10.0 * (1.0 + nu) * (1.0 + 3.0 * m) ** 2
     den = (
@@ -710,7 +712,7 @@ class Stations:
     absolute_angles: np.ndarray
 
     def to_global(self, u_local: np.ndarray, v_local: np.ndarray) -> np.ndarray:
-        """Global displacements from local axial and transverse ones.
+        """Global displacements from local axial and transverse ones, docs/FORMULATION.md (G.2).
 
         Parameters
         ----------
@@ -730,7 +732,8 @@ class Stations:
 
 
 def stations(manipulator: Manipulator, per_link: int = STATIONS_PER_LINK) -> Stations:
-    """Stations of ``manipulator``: ``per_link`` equally spaced points on each link.
+    """Stations of ``manipulator``: ``per_link`` equally spaced points on each link, placed by
+    the cumulative angles of docs/FORMULATION.md (G.1).
 
     Parameters
     ----------

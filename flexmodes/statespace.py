@@ -107,7 +107,8 @@ class StateSpace:
 
 
 def state_space(model: ModalModel) -> StateSpace:
-    """The (A, B, C, D) model of a :class:`~flexmodes.modal.ModalModel` (see the module).
+    """The (A, B, C, D) model of a :class:`~flexmodes.modal.ModalModel`:
+    docs/FORMULATION.md (Q.5).
 
     Examples
     --------
@@ -169,7 +170,8 @@ def state_space(model: ModalModel) -> StateSpace:
 
 
 def mac(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """MAC_ij = (a_i . b_j)^2 / ((a_i . a_i)(b_j . b_j)) of real shapes a (m, P), b (k, P)."""
+    """MAC_ij = (a_i . b_j)^2 / ((a_i . a_i)(b_j . b_j)) of real shapes a (m, P), b (k, P):
+    docs/FORMULATION.md (M.1)."""
     num = (a @ b.T) ** 2
     den = np.einsum("ip,ip->i", a, a)[:, None] * np.einsum("jp,jp->j", b, b)[None, :]
     return num / np.where(den > 0, den, 1.0)

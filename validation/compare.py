@@ -69,7 +69,7 @@ def _check_same_stations(a: ModalResult, b: ModalResult) -> None:
 
 
 def mac_vectors(phi_a: np.ndarray, phi_b: np.ndarray) -> np.ndarray:
-    """MAC matrix of two sets of real mode vectors.
+    """MAC matrix of two sets of real mode vectors, docs/FORMULATION.md (M.1).
 
     Parameters
     ----------
@@ -149,7 +149,8 @@ def frequency_clusters(frequencies_hz: np.ndarray, *, rtol: float = DEGENERATE_R
 
 
 def _subspace_share(vectors: np.ndarray, basis_rows: np.ndarray) -> np.ndarray:
-    """Share of each vector's squared norm lying in the span of ``basis_rows``.
+    """Share of each vector's squared norm lying in the span of ``basis_rows``
+    (docs/FORMULATION.md (M.2)).
 
     vectors (k, d), basis_rows (r, d) -> (k,), in [0, 1].
     """
@@ -164,7 +165,7 @@ def _subspace_share(vectors: np.ndarray, basis_rows: np.ndarray) -> np.ndarray:
 def cluster_mac(
     phi_a: np.ndarray, clusters_a: np.ndarray, phi_b: np.ndarray, clusters_b: np.ndarray
 ) -> np.ndarray:
-    """MAC that treats clusters of repeated frequencies as subspaces.
+    """MAC that treats clusters of repeated frequencies as subspaces, docs/FORMULATION.md (M.2).
 
     Entry (i, j) is the larger of the share of phi_b,j in the span of the cluster of mode i
     of ``a`` and the share of phi_a,i in the span of the cluster of mode j of ``b``; for two
@@ -197,7 +198,7 @@ def cluster_mac(
 
 
 def delta_percent(f_a: np.ndarray, f_b: np.ndarray) -> np.ndarray:
-    """Frequency difference Delta% = 100 (f_a - f_b) / f_b.
+    """Frequency difference Delta% = 100 (f_a - f_b) / f_b, docs/FORMULATION.md (M.3).
 
     Two exact zeros (rigid-body modes) differ by 0 %; a nonzero f_a against f_b = 0 has no
     relative difference and gives NaN (compare those in Hz).
