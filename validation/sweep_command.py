@@ -440,6 +440,194 @@ def _run(grid, execution: Execution, stream: TextIO):
     return result, where
 
 
+@dataclass(frozen=True)
+class GridAxes:
+    """The axes of a grid sweep, parsed and checked (:func:`grid_axes`).
+
+    Attributes
+    ----------
+    arm : Manipulator
+        The case, in the ``--posture`` given (when there is no posture axis).
+    postures : list of ndarray
+        theta_2 ... theta_n values of a posture axis (empty: none), degrees.
+    stiffness : ndarray or None
+        Joint stiffnesses, N m/rad.
+    joints : tuple of int or None
+        The joints given that stiffness.
+    payload : ndarray or None
+        Tip masses of the last link, kg.
+    kind : str
+        ``"postures"``, ``"stiffness"`` or ``"payload"`` for one axis kind, else ``"grid"``.
+    """
+
+    arm: Manipulator
+    postures: list[np.ndarray]
+    stiffness: np.ndarray | None
+    joints: tuple[int, ...] | None
+    payload: np.ndarray | None
+    kind: str
+
+
+def _stiffness_joints(arm: Manipulator, joint: str | None, stiffness: str | None):
+    """The joints of a stiffness axis, None without one; both options or neither."""
+    if joint is None and stiffness is None:
+        return None
+    if joint is None or stiffness is None:
+        missing = "--joint" if joint is None else "--stiffness"
+        raise CaseError("<command line>", missing, "nothing", "it too, for a stiffness axis")
+    return _joints(joint, arm)
+
+
+def _check_points(axes: GridAxes, angles: str | None, execution: Execution) -> None:
+    """Refuse a grid of more points than the execution may run, naming its first axis."""
+    limit = MAX_DISTRIBUTED_POINTS if execution.distributed else MAX_POINTS
+    lengths = [len(a) for a in (*axes.postures, axes.stiffness, axes.payload) if a is not None]
+    points = math.prod(lengths)
+    if points <= limit:
+        return
+    where = "on a cluster" if execution.distributed else "in this process"
+    hint = "" if execution.distributed else " (more with --workers N or --scheduler)"
+    if angles is not None:
+        option = "--angles"
+    else:
+        option = "--stiffness" if axes.stiffness is not None else "--payload"
+    raise CaseError(
+        "<command line>",
+        option,
+        f"a grid of {points} points",
+        f"at most {limit} points {where}{hint}",
+    )
+
+
+def grid_axes(
+    arm: Manipulator,
+    *,
+    angles: str | None,
+    joint: str | None,
+    stiffness: str | None,
+    payload: str | None,
+    posture: str | None,
+    figure: bool,
+    execution: Execution,
+) -> GridAxes:
+    """The axes of :func:`grid_sweep` from its options, checked against each other.
+
+    Raises
+    ------
+    flexmodes.errors.CaseError
+        A stiffness axis without its joint (or the reverse), ``--posture`` with ``--angles``,
+        a bad range, more points than ``execution`` may run, or ``--figure`` for a grid or a
+        payload sweep.
+    """
+    joints = _stiffness_joints(arm, joint, stiffness)
+    if angles is not None and posture is not None:
+        raise CaseError("<command line>", "--posture", repr(posture), "nothing with --angles")
+    if posture is not None:
+        arm = arm.with_angles(parse_posture(posture, arm, "--posture"))
+    postures = _posture_axes(angles, arm) if angles is not None else []
+    k = None
+    if stiffness is not None:
+        r = parse_range(stiffness, "--stiffness", positive=True, what="stiffnesses in N m/rad")
+        k = np.logspace(math.log10(r.low), math.log10(r.high), r.count)
+    m = None
+    if payload is not None:
+        r = _payload_range(payload)
+        m = np.linspace(r.low, r.high, r.count)
+    swept = [name for name, on in (("postures", postures), ("stiffness", k is not None)) if on]
+    if m is not None:
+        swept.append("payload")
+    kind = swept[0] if len(swept) == 1 else "grid"
+    axes = GridAxes(arm=arm, postures=postures, stiffness=k, joints=joints, payload=m, kind=kind)
+    _check_points(axes, angles, execution)
+    if figure and kind in ("payload", "grid"):
+        raise CaseError(
+            "<command line>",
+            "--figure",
+            f"--figure with a {'grid' if kind == 'grid' else 'payload sweep'}",
+            "--figure for a stiffness sweep or a posture map alone",
+        )
+    return axes
+
+
+def _grid_meta(axes: GridAxes, grid, result, where: str, theory: Theory) -> dict:
+    """The JSON document of a grid sweep but its columns and rows."""
+    meta = {
+        "schema": "flexmodes.sweep/1",
+        "case": axes.arm.name,
+        "kind": axes.kind,
+        "theory": theory,
+        "dims": [a.name for a in grid.axes],
+        "shape": list(grid.shape),
+        "coords": {a.name: list(a.values) for a in grid.axes},
+        "complete": result.complete,
+        "failed_chunks": _failure_rows(result.failures),
+        "retried_chunks": _failure_rows(result.retried),
+        "execution": {
+            "where": where,
+            "worker_threads": result.workers,
+            "chunk_size": result.chunk_size,
+            "chunks": result.chunks,
+            "elapsed_s": result.elapsed_s,
+        },
+    }
+    if axes.joints is not None:
+        meta["joints"] = list(axes.joints)
+    if not axes.postures:
+        meta["angles_deg"] = list(axes.arm.angles_deg)
+    return meta
+
+
+def _grid_prefix(axes: GridAxes, out: str | None, stem: str) -> Path:
+    """Where the files of a grid sweep go: ``--out``, else named after the case and kind."""
+    default = {
+        "postures": f"{stem}_postures",
+        "stiffness": f"{stem}_joint{'_'.join(map(str, axes.joints or ()))}",
+    }.get(axes.kind, f"{stem}_grid")
+    return Path(out or default)
+
+
+def _npz_writer(grid, result) -> Callable[[Path], list[Path]]:
+    """``extra(prefix)`` of a grid sweep: ``PREFIX.npz`` with the frequencies and the axes."""
+
+    def extra(prefix: Path) -> list[Path]:
+        path = prefix.with_suffix(".npz")
+        # as Any: numpy's stubs would match an axis name against the keyword allow_pickle
+        coords: dict[str, Any] = {a.name: np.asarray(a.values) for a in grid.axes}
+        np.savez(
+            path,
+            frequencies_hz=result.values(),
+            complete=np.array(result.complete),
+            **coords,
+        )
+        return [path]
+
+    return extra
+
+
+def _grid_figure(axes: GridAxes, f: np.ndarray) -> Callable[[Path], None] | None:
+    """``draw(path)`` of a stiffness sweep or a posture map run as a grid; None for others."""
+    if axes.kind == "postures":
+        return lambda path: _figure_postures(axes.arm, axes.postures, f, path)
+    if axes.kind == "stiffness":
+        k = axes.stiffness
+        assert k is not None  # a stiffness sweep has its stiffness axis
+        return lambda path: _figure_stiffness(axes.arm, k, f, axes.joints, path)
+    return None
+
+
+def _grid_problem(result, grid) -> str | None:
+    """Why a grid sweep is incomplete (chunks that failed every attempt), or None."""
+    if result.complete:
+        return None
+    first = result.failures[0]
+    return (
+        f"sweep incomplete: {plural(len(result.failures), 'chunk')} of {result.chunks} "
+        f"({result.missing_points} of {grid.points} points) failed every attempt; "
+        f"first: {first.describe()}; their points are NaN in the files written, marked "
+        '"complete": false'
+    )
+
+
 def grid_sweep(
     arm: Manipulator,
     *,
@@ -468,129 +656,40 @@ def grid_sweep(
     from validation.grid import SweepGrid
 
     check_execution(execution)
-    joints = None
-    if joint is not None or stiffness is not None:
-        if joint is None or stiffness is None:
-            missing = "--joint" if joint is None else "--stiffness"
-            raise CaseError("<command line>", missing, "nothing", "it too, for a stiffness axis")
-        joints = _joints(joint, arm)
-    if angles is not None and posture is not None:
-        raise CaseError("<command line>", "--posture", repr(posture), "nothing with --angles")
-    if posture is not None:
-        arm = arm.with_angles(parse_posture(posture, arm, "--posture"))
-    axes = _posture_axes(angles, arm) if angles is not None else []
-    k = None
-    if stiffness is not None:
-        r = parse_range(stiffness, "--stiffness", positive=True, what="stiffnesses in N m/rad")
-        k = np.logspace(math.log10(r.low), math.log10(r.high), r.count)
-    m = None
-    if payload is not None:
-        r = _payload_range(payload)
-        m = np.linspace(r.low, r.high, r.count)
-    limit = MAX_DISTRIBUTED_POINTS if execution.distributed else MAX_POINTS
-    points = math.prod(len(a) for a in [*axes, *(x for x in (k, m) if x is not None)])
-    if points > limit:
-        where = "on a cluster" if execution.distributed else "in this process"
-        hint = "" if execution.distributed else " (more with --workers N or --scheduler)"
-        raise CaseError(
-            "<command line>",
-            "--angles" if angles is not None else ("--stiffness" if k is not None else "--payload"),
-            f"a grid of {points} points",
-            f"at most {limit} points {where}{hint}",
-        )
-    swept = [name for name, on in (("postures", axes), ("stiffness", k is not None)) if on]
-    if m is not None:
-        swept.append("payload")
-    kind = swept[0] if len(swept) == 1 else "grid"
-    if figure and kind in ("payload", "grid"):
-        raise CaseError(
-            "<command line>",
-            "--figure",
-            f"--figure with a {'grid' if kind == 'grid' else 'payload sweep'}",
-            "--figure for a stiffness sweep or a posture map alone",
-        )
-    grid = SweepGrid(
+    axes = grid_axes(
         arm,
+        angles=angles,
+        joint=joint,
+        stiffness=stiffness,
+        payload=payload,
+        posture=posture,
+        figure=figure,
+        execution=execution,
+    )
+    grid = SweepGrid(
+        axes.arm,
         theory,
         modes,
-        postures=tuple(tuple(a) for a in axes),
-        stiffness=None if k is None else tuple(k),
-        joints=joints or (1,),
-        payload=None if m is None else tuple(m),
+        postures=tuple(tuple(a) for a in axes.postures),
+        stiffness=None if axes.stiffness is None else tuple(axes.stiffness),
+        joints=axes.joints or (1,),
+        payload=None if axes.payload is None else tuple(axes.payload),
     )
     result, where = _run(grid, execution, stream)
     f = result.frequencies_hz
-    coords = grid.coordinates()
-    meta = {
-        "schema": "flexmodes.sweep/1",
-        "case": arm.name,
-        "kind": kind,
-        "theory": theory,
-        "dims": [a.name for a in grid.axes],
-        "shape": list(grid.shape),
-        "coords": {a.name: list(a.values) for a in grid.axes},
-        "complete": result.complete,
-        "failed_chunks": _failure_rows(result.failures),
-        "retried_chunks": _failure_rows(result.retried),
-        "execution": {
-            "where": where,
-            "worker_threads": result.workers,
-            "chunk_size": result.chunk_size,
-            "chunks": result.chunks,
-            "elapsed_s": result.elapsed_s,
-        },
-    }
-    if joints is not None:
-        meta["joints"] = list(joints)
-    if not axes:
-        meta["angles_deg"] = list(arm.angles_deg)
-    default = {
-        "postures": f"{stem}_postures",
-        "stiffness": f"{stem}_joint{'_'.join(map(str, joints or ()))}",
-    }.get(kind, f"{stem}_grid")
-    prefix = Path(out or default)
-
-    def extra(prefix: Path) -> list[Path]:
-        path = prefix.with_suffix(".npz")
-        # as Any: numpy's stubs would match an axis name against the keyword allow_pickle
-        coords: dict[str, Any] = {a.name: np.asarray(a.values) for a in grid.axes}
-        np.savez(
-            path,
-            frequencies_hz=result.values(),
-            complete=np.array(result.complete),
-            **coords,
-        )
-        return [path]
-
-    def draw(path: Path) -> None:
-        if kind == "postures":
-            _figure_postures(arm, axes, f, path)
-        else:
-            assert k is not None  # a stiffness sweep has its stiffness axis
-            _figure_stiffness(arm, k, f, joints, path)
-
-    problem = None
-    if not result.complete:
-        first = result.failures[0]
-        problem = (
-            f"sweep incomplete: {plural(len(result.failures), 'chunk')} of {result.chunks} "
-            f"({result.missing_points} of {grid.points} points) failed every attempt; "
-            f"first: {first.describe()}; their points are NaN in the files written, marked "
-            '"complete": false'
-        )
     notes = [
         f"{r.describe()}; {'given up' if r in result.failures else 'submitted again'}"
         for r in result.retried
     ]
     return SweepOutput(
         columns=[a.column for a in grid.axes] + [f"mode {i + 1} Hz" for i in range(modes)],
-        rows=np.column_stack([coords, f]),
-        meta=meta,
-        prefix=prefix,
-        draw=draw if kind in ("postures", "stiffness") else None,
+        rows=np.column_stack([grid.coordinates(), f]),
+        meta=_grid_meta(axes, grid, result, where, theory),
+        prefix=_grid_prefix(axes, out, stem),
+        draw=_grid_figure(axes, f),
         json_rows=grid.points <= MAX_POINTS,
-        extra=extra,
-        problem=problem,
+        extra=_npz_writer(grid, result),
+        problem=_grid_problem(result, grid),
         notes=notes,
     )
 
