@@ -27,6 +27,7 @@ from validation.studies.joint_stiffness import SweepSpec, joint_stiffness_sweep
 from validation.studies.joint_stiffness import checks as sweep_checks
 from validation.studies.solvers import Candidate, SolversSpec, solvers_compared
 from validation.studies.solvers import checks as solver_checks
+from validation.studies.solvers import tables as solver_tables
 from validation.studies.theories import TheoriesSpec, theories_compared
 from validation.studies.theories import checks as theory_order_checks
 
@@ -128,6 +129,49 @@ def test_solver_check_verdicts_follow_the_tolerance_and_failures(closed_form_run
     )
     (f_check, _) = solver_checks(solvers_compared(spec_bad, run=bad))
     assert not f_check.passed
+
+
+def test_solver_tables_give_worst_cases_every_comparison_and_every_pair(closed_form_runner):
+    def freqs(t):
+        if t.solver == "exudyn":
+            raise RuntimeError("solver exudyn: refused on purpose")
+        base = np.arange(1.0, t.modes + 1)
+        return base * (1 + 0.5 * FEM_REL_TOL) if t.solver == "fem" else base
+
+    variants = (make_variant(TWO_LINK, 1.0, (45.0,)), make_variant(TWO_LINK, 1.0, (90.0,)))
+    spec = SolversSpec(
+        variants=variants,
+        candidates=(Candidate("fem", ("timoshenko",)), Candidate("exudyn", ("timoshenko",))),
+        modes=3,
+    )
+    summary, cases, modes = solver_tables(solvers_compared(spec, run=closed_form_runner(freqs)))
+    assert [t.key for t in (summary, cases, modes)] == [
+        "solvers_summary",
+        "solvers_cases",
+        "solvers_modes",
+    ]
+    fem_row, exu_row = summary.rows
+    assert fem_row[:4] == ("fem", "timoshenko", 2, 0)
+    # every mode is off by the same factor: the worst is the first variant's first mode
+    assert fem_row[4] == pytest.approx(0.5 * FEM_REL_TOL, rel=1e-6)
+    assert fem_row[5] == f"{variants[0].label}, mode 1"
+    assert fem_row[6] == pytest.approx(1.0, abs=1e-12) and fem_row[8] == 0
+    # exudyn failed everywhere: no error, no MAC, no place
+    assert exu_row[:4] == ("exudyn", "timoshenko", 2, 2)
+    assert math.isnan(exu_row[4]) and math.isnan(exu_row[6])
+    assert (exu_row[5], exu_row[7], exu_row[8]) == ("-", "-", 0)
+    # one row a comparison (candidate-major, then variant), the failures with their message
+    assert [(r[0], r[4]) for r in cases.rows] == [
+        (variants[0].label, "fem"),
+        (variants[1].label, "fem"),
+        (variants[0].label, "exudyn"),
+        (variants[1].label, "exudyn"),
+    ]
+    assert all("refused on purpose" in r[-1] for r in cases.rows[2:])
+    # one row a paired mode, of the comparisons that solved: 2 variants x 3 modes of fem
+    assert [(r[0], r[2], r[3], r[4]) for r in modes.rows] == [
+        (v.label, "fem", k, k) for v in variants for k in (1, 2, 3)
+    ]
 
 
 def test_convergence_slopes_and_elements_needed_from_a_power_law(closed_form_runner):

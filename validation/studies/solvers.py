@@ -190,6 +190,139 @@ def solvers_compared(spec: SolversSpec, *, run: Runner | None = None) -> Solvers
     )
 
 
+def _summary_row(cand: Candidate, theory: Theory, comps: list[Comparison], variants) -> tuple:
+    """The worst case of one candidate in one theory over its comparisons ``comps``."""
+    errs = [(c.max_rel_error, c) for c in comps if c.pairing is not None]
+    n_fail = sum(c.failure is not None for c in comps)
+    if not errs:
+        return (cand.label, theory, len(comps), n_fail, math.nan, "-", math.nan, "-", 0)
+    macs = [(c.pairing.min_mac, c) for c in comps if c.pairing is not None]
+    e, ce = max(errs, key=lambda x: x[0])
+    m, cm = min(macs, key=lambda x: x[0])
+    return (
+        cand.label,
+        theory,
+        len(comps),
+        n_fail,
+        e,
+        f"{variants[ce.variant_index].label}, mode {ce.worst_mode}",
+        m,
+        variants[cm.variant_index].label,
+        sum(c.pairing is not None and not c.pairing.in_order for _, c in errs),
+    )
+
+
+def _detail_row(c: Comparison, variants) -> tuple:
+    """One comparison: its case, worst error, smallest MAC, pairing and failure."""
+    v = variants[c.variant_index]
+    p = c.pairing
+    return (
+        v.label,
+        v.thickening,
+        ",".join(f"{a:g}" for a in v.angles_deg),
+        c.theory,
+        c.candidate.label,
+        c.max_rel_error,
+        c.worst_mode,
+        p.min_mac if p is not None else math.nan,
+        bool(p.in_order) if p is not None else None,
+        int(p.weak.sum()) if p is not None else None,
+        c.outcome.elapsed_s,
+        c.failure.message if c.failure is not None else "",
+    )
+
+
+def _mode_rows(c: Comparison, variants) -> list[tuple]:
+    """Every mode pair of one comparison (none when a solve failed)."""
+    p = c.pairing
+    if p is None:
+        return []
+    v = variants[c.variant_index]
+    return [
+        (
+            v.label,
+            c.theory,
+            c.candidate.label,
+            int(p.index_b[k]) + 1,
+            int(p.index_a[k]) + 1,
+            cell(p.frequency_b_hz[k]),
+            cell(p.frequency_a_hz[k]),
+            cell(p.delta_percent[k]),
+            cell(p.mac_paired[k]),
+            bool(p.degenerate[k]),
+        )
+        for k in range(p.n_pairs)
+    ]
+
+
+def _summary_table(rows: list[tuple]) -> Table:
+    return Table(
+        key="solvers_summary",
+        title="Each solver against the exact solution: worst cases",
+        columns=(
+            "solver",
+            "theory",
+            "cases",
+            "failed",
+            "max |Δf|/f",
+            "where",
+            "min MAC",
+            "where (MAC)",
+            "cases paired out of order",
+        ),
+        rows=tuple(rows),
+        formats=("", "", "d", "d", "rel", "", ".7f", "", "d"),
+        caption="Over every case and posture of the studies named in the text, the first "
+        "modes paired by MAC; the exact solver (dynamic stiffness) is the reference.",
+    )
+
+
+def _cases_table(rows: list[tuple]) -> Table:
+    return Table(
+        key="solvers_cases",
+        title="Every comparison",
+        columns=(
+            "case",
+            "thickening",
+            "posture",
+            "theory",
+            "solver",
+            "max |Δf|/f",
+            "worst exact mode",
+            "min MAC",
+            "paired in order",
+            "weak pairs",
+            "solve time s",
+            "failure",
+        ),
+        rows=tuple(rows),
+        formats=("", "g", "", "", "", ".2e", "g", ".7f", "", "g", ".3g", ""),
+        show=False,
+    )
+
+
+def _modes_table(rows: list[tuple]) -> Table:
+    return Table(
+        key="solvers_modes",
+        title="Every paired mode",
+        columns=(
+            "case",
+            "theory",
+            "solver",
+            "exact mode",
+            "solver mode",
+            "f exact Hz",
+            "f solver Hz",
+            "Δ%",
+            "MAC",
+            "repeated root",
+        ),
+        rows=tuple(rows),
+        formats=("", "", "", "d", "d", ".10g", ".10g", ".3e", ".8f", ""),
+        show=False,
+    )
+
+
 def tables(data: SolversData) -> list[Table]:
     """Worst cases per candidate and theory (shown) and every comparison (data)."""
     variants = data.spec.variants
@@ -197,127 +330,10 @@ def tables(data: SolversData) -> list[Table]:
     for cand in data.spec.candidates:
         for th in cand.theories:
             comps = [c for c in data.comparisons if c.candidate == cand and c.theory == th]
-            errs = [(c.max_rel_error, c) for c in comps if c.pairing is not None]
-            macs = [(c.pairing.min_mac, c) for c in comps if c.pairing is not None]
-            n_fail = sum(c.failure is not None for c in comps)
-            if errs:
-                e, ce = max(errs, key=lambda x: x[0])
-                m, cm = min(macs, key=lambda x: x[0])
-                summary_rows.append(
-                    (
-                        cand.label,
-                        th,
-                        len(comps),
-                        n_fail,
-                        e,
-                        f"{variants[ce.variant_index].label}, mode {ce.worst_mode}",
-                        m,
-                        variants[cm.variant_index].label,
-                        sum(c.pairing is not None and not c.pairing.in_order for _, c in errs),
-                    )
-                )
-            else:
-                summary_rows.append(
-                    (cand.label, th, len(comps), n_fail, math.nan, "-", math.nan, "-", 0)
-                )
-            for c in comps:
-                v = variants[c.variant_index]
-                p = c.pairing
-                elapsed = c.outcome.elapsed_s
-                detail_rows.append(
-                    (
-                        v.label,
-                        v.thickening,
-                        ",".join(f"{a:g}" for a in v.angles_deg),
-                        th,
-                        cand.label,
-                        c.max_rel_error,
-                        c.worst_mode,
-                        p.min_mac if p is not None else math.nan,
-                        bool(p.in_order) if p is not None else None,
-                        int(p.weak.sum()) if p is not None else None,
-                        elapsed,
-                        c.failure.message if c.failure is not None else "",
-                    )
-                )
-                if p is None:
-                    continue
-                for k in range(p.n_pairs):
-                    mode_rows.append(
-                        (
-                            v.label,
-                            th,
-                            cand.label,
-                            int(p.index_b[k]) + 1,
-                            int(p.index_a[k]) + 1,
-                            cell(p.frequency_b_hz[k]),
-                            cell(p.frequency_a_hz[k]),
-                            cell(p.delta_percent[k]),
-                            cell(p.mac_paired[k]),
-                            bool(p.degenerate[k]),
-                        )
-                    )
-    return [
-        Table(
-            key="solvers_summary",
-            title="Each solver against the exact solution: worst cases",
-            columns=(
-                "solver",
-                "theory",
-                "cases",
-                "failed",
-                "max |Δf|/f",
-                "where",
-                "min MAC",
-                "where (MAC)",
-                "cases paired out of order",
-            ),
-            rows=tuple(summary_rows),
-            formats=("", "", "d", "d", "rel", "", ".7f", "", "d"),
-            caption="Over every case and posture of the studies named in the text, the first "
-            "modes paired by MAC; the exact solver (dynamic stiffness) is the reference.",
-        ),
-        Table(
-            key="solvers_cases",
-            title="Every comparison",
-            columns=(
-                "case",
-                "thickening",
-                "posture",
-                "theory",
-                "solver",
-                "max |Δf|/f",
-                "worst exact mode",
-                "min MAC",
-                "paired in order",
-                "weak pairs",
-                "solve time s",
-                "failure",
-            ),
-            rows=tuple(detail_rows),
-            formats=("", "g", "", "", "", ".2e", "g", ".7f", "", "g", ".3g", ""),
-            show=False,
-        ),
-        Table(
-            key="solvers_modes",
-            title="Every paired mode",
-            columns=(
-                "case",
-                "theory",
-                "solver",
-                "exact mode",
-                "solver mode",
-                "f exact Hz",
-                "f solver Hz",
-                "Δ%",
-                "MAC",
-                "repeated root",
-            ),
-            rows=tuple(mode_rows),
-            formats=("", "", "", "d", "d", ".10g", ".10g", ".3e", ".8f", ""),
-            show=False,
-        ),
-    ]
+            summary_rows.append(_summary_row(cand, th, comps, variants))
+            detail_rows += [_detail_row(c, variants) for c in comps]
+            mode_rows += [row for c in comps for row in _mode_rows(c, variants)]
+    return [_summary_table(summary_rows), _cases_table(detail_rows), _modes_table(mode_rows)]
 
 
 def plot(data: SolversData, *, tolerances: Mapping[str, float] | None = None) -> Figure:
