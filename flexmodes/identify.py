@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -431,8 +431,57 @@ def identify(
     >>> print(f"{fit.key} = {fit.value:.4f} kg, 95 % in [{fit.ci95[0]:.3f}, {fit.ci95[1]:.3f}]")
     links[0].tip_mass = 0.4000 kg, 95 % in [0.397, 0.403]
     """
-    from analytic.sensitivity import frequency_sensitivities
+    params = _free_parameters(manipulator, free)
+    mac = None
+    model_mode = measured.mode.copy()
+    if shapes is not None:
+        model_mode, mac = pair_by_mac(manipulator, measured, shapes, theory=theory)
+    objective = _objective(manipulator, measured, params, model_mode, theory)
+    z0 = params.start / params.scale
+    _check_identifiable(list(params.keys), objective.jacobian(z0), measured.mode.size)
+    sol = optimize.least_squares(
+        objective.residual,
+        z0,
+        jac=objective.jacobian,
+        bounds=(params.lower, np.full(z0.size, np.inf)),
+        method="trf",
+        x_scale="jac",
+        xtol=1e-12,
+        ftol=1e-12,
+        gtol=1e-12,
+        max_nfev=200,
+    )
+    r = objective.residual(sol.x)
+    dof = measured.mode.size - len(params.keys)
+    conf = _confidence(objective.jacobian(sol.x), r, dof, known_scatter=measured.std_hz is not None)
+    f, _ = objective.evaluate(sol.x)
+    return Identification(
+        manipulator=objective.arm_of(sol.x),
+        fitted=_fitted(params, sol.x * params.scale, conf),
+        measured=measured,
+        model_hz=f,
+        residuals_hz=f - measured.frequency_hz,
+        sigma=conf.sigma,
+        dof=dof,
+        message=str(sol.message),
+        nfev=int(sol.nfev),
+        model_mode=model_mode,
+        mac=mac,
+        warnings=_scatter_warnings(r, dof, known_scatter=measured.std_hz is not None),
+    )
 
+
+class _Free(NamedTuple):
+    """The free parameters of a fit: keys, starting values, scales and lower bounds."""
+
+    keys: tuple[str, ...]
+    start: np.ndarray  #: the case's values, in the units of the keys
+    scale: np.ndarray  #: each parameter's unit of change (:func:`_scale`)
+    lower: np.ndarray  #: 0 for stiffnesses, masses and inertias, -inf for angles (scaled)
+
+
+def _free_parameters(manipulator: Manipulator, free: Sequence[str]) -> _Free:
+    """Check the keys ``free`` (CaseError naming ``--free``) and read their starting values."""
     keys = [k.strip() for k in free]
     if not keys:
         raise CaseError(_COMMAND_LINE, "--free", "no key", "at least one parameter key")
@@ -449,14 +498,32 @@ def identify(
     start = np.array(values)
     scale = np.array([_scale(manipulator, k, v) for k, v in zip(keys, start, strict=True)])
     bounded = np.array([not k.endswith("angle_deg") for k in keys])
-    lower = np.where(bounded, 0.0, -np.inf)
-    z0 = start / scale
-    mac = None
-    model_mode = measured.mode.copy()
-    if shapes is not None:
-        model_mode, mac = pair_by_mac(manipulator, measured, shapes, theory=theory)
+    return _Free(tuple(keys), start, scale, np.where(bounded, 0.0, -np.inf))
+
+
+class _Objective(NamedTuple):
+    """The least-squares problem on the scaled parameters z = p / scale."""
+
+    arm_of: Callable[[np.ndarray], Manipulator]  #: the case with parameters z
+    evaluate: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]  #: frequencies, derivatives
+    residual: Callable[[np.ndarray], np.ndarray]  #: (f_k - f_meas,k) / s_k
+    jacobian: Callable[[np.ndarray], np.ndarray]  #: d residual / d z
+
+
+def _objective(
+    manipulator: Manipulator,
+    measured: Measured,
+    free: _Free,
+    model_mode: np.ndarray,
+    theory: Theory,
+) -> _Objective:
+    """Residuals and Jacobian from the exact frequencies and their exact derivatives, one
+    solve a point (the last one cached: least_squares asks for both at the same z)."""
+    from analytic.sensitivity import frequency_sensitivities
+
+    keys, scale = list(free.keys), free.scale
     modes = int(model_mode.max())
-    # without a stated scatter, the measurements share one relative scatter (estimated below)
+    # without a stated scatter, the measurements share one relative scatter (estimated later)
     sigma_k = measured.std_hz if measured.std_hz is not None else measured.frequency_hz.copy()
     pick = model_mode - 1
     cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
@@ -475,32 +542,28 @@ def identify(
             cache[tag] = (s.frequencies_hz[pick], s.derivatives[pick])
         return cache[tag]
 
-    def residual(z):
+    def residual(z: np.ndarray) -> np.ndarray:
         f, _ = evaluate(z)
         return (f - measured.frequency_hz) / sigma_k
 
-    def jacobian(z):
+    def jacobian(z: np.ndarray) -> np.ndarray:
         _, d = evaluate(z)
         return np.nan_to_num(d) * scale[None, :] / sigma_k[:, None]
 
-    _check_identifiable(keys, jacobian(z0), measured.mode.size)
-    sol = optimize.least_squares(
-        residual,
-        z0,
-        jac=jacobian,
-        bounds=(lower, np.full(z0.size, np.inf)),
-        method="trf",
-        x_scale="jac",
-        xtol=1e-12,
-        ftol=1e-12,
-        gtol=1e-12,
-        max_nfev=200,
-    )
-    j = jacobian(sol.x)
-    k, p = measured.mode.size, len(keys)
-    dof = k - p
-    r = residual(sol.x)
-    if measured.std_hz is not None:
+    return _Objective(arm_of, evaluate, residual, jacobian)
+
+
+class _Confidence(NamedTuple):
+    sigma: float  #: the scatter the intervals use
+    quantile: float  #: z of a two-sided 95 % interval (normal, or Student's t)
+    cov: np.ndarray  #: (p, p) covariance of the scaled parameters
+
+
+def _confidence(j: np.ndarray, r: np.ndarray, dof: int, *, known_scatter: bool) -> _Confidence:
+    """sigma^2 (J^T J)^{-1} and the 95 % quantile, docs/FORMULATION.md (Q.8): sigma = 1 with a
+    known scatter, else estimated from the residuals (NaN without degrees of freedom)."""
+    p = j.shape[1]
+    if known_scatter:
         sigma, quantile = 1.0, Z95
     elif dof > 0:
         sigma, quantile = float(np.sqrt(r @ r / dof)), float(stats.t.ppf(0.975, dof))
@@ -510,40 +573,34 @@ def identify(
         cov = np.linalg.inv(j.T @ j) * sigma**2
     except np.linalg.LinAlgError:
         cov = np.full((p, p), math.nan)
-    values = sol.x * scale
-    std = np.sqrt(np.abs(np.diag(cov))) * scale
-    fitted = tuple(
+    return _Confidence(sigma, quantile, cov)
+
+
+def _fitted(free: _Free, values: np.ndarray, conf: _Confidence) -> tuple[Fitted, ...]:
+    """The fitted values with their standard errors and intervals, in the units of the keys."""
+    std = np.sqrt(np.abs(np.diag(conf.cov))) * free.scale
+    q = conf.quantile
+    return tuple(
         Fitted(
             key=key,
             initial=float(s0),
             value=float(v),
             std=float(e),
-            ci95=(float(v - quantile * e), float(v + quantile * e)),
+            ci95=(float(v - q * e), float(v + q * e)),
         )
-        for key, s0, v, e in zip(keys, start, values, std, strict=True)
+        for key, s0, v, e in zip(free.keys, free.start, values, std, strict=True)
     )
-    f, _ = evaluate(sol.x)
-    notes = []
+
+
+def _scatter_warnings(r: np.ndarray, dof: int, *, known_scatter: bool) -> tuple[str, ...]:
+    """A warning when the residuals exceed a stated scatter (see :data:`CHI2_WARN`)."""
     chi2 = float(r @ r) / max(dof, 1)
-    if measured.std_hz is not None and chi2 > CHI2_WARN:
-        notes.append(
-            f"the fitted residuals exceed the measured scatter (reduced chi-square {chi2:.3g}): "
-            "the model with these free parameters does not explain the measurements, and the "
-            "intervals, which assume the scatter, are too narrow"
-        )
-    return Identification(
-        manipulator=arm_of(sol.x),
-        fitted=fitted,
-        measured=measured,
-        model_hz=f,
-        residuals_hz=f - measured.frequency_hz,
-        sigma=sigma,
-        dof=dof,
-        message=str(sol.message),
-        nfev=int(sol.nfev),
-        model_mode=model_mode,
-        mac=mac,
-        warnings=tuple(notes),
+    if not known_scatter or chi2 <= CHI2_WARN:
+        return ()
+    return (
+        f"the fitted residuals exceed the measured scatter (reduced chi-square {chi2:.3g}): "
+        "the model with these free parameters does not explain the measurements, and the "
+        "intervals, which assume the scatter, are too narrow",
     )
 
 
