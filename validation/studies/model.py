@@ -101,9 +101,18 @@ def _stiffness_text(k: float | None) -> str:
 
 def case_tables(arm: Manipulator, prefix: str) -> list[Table]:
     """The inputs, derived link quantities, joints and totals of one arm."""
-    n = range(arm.n_links)
+    return [
+        _inputs_table(arm, prefix),
+        _derived_table(arm, prefix),
+        _joints_table(arm, prefix),
+        _totals_table(arm, prefix),
+    ]
+
+
+def _inputs_table(arm: Manipulator, prefix: str) -> Table:
+    """Each link's length, section, material and tip body, as the case gives them."""
     links = arm.links
-    inputs = Table(
+    return Table(
         key=f"{prefix}_links",
         title=f"{arm.name}: links (inputs)",
         columns=(
@@ -133,13 +142,18 @@ def case_tables(arm: Manipulator, prefix: str) -> list[Table]:
                 links[i].tip_mass,
                 links[i].tip_inertia,
             )
-            for i in n
+            for i in range(arm.n_links)
         ),
         formats=("d", ".4g", "", ".4g", ".4g", ".3g", ".5g", ".4g", ".4g", ".4g", ".4g"),
         caption="Tip body: the rigid body fixed at the distal end of the link (a joint motor, "
         "or the payload of the last link).",
     )
-    derived = Table(
+
+
+def _derived_table(arm: Manipulator, prefix: str) -> Table:
+    """Each link's mass, stiffnesses, shear coefficient, slenderness and cut-off."""
+    links = arm.links
+    return Table(
         key=f"{prefix}_derived",
         title=f"{arm.name}: links (derived)",
         columns=(
@@ -167,14 +181,19 @@ def case_tables(arm: Manipulator, prefix: str) -> list[Table]:
                 links[i].slenderness,
                 _cutoff_hz(links[i]),
             )
-            for i in n
+            for i in range(arm.n_links)
         ),
         formats=("d", ".4g", ".4g", ".4g", ".4f", ".4g", ".4g", ".4g", ".4g"),
         caption="k: the shear coefficient (Cowper's for the shape unless given); h: the "
         "in-plane depth of the section; the Timoshenko cut-off sqrt(k G A / (ρ I)) / 2π is "
-        "where the link's second spectrum begins (docs/FORMULATION.md). L/h below about 10 "
-        "means shear and rotary inertia matter; below about 5, beam theory itself is in doubt.",
+        "where the link's second spectrum begins (docs/FORMULATION.md (F.7)). L/h below about "
+        "10 means shear and rotary inertia matter; below about 5, beam theory itself is in "
+        "doubt.",
     )
+
+
+def _joints_table(arm: Manipulator, prefix: str) -> Table:
+    """Each joint's angle and stiffness beside the stiffness scale E I / L of its links."""
     joint_rows = []
     for j, joint in enumerate(arm.joints, start=1):
         lo, hi = joint_scale(arm, j)
@@ -183,7 +202,7 @@ def case_tables(arm: Manipulator, prefix: str) -> list[Table]:
         joint_rows.append(
             (j, joined, joint.angle_deg, _stiffness_text(joint.stiffness), lo, hi, ratio)
         )
-    joints = Table(
+    return Table(
         key=f"{prefix}_joints",
         title=f"{arm.name}: joints",
         columns=(
@@ -201,7 +220,12 @@ def case_tables(arm: Manipulator, prefix: str) -> list[Table]:
         "E I / L of the links the joint joins is the scale of its stiffness: a spring far "
         "above it is as good as rigid, far below it nearly a pin.",
     )
-    totals = Table(
+
+
+def _totals_table(arm: Manipulator, prefix: str) -> Table:
+    """The arm's number of links, length and masses."""
+    links = arm.links
+    return Table(
         key=f"{prefix}_totals",
         title=f"{arm.name}: totals",
         columns=("links", "total length m", "links' mass kg", "bodies' mass kg", "total mass kg"),
@@ -216,7 +240,6 @@ def case_tables(arm: Manipulator, prefix: str) -> list[Table]:
         ),
         formats=("d", ".4g", ".4g", ".4g", ".4g"),
     )
-    return [inputs, derived, joints, totals]
 
 
 def parse(r: StudyReader, t: Mapping[str, Any], ctx: ParseContext) -> ModelSpec:
