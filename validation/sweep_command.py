@@ -728,6 +728,51 @@ def sweep_command(
     arm = load_case(case)
     if isinstance(modes, bool) or modes < 1:
         raise CaseError("<command line>", "--modes", repr(modes), "an integer >= 1")
+    result = _sweep(
+        arm,
+        joint=joint,
+        stiffness=stiffness,
+        angles=angles,
+        posture=posture,
+        payload=payload,
+        theory=theory,
+        modes=modes,
+        out=out,
+        stem=Path(case).stem,
+        figure=bool(figure),
+        execution=execution,
+        stream=stream,
+    )
+    for note in result.notes:
+        print(f"flexmodes: warning: {note}", file=stream)
+    written = write_output(result, figure=Path(figure) if figure else None)
+    if result.problem is not None:
+        raise SolverError("analytic", f"{result.problem}: {', '.join(map(str, written))}")
+    print(
+        f"flexmodes: {len(result.rows)} points written to {', '.join(map(str, written))}",
+        file=stream,
+    )
+    return 0
+
+
+def _sweep(
+    arm: Manipulator,
+    *,
+    joint: str | None,
+    stiffness: str | None,
+    angles: str | None,
+    posture: str | None,
+    payload: str | None,
+    theory: Theory,
+    modes: int,
+    out: str | None,
+    stem: str,
+    figure: bool,
+    execution: Execution,
+    stream: TextIO,
+) -> SweepOutput:
+    """The sweep the options ask for: a grid (:func:`grid_sweep`) for several kinds of axis,
+    a payload axis or a distributed execution, else a stiffness sweep or a posture map."""
     stiffness_mode = joint is not None or stiffness is not None
     if not (stiffness_mode or angles is not None or payload is not None):
         raise CaseError(
@@ -737,10 +782,9 @@ def sweep_command(
             "--joint I --stiffness LO:HI:N, --angles LO:HI:N[,LO:HI:N...], --payload LO:HI:N, "
             "or several of them (a grid)",
         )
-    stem = Path(case).stem
     axes_kinds = sum((stiffness_mode, angles is not None, payload is not None))
     if axes_kinds > 1 or payload is not None or execution.distributed:
-        result = grid_sweep(
+        return grid_sweep(
             arm,
             angles=angles,
             joint=joint,
@@ -751,16 +795,16 @@ def sweep_command(
             modes=modes,
             out=out,
             stem=stem,
-            figure=bool(figure),
+            figure=figure,
             execution=execution,
             stream=stream,
         )
-    elif stiffness_mode:
-        check_execution(execution)
+    check_execution(execution)
+    if stiffness_mode:
         if joint is None or stiffness is None:
             missing = "--joint" if joint is None else "--stiffness"
             raise CaseError("<command line>", missing, "nothing", "it too, for a stiffness sweep")
-        result = stiffness_sweep(
+        return stiffness_sweep(
             arm,
             joint=joint,
             stiffness=stiffness,
@@ -770,26 +814,21 @@ def sweep_command(
             out=out,
             stem=stem,
         )
-    else:
-        check_execution(execution)
-        if posture is not None:
-            raise CaseError("<command line>", "--posture", repr(posture), "nothing with --angles")
-        assert angles is not None  # the one axis left
-        result = posture_sweep(arm, angles=angles, theory=theory, modes=modes, out=out, stem=stem)
-    for note in result.notes:
-        print(f"flexmodes: warning: {note}", file=stream)
+    if posture is not None:
+        raise CaseError("<command line>", "--posture", repr(posture), "nothing with --angles")
+    assert angles is not None  # the one axis left
+    return posture_sweep(arm, angles=angles, theory=theory, modes=modes, out=out, stem=stem)
+
+
+def write_output(result: SweepOutput, *, figure: Path | None) -> list[Path]:
+    """Write a sweep's CSV and JSON, its further files and, if asked and it has one, its
+    figure; the paths written."""
     written = _write(
         result.prefix, result.columns, result.rows, result.meta, json_rows=result.json_rows
     )
     if result.extra is not None:
         written += result.extra(result.prefix)
-    if figure and result.draw is not None:
-        result.draw(Path(figure))
-        written.append(Path(figure))
-    if result.problem is not None:
-        raise SolverError("analytic", f"{result.problem}: {', '.join(map(str, written))}")
-    print(
-        f"flexmodes: {len(result.rows)} points written to {', '.join(map(str, written))}",
-        file=stream,
-    )
-    return 0
+    if figure is not None and result.draw is not None:
+        result.draw(figure)
+        written.append(figure)
+    return written
