@@ -21,7 +21,7 @@ from flexmodes.errors import CaseError
 from flexmodes.model import THEORIES, Manipulator, Theory
 from flexmodes.text import printable
 from validation.folder import report_folder
-from validation.report import build_report, file_count, write_into
+from validation.report import Report, build_report, file_count, write_into
 from validation.runner import Progress, pool_runner
 from validation.suite import Suite, load_suite, parse_suite, run_suite
 
@@ -236,21 +236,9 @@ def report_command(
     stream = stream or sys.stderr
     if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
         raise CaseError("<command line>", "--jobs", repr(jobs), "an integer >= 1")
-    if case is not None and suite is not None:
-        raise CaseError("<command line>", "--suite", repr(suite), "nothing with a case file")
-    if case is None:
-        for name, value in (("--angles", angles), ("--modes", modes), ("--theory", theory)):
-            if value:
-                raise CaseError("<command line>", name, repr(value), "only with a case file")
-        if quick:
-            raise CaseError("<command line>", "--quick", "given", "only with a case file")
-        spec = load_suite(suite or DEFAULT_SUITE)
-        out = out or DEFAULT_OUT
-    else:
-        spec = arm_suite(
-            case, angles=angles, modes=modes, theory=theory or "timoshenko", quick=quick
-        )
-        out = out or Path("reports") / Path(case).stem
+    spec, out = _report_spec(
+        suite=suite, case=case, out=out, angles=angles, modes=modes, theory=theory, quick=quick
+    )
     for warning in spec.warnings:
         print(printable(f"flexmodes: warning: {warning}"), file=stream)
     jobs = jobs or default_jobs()
@@ -270,6 +258,39 @@ def report_command(
                 file=stream,
             )
             return 1
+    _print_outcome(report, spec.name, time.perf_counter() - start, folder, stream)
+    return 0 if report.passed else 1
+
+
+def _report_spec(
+    *,
+    suite: str | None,
+    case: str | None,
+    out: str | Path | None,
+    angles: Sequence[str] | None,
+    modes: int | None,
+    theory: Theory | None,
+    quick: bool,
+) -> tuple[Suite, str | Path]:
+    """The suite a report runs (a study file, or a single-arm report on ``case``) and its
+    folder; the options of a single-arm report are refused without a case file."""
+    if case is not None and suite is not None:
+        raise CaseError("<command line>", "--suite", repr(suite), "nothing with a case file")
+    if case is not None:
+        spec = arm_suite(
+            case, angles=angles, modes=modes, theory=theory or "timoshenko", quick=quick
+        )
+        return spec, out or Path("reports") / Path(case).stem
+    for name, value in (("--angles", angles), ("--modes", modes), ("--theory", theory)):
+        if value:
+            raise CaseError("<command line>", name, repr(value), "only with a case file")
+    if quick:
+        raise CaseError("<command line>", "--quick", "given", "only with a case file")
+    return load_suite(suite or DEFAULT_SUITE), out or DEFAULT_OUT
+
+
+def _print_outcome(report: Report, name: str, seconds: float, folder: Path, stream: TextIO) -> None:
+    """The closing lines of a report: each failed cross-check, the count, where to look."""
     passed = sum(c.passed for c in report.checks)
     for c in report.checks:
         if not c.passed:
@@ -279,10 +300,9 @@ def report_command(
             )
     print(
         printable(
-            f"flexmodes: report {spec.name!r} written in {time.perf_counter() - start:.1f} s: "
+            f"flexmodes: report {name!r} written in {seconds:.1f} s: "
             f"{passed} of {len(report.checks)} cross-checks pass"
         ),
         file=stream,
     )
     print(f"flexmodes: open {folder / 'index.html'}", file=stream)
-    return 0 if report.passed else 1
