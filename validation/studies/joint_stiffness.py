@@ -260,94 +260,109 @@ def joint_stiffness_sweep(spec: SweepSpec, *, run: Runner | None = None) -> Swee
 
 def checks(data: SweepData) -> list[Check]:
     """fem against exact with elastic joints, monotony in k_T, and the rigid limit."""
-    s = data.spec
-    variants = s.variants()
-    np_ = len(s.postures)
-    checks = []
+    variants = data.spec.variants()
+    labels = [v.label for v in variants]
+    fails_exact = explain(f for f in data.failures if f.task.solver == "analytic")
+    return [
+        _fem_check(data, labels),
+        _monotone_check(data, labels, fails_exact),
+        _rigid_limit_check(data, variants, fails_exact),
+    ]
 
-    def where(it: int, ip: int) -> str:
-        return variants[it * np_ + ip].label
 
+def _where(data: SweepData, labels: list[str], it: int, ip: int) -> str:
+    """The label of thickening ``it`` in posture ``ip``."""
+    return labels[it * len(data.spec.postures) + ip]
+
+
+def _fem_check(data: SweepData, labels: list[str]) -> Check:
+    """fem within FEM_REL_TOL of the exact frequencies at its markers."""
     with np.errstate(invalid="ignore", divide="ignore"):
         rel = np.abs(data.fem_hz - data.exact_at_fem_hz) / data.exact_at_fem_hz
-        fall = -np.diff(data.exact_hz, axis=2) / data.exact_hz[:, :, 1:, :]
-        limit = np.abs(data.exact_hz[:, :, -1, :] - data.rigid_hz) / data.rigid_hz
-    idx = np.ndindex(*rel.shape)
     fem_values = [
-        (rel[i], f"{where(i[0], i[1])}, k_T = {data.k_fem[i[2]]:.3g}, mode {i[3] + 1}") for i in idx
+        (
+            rel[i],
+            f"{_where(data, labels, i[0], i[1])}, k_T = {data.k_fem[i[2]]:.3g}, mode {i[3] + 1}",
+        )
+        for i in np.ndindex(*rel.shape)
     ]
     v, w, n = worst(fem_values, largest=True)
-    fails_fem = explain(f for f in data.failures if f.task.solver == "fem")
-    checks.append(
-        Check(
-            study=data_key(data),
-            name="fem matches the exact frequencies with elastic joints",
-            quantity="max |f_fem - f_exact| / f_exact at the fem markers",
-            sense="<=",
-            tolerance=FEM_REL_TOL,
-            reason=REASONS["fem"] + "; elastic joints included",
-            value=v,
-            worst_case=w,
-            compared=n,
-            failures=fails_fem,
-        )
+    return Check(
+        study=data_key(data),
+        name="fem matches the exact frequencies with elastic joints",
+        quantity="max |f_fem - f_exact| / f_exact at the fem markers",
+        sense="<=",
+        tolerance=FEM_REL_TOL,
+        reason=REASONS["fem"] + "; elastic joints included",
+        value=v,
+        worst_case=w,
+        compared=n,
+        failures=explain(f for f in data.failures if f.task.solver == "fem"),
     )
-    fails_exact = explain(f for f in data.failures if f.task.solver == "analytic")
+
+
+def _monotone_check(data: SweepData, labels: list[str], fails_exact) -> Check:
+    """No exact frequency falls between neighbouring stiffnesses (beyond the slack)."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        fall = -np.diff(data.exact_hz, axis=2) / data.exact_hz[:, :, 1:, :]
     mono = [
         (
             fall[i],
-            f"{where(i[0], i[1])}, k_T = {data.k[i[2]]:.3g} -> {data.k[i[2] + 1]:.3g}, "
-            f"mode {i[3] + 1}",
+            f"{_where(data, labels, i[0], i[1])}, k_T = {data.k[i[2]]:.3g} -> "
+            f"{data.k[i[2] + 1]:.3g}, mode {i[3] + 1}",
         )
         for i in np.ndindex(*fall.shape)
     ]
     v, w, n = worst(mono, largest=True)
-    checks.append(
-        Check(
-            study=data_key(data),
-            name="Exact frequencies never fall as the joints stiffen",
-            quantity="max relative fall between neighbouring k_T",
-            sense="<=",
-            tolerance=SWEEP_MONOTONE_SLACK,
-            reason=REASONS["monotone"],
-            value=v,
-            worst_case=w,
-            compared=n,
-            failures=fails_exact,
-        )
+    return Check(
+        study=data_key(data),
+        name="Exact frequencies never fall as the joints stiffen",
+        quantity="max relative fall between neighbouring k_T",
+        sense="<=",
+        tolerance=SWEEP_MONOTONE_SLACK,
+        reason=REASONS["monotone"],
+        value=v,
+        worst_case=w,
+        compared=n,
+        failures=fails_exact,
     )
+
+
+def _rigid_limit_check(data: SweepData, variants, fails_exact) -> Check:
+    """The stiffest joints within their bound of the rigid ones, variant by variant."""
+    s = data.spec
+    labels = [v.label for v in variants]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        limit = np.abs(data.exact_hz[:, :, -1, :] - data.rigid_hz) / data.rigid_hz
     # each variant's bound: RIGID_LIMIT_FACTOR x its largest EI / (k_max L), the joint
     # compliance against a link's bending compliance, but not below round-off
     ratio = np.array(
         [max(link.EI / (link.length * s.k_max) for link in v.manipulator.links) for v in variants]
-    ).reshape(len(s.thickenings), np_)
+    ).reshape(len(s.thickenings), len(s.postures))
     bound = np.maximum(RIGID_LIMIT_FACTOR * ratio, RIGID_LIMIT_FLOOR)
     scaled = limit / bound[:, :, None]
     lim = [
-        (scaled[i], f"{where(i[0], i[1])}, mode {i[2] + 1}: shift {limit[i]:.2g}")
+        (scaled[i], f"{_where(data, labels, i[0], i[1])}, mode {i[2] + 1}: shift {limit[i]:.2g}")
         for i in np.ndindex(*scaled.shape)
     ]
     v, w, n = worst(lim, largest=True)
-    checks.append(
-        Check(
-            study=data_key(data),
-            name=f"Joints at k_T = {s.k_max:.3g} N m/rad are as good as rigid",
-            quantity="max |f(k_max) - f_rigid| / f_rigid in units of its bound "
-            f"max({RIGID_LIMIT_FACTOR:g} EI / (k_max L), {RIGID_LIMIT_FLOOR:g})",
-            sense="<=",
-            tolerance=1.0,
-            reason="a joint spring takes the share (EI / (k L)) M_joint^2 / <M^2> <= ~4 EI / (k L) "
-            "of a mode's strain energy and lowers its frequency by about half that share; the "
-            f"bound is {RIGID_LIMIT_FACTOR:g} EI / (k_max L) per case (from "
-            f"{ratio.min():.1g} to {ratio.max():.1g} here), floored at the exact solver's "
-            "round-off",
-            value=v,
-            worst_case=w,
-            compared=n,
-            failures=fails_exact,
-        )
+    return Check(
+        study=data_key(data),
+        name=f"Joints at k_T = {s.k_max:.3g} N m/rad are as good as rigid",
+        quantity="max |f(k_max) - f_rigid| / f_rigid in units of its bound "
+        f"max({RIGID_LIMIT_FACTOR:g} EI / (k_max L), {RIGID_LIMIT_FLOOR:g})",
+        sense="<=",
+        tolerance=1.0,
+        reason="a joint spring takes the share (EI / (k L)) M_joint^2 / <M^2> <= ~4 EI / (k L) "
+        "of a mode's strain energy and lowers its frequency by about half that share; the "
+        f"bound is {RIGID_LIMIT_FACTOR:g} EI / (k_max L) per case (from "
+        f"{ratio.min():.1g} to {ratio.max():.1g} here), floored at the exact solver's "
+        "round-off",
+        value=v,
+        worst_case=w,
+        compared=n,
+        failures=fails_exact,
     )
-    return checks
 
 
 def tables(data: SweepData) -> list[Table]:
