@@ -102,20 +102,22 @@ def test_theory_order_check_fails_when_timoshenko_is_not_lowest(closed_form_runn
     assert t_eb.value == pytest.approx(1e-6 / (1 - 1e-6), rel=1e-9)
 
 
-def test_solver_check_verdicts_follow_the_tolerance_and_failures(closed_form_runner):
-    def freqs(t):
-        if t.solver == "exudyn":
-            raise RuntimeError("solver exudyn: refused on purpose")
-        base = np.arange(1.0, t.modes + 1)
-        return base * (1 + 0.5 * FEM_REL_TOL) if t.solver == "fem" else base
+def _fem_off_exudyn_refused(t):
+    """Frequencies 1, 2, ... Hz; fem's half its tolerance high, exudyn refusing every task."""
+    if t.solver == "exudyn":
+        raise RuntimeError("solver exudyn: refused on purpose")
+    base = np.arange(1.0, t.modes + 1)
+    return base * (1 + 0.5 * FEM_REL_TOL) if t.solver == "fem" else base
 
+
+def test_solver_check_verdicts_follow_the_tolerance_and_failures(closed_form_runner):
     variants = (make_variant(TWO_LINK, 1.0, (45.0,)),)
     spec = SolversSpec(
         variants=variants,
         candidates=(Candidate("fem", ("timoshenko",)), Candidate("exudyn", ("timoshenko",))),
         modes=5,
     )
-    data = solvers_compared(spec, run=closed_form_runner(freqs))
+    data = solvers_compared(spec, run=closed_form_runner(_fem_off_exudyn_refused))
     fem_f, fem_mac, exu_f, exu_mac = solver_checks(data)
     assert fem_f.passed and fem_mac.passed
     assert fem_f.value == pytest.approx(0.5 * FEM_REL_TOL, rel=1e-6)
@@ -132,19 +134,15 @@ def test_solver_check_verdicts_follow_the_tolerance_and_failures(closed_form_run
 
 
 def test_solver_tables_give_worst_cases_every_comparison_and_every_pair(closed_form_runner):
-    def freqs(t):
-        if t.solver == "exudyn":
-            raise RuntimeError("solver exudyn: refused on purpose")
-        base = np.arange(1.0, t.modes + 1)
-        return base * (1 + 0.5 * FEM_REL_TOL) if t.solver == "fem" else base
-
     variants = (make_variant(TWO_LINK, 1.0, (45.0,)), make_variant(TWO_LINK, 1.0, (90.0,)))
     spec = SolversSpec(
         variants=variants,
         candidates=(Candidate("fem", ("timoshenko",)), Candidate("exudyn", ("timoshenko",))),
         modes=3,
     )
-    summary, cases, modes = solver_tables(solvers_compared(spec, run=closed_form_runner(freqs)))
+    summary, cases, modes = solver_tables(
+        solvers_compared(spec, run=closed_form_runner(_fem_off_exudyn_refused))
+    )
     assert [t.key for t in (summary, cases, modes)] == [
         "solvers_summary",
         "solvers_cases",
