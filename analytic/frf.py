@@ -66,7 +66,10 @@ def loss_factors(manipulator: Manipulator, loss_factor) -> np.ndarray:
 
 
 def complex_table(table: MemberTable, eta: np.ndarray) -> MemberTable:
-    """The members with complex moduli E (1 + i eta), G (1 + i eta)."""
+    """The members with complex moduli E (1 + i eta), G (1 + i eta).
+
+    Formulation: docs/FORMULATION.md (Q.6).
+    """
     f = 1.0 + 1j * eta
     # an Euler-Bernoulli member's infinite shear stiffness stays real (inf * i is NaN)
     kgs = table.kGS * f if table.timoshenko else table.kGS
@@ -129,6 +132,8 @@ def frequency_response(
     loss_factor=0.0,
 ) -> FrequencyResponse:
     """Exact receptances of ``outputs`` to ``inputs`` on a frequency grid.
+
+    Formulation: docs/FORMULATION.md (Q.6, D.7).
 
     Parameters
     ----------
@@ -229,7 +234,10 @@ def _absolute(manipulator, theory, dm, q, inputs, w):
 
 def _base_force(manipulator, theory, dm, table, w, damped) -> np.ndarray:
     """K_free(omega) r / omega^2 on the arm's DOFs, shape (f, N): the generalised force of a
-    unit angular acceleration of the ground (see the module docstring)."""
+    unit angular acceleration of the ground (see the module docstring).
+
+    Formulation: docs/FORMULATION.md (Q.6).
+    """
     shoulder = manipulator.joints[0]
     if shoulder.is_rigid:
         free = dof_map(manipulator.with_joint_stiffness(1, 0.0), theory)

@@ -63,6 +63,8 @@ def scipy_loaded() -> bool:
 def ldl_inertia(matrices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Negative eigenvalue count and log |det| of each symmetric matrix, from LDL^T.
 
+    Formulation: docs/FORMULATION.md (W.5).
+
     LAPACK ``dsytrf`` (Bunch-Kaufman diagonal pivoting, backward stable) factors
     P A P^T = L D L^T with D block diagonal (1x1 and 2x2 blocks); by Sylvester's law of inertia
     A and D have the same number of negative eigenvalues, and det A = det D. A 2x2 block

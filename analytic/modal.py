@@ -109,7 +109,10 @@ def rule_fields(manipulator: Manipulator, modes: NormalisedModes):
 
 
 def _kinetic(manipulator: Manipulator, modes: NormalisedModes) -> np.ndarray:
-    """The kinetic-energy form phi^T M phi of each mode, shape (m,)."""
+    """The kinetic-energy form phi^T M phi of each mode, shape (m,).
+
+    Formulation: docs/FORMULATION.md (Q.1).
+    """
     table = modes.table
     _, w, inner, _, tip = rule_fields(manipulator, modes)
     dens = table.rhoS[:, None] * (inner[..., U] ** 2 + inner[..., V] ** 2)
@@ -132,7 +135,10 @@ def joint_rotation(manipulator: Manipulator, start: np.ndarray, end: np.ndarray)
 
 
 def _energy_balance(manipulator: Manipulator, modes: NormalisedModes) -> np.ndarray:
-    """|2 U - omega^2| / max(omega^2, ...) of mass-normalised modes, shape (m,)."""
+    """|2 U - omega^2| / max(omega^2, ...) of mass-normalised modes, shape (m,).
+
+    Formulation: docs/FORMULATION.md (Q.2, S.1).
+    """
     table = modes.table
     _, w, inner, start, end = rule_fields(manipulator, modes)
     dens = inner[..., M] ** 2 / table.EI[:, None]
@@ -255,7 +261,10 @@ def _rigid_inertia(manipulator: Manipulator, modes: NormalisedModes) -> float:
 
 
 def _participation(manipulator: Manipulator, modes: NormalisedModes) -> np.ndarray:
-    """Gamma_j = phi_j^T M r for the rigid rotation r about O_1, shape (m,)."""
+    """Gamma_j = phi_j^T M r for the rigid rotation r about O_1, shape (m,).
+
+    Formulation: docs/FORMULATION.md (Q.3).
+    """
     table = modes.table
     xq, w, inner, _, end = rule_fields(manipulator, modes)
     (ur, vr), _ = _rigid_rotation(manipulator, xq)

@@ -99,6 +99,8 @@ def frequency_sensitivities(
 ) -> Sensitivities:
     """Exact derivatives of the ``modes`` lowest natural frequencies (see the module).
 
+    Formulation: docs/FORMULATION.md (Q.7).
+
     Parameters
     ----------
     manipulator : Manipulator

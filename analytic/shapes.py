@@ -126,6 +126,8 @@ def link_rule(table, omega_max: float) -> tuple[np.ndarray, np.ndarray]:
 def axial_energy_fraction(manipulator: Manipulator, theory: str, modes: ExactModes) -> np.ndarray:
     """Share of each mode's strain energy stored in axial strain, shape (m,).
 
+    Formulation: docs/FORMULATION.md (S.1, S.2).
+
     The denominator holds the links' axial, bending and shear energy and the joint springs'
     energy k_T (Psi_after - Psi_before)^2 / 2. NaN for a rigid-body (0 Hz) mode.
     """

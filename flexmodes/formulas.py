@@ -55,6 +55,8 @@ def largest_bending_wavenumber(w2, EI, rhoS, rhoI, kGS, timoshenko: bool) -> np.
 def bending_wavenumbers(w2, EI, rhoS, rhoI, kGS, timoshenko: bool) -> WavenumberSquares:
     """The Timoshenko (or Euler-Bernoulli) bending wavenumbers, squared.
 
+    Formulation: docs/FORMULATION.md (F.5, F.6, F.10, B.1).
+
     For harmonic motion at omega (``w2`` = omega^2, rad^2/s^2) of a uniform beam of bending
     stiffness ``EI`` (N m^2), mass ``rhoS`` (kg/m), rotary inertia ``rhoI`` (kg m) and shear
     stiffness ``kGS`` (N), the deflection goes like e^{s x} with mu = s^2 a root of

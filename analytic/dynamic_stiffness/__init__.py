@@ -66,6 +66,8 @@ DENSE_DOFS = 60
 def member_stiffness(link: Link, theory: str, omega) -> np.ndarray:
     """Exact dynamic stiffness of one link in its local frame.
 
+    Formulation: docs/FORMULATION.md (D.2, D.3).
+
     Parameters
     ----------
     link : Link
@@ -98,6 +100,8 @@ def dofs(manipulator: Manipulator, theory: str) -> DofMap:
 
 def assemble(manipulator: Manipulator, theory: str, omega) -> np.ndarray:
     """Assembled dynamic stiffness K(omega) of the whole manipulator, in physical units.
+
+    Formulation: docs/FORMULATION.md (D.7).
 
     Parameters
     ----------

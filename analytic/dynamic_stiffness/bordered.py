@@ -34,6 +34,8 @@ from flexmodes.model import Link, Manipulator
 def negative_count(matrices: np.ndarray) -> np.ndarray:
     """Number of negative eigenvalues of each symmetric matrix, from LDL^T factorisations.
 
+    Formulation: docs/FORMULATION.md (W.5).
+
     Parameters
     ----------
     matrices : ndarray, shape (m, N, N)
@@ -49,6 +51,8 @@ def negative_count(matrices: np.ndarray) -> np.ndarray:
 
 def member_j0(link: Link, theory: str, omega) -> np.ndarray:
     """Natural frequencies of ``link`` clamped at both ends below each ``omega``.
+
+    Formulation: docs/FORMULATION.md (W.2, W.3, W.4).
 
     Parameters
     ----------
@@ -87,6 +91,8 @@ def bordered(
     active: np.ndarray | None = None,
 ) -> Bordered:
     """The assembled dynamic stiffness with member ``blocks`` kept in bordered form.
+
+    Formulation: docs/FORMULATION.md (D.8, W.6).
 
     For a block p of member i (end displacements d_p = G_p q, d_p = D_p c_p, end forces
     f_p = F_p c_p), instead of adding G_p^T F_p D_p^{-1} G_p to K, the unknowns c_p and a
@@ -273,6 +279,8 @@ def j0(manipulator: Manipulator, theory: str, omega) -> np.ndarray:
 
 def count(manipulator: Manipulator, theory: str, omega) -> np.ndarray:
     """J(omega): the number of natural frequencies of ``manipulator`` strictly below omega.
+
+    Formulation: docs/FORMULATION.md (W.1).
 
     Rigid-body (0 Hz) modes count as below any omega > 0.
 

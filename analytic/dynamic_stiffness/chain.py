@@ -151,6 +151,8 @@ def small_inertia(e: np.ndarray, det_sign: np.ndarray) -> np.ndarray:
     """Negative eigenvalues of symmetric 2x2 or 3x3 matrices (m, k, k) given the signs of
     their determinants, shape (m,) of int.
 
+    Formulation: docs/FORMULATION.md (L.4).
+
     The eigenvalues are the roots of the characteristic polynomial; all real, so by
     Descartes' rule the negative ones are the sign changes of (1, c_2, c_1, c_0), c_2 the
     trace, c_1 the sum of the principal 2x2 minors, c_0 the determinant (a 2x2 matrix: one
@@ -178,6 +180,8 @@ def condense_joint(z: np.ndarray, pivot: np.ndarray, k: float) -> np.ndarray:
     """The condensed stiffness (m, 3, 3) of an outer part ``z`` behind an elastic joint of
     spring ``k`` (0: a pin), its rotation eliminated: z - z_psi z_psi^T / pivot with
     pivot = z[Psi, Psi] + k.
+
+    Formulation: docs/FORMULATION.md (L.2).
 
     The rotation row and column are the series combination of the spring and the outer
     part, z[Psi, :] k / pivot, never the difference z[Psi, :] - z[Psi, Psi] z[Psi, :] /
@@ -237,6 +241,8 @@ def factor(
     posture: np.ndarray | None = None,
 ) -> Factored:
     """Inertia and log |det| of the (bordered) dynamic stiffness, link by link.
+
+    Formulation: docs/FORMULATION.md (L.1, L.3).
 
     Parameters
     ----------
@@ -450,6 +456,8 @@ def chain_modes(
     ch: Chain, stages: list[Stage], rank: int = 0
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mode vectors at simple roots by back substitution through the stages of :func:`factor`.
+
+    Formulation: docs/FORMULATION.md (L.5).
 
     At a root one pivot is singular (the last one, unless a part of the chain resonates on
     its own): the most singular pivot relative to its size (``rank`` 0; 1 the next, and so

@@ -62,6 +62,8 @@ def off_count_jumps(table: MemberTable, omega: np.ndarray) -> np.ndarray:
     """``omega`` (m,), with each frequency on a jump of some member's count moved
     :data:`OFF_JUMP_RTOL` below it, for the Wittrick-Williams count.
 
+    Formulation: docs/FORMULATION.md (W.2, W.3, W.4).
+
     The jumps come from the closed forms of :func:`member_counts`: omega L / (pi c) an
     integer (axial); cos b cosh b = 1 (Euler-Bernoulli); k_a L / pi or k_b L / pi an integer,
     or omega = omega_c (Timoshenko).
@@ -102,6 +104,8 @@ def member_counts(
     bending_rel: np.ndarray | None = None,
 ) -> np.ndarray:
     """Clamped-clamped natural frequencies of every member below omega, (m, n, 2) int.
+
+    Formulation: docs/FORMULATION.md (W.2, W.3, W.4).
 
     Column 0 counts the axial ones, column 1 the bending ones (formulas in
     :mod:`analytic.dynamic_stiffness.counting`). ``bending`` is the bending dynamic stiffness on
@@ -239,7 +243,10 @@ def make_count(
 ) -> Count:
     """The :class:`Count` from the members' clamped-clamped ``counts`` (m, n, 2), the blocks
     ``near`` a pole and those bordered (``use``), the inertia ``s`` and f = ``sign``
-    exp(``logabs``), each (m,)."""
+    exp(``logabs``), each (m,).
+
+    Formulation: docs/FORMULATION.md (W.1).
+    """
     j0 = counts.sum(axis=(1, 2))
     return Count(
         sign=sign,

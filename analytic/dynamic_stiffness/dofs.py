@@ -114,7 +114,10 @@ class DofMap:
 
 
 def dof_map(manipulator: Manipulator, theory: str) -> DofMap:
-    """The :class:`DofMap` of ``manipulator`` under ``theory``."""
+    """The :class:`DofMap` of ``manipulator`` under ``theory``.
+
+    Formulation: docs/FORMULATION.md (D.4).
+    """
     plan = make_chain_plan(manipulator, theory)
     angles = np.array([[j.angle_deg for j in manipulator.joints[1:]]])
     return dof_map_of(plan, make_postures(plan, angles), 0)
@@ -145,6 +148,8 @@ def dof_map_of(plan: ChainPlan, ps: Postures, p: int) -> DofMap:
 def apply_hat(dofs: DofMap, local: np.ndarray, omega: np.ndarray, q_hat: np.ndarray) -> np.ndarray:
     """K_hat(omega) q_hat without assembling K_hat (O(n N) a vector).
 
+    Formulation: docs/FORMULATION.md (D.7).
+
     Parameters
     ----------
     dofs : DofMap
@@ -165,6 +170,8 @@ def apply_hat(dofs: DofMap, local: np.ndarray, omega: np.ndarray, q_hat: np.ndar
 
 def assemble_hat(dofs: DofMap, omega: np.ndarray, *, local: np.ndarray | None = None) -> np.ndarray:
     """Assembled dynamic stiffness in scaled DOFs, shape (m, N, N).
+
+    Formulation: docs/FORMULATION.md (D.7).
 
     K_hat(omega) = sum_i G_i^T K_i(omega) G_i + S (K_springs - omega^2 M_bodies) S with
     G_i = gather_rel[i] and K_i the member stiffness on its deformation coordinates

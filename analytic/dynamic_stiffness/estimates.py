@@ -175,6 +175,8 @@ def ritz_frequencies(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Rayleigh-Ritz circular frequencies of the cut chain in P postures.
 
+    Formulation: docs/FORMULATION.md (R.3).
+
     The pencil is solved inverted and shifted, M x = mu (K + shift M) x, mu = 1 / (lambda +
     shift): the wanted lowest lambda are then the largest mu, each accurate to about eps
     relative to the largest mu (1 / shift at most), so that the huge axial and spring
@@ -272,6 +274,8 @@ def estimates(
     max_dofs: int | None = None,
 ) -> Estimates | None:
     """Two Rayleigh-Ritz models of the chain in P postures and the ``count`` lowest values.
+
+    Formulation: docs/FORMULATION.md (R.3, R.4).
 
     The coarser model has :func:`coarse_pieces`; the finer one :func:`fine_pieces` at the
     coarser model's bound on frequency ``count`` (the largest over the postures), so that it

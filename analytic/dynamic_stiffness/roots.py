@@ -764,6 +764,8 @@ def _estimate(om, sign, logabs, near, members, post, k):
     the quintic through six consecutive points of the same posture around the cell that share
     their bordering and member counts (no pole among them).
 
+    Formulation: docs/FORMULATION.md (R.5).
+
     Returns
     -------
     x, err : ndarray, shape (r,)
@@ -807,6 +809,8 @@ def _refine(
     rtol: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Refine the simple root in each bracket (lo, hi) to the relative tolerance ``rtol``.
+
+    Formulation: docs/FORMULATION.md (R.6, W.6).
 
     The function is f = det B / prod det D_p (:func:`analytic.dynamic_stiffness.bordered.evaluate`),
     B the assembled matrix with *every* bending block, and the axial blocks near a pole, in
@@ -956,7 +960,10 @@ def _refine(
 
 def _misplaced(counter, post, lo, hi, j_lo, roots, rel) -> np.ndarray:
     """Which refined roots the count does not confirm: J must be j_lo just below the root and
-    j_lo + 1 just above it (within VERIFY_RTOL, or the claimed accuracy if looser)."""
+    j_lo + 1 just above it (within VERIFY_RTOL, or the claimed accuracy if looser).
+
+    Formulation: docs/FORMULATION.md (R.6).
+    """
     if roots.size == 0:
         return np.zeros(0, dtype=bool)
     w = np.maximum(VERIFY_RTOL, 4.0 * rel) * roots

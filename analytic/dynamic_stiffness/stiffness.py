@@ -37,6 +37,8 @@ _FORCE_SIGNS = np.array([-1.0, -1.0, 1.0, 1.0])[:, None]
 def end_matrices(states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """End displacement and end force matrices of the basis.
 
+    Formulation: docs/FORMULATION.md (D.1).
+
     Parameters
     ----------
     states : ndarray, shape (..., 2, 6, 6)
@@ -81,6 +83,8 @@ def _axial_stiffness(table: MemberTable, omega: np.ndarray) -> np.ndarray:
 def axial_stiffness(table: MemberTable, omega: np.ndarray) -> np.ndarray:
     """Axial 2x2 dynamic stiffness of every member, shape (m, n, 2, 2), on (U0, UL).
 
+    Formulation: docs/FORMULATION.md (D.3).
+
     Extensible: E S kappa / L [[cot kappa, -csc kappa], [-csc kappa, cot kappa]] with
     kappa = omega L / c. Inextensible: the rigid axial translation's inertia -omega^2 rho S L
     split equally between the ends, -omega^2 rho S L / 2 * I; it is exact only together with
@@ -93,6 +97,8 @@ def axial_stiffness(table: MemberTable, omega: np.ndarray) -> np.ndarray:
 
 def _axial_relative(table: MemberTable, omega: np.ndarray) -> np.ndarray:
     """Axial dynamic stiffness on (U0, e = UL - U0), shape (m, n, 2, 2).
+
+    Formulation: docs/FORMULATION.md (D.3).
 
     With P = [[1, 0], [1, 1]] (U0, UL from U0, e), P^T K P =
     E S / L [[-2 kappa tan(kappa / 2), -kappa tan(kappa / 2)], [-kappa tan(kappa / 2),
@@ -121,6 +127,8 @@ def _bending_relative_low(
     - L Psi0, r = PsiL - Psi0, for low-regime pairs, shape (P, 4, 4), without cancellation,
     from the inertial parts Delta = Phi - Phi0 (P, 4, 4) of their transfer matrices on the
     reference-scaled states (:func:`analytic.member.basis.basis_states` with ``inertial=True``).
+
+    Formulation: docs/FORMULATION.md (D.6).
 
     On reference-scaled states y = (V / L, Psi, T / F, M / (F L)), xi = x / L, the static
     transfer matrix is the cubic Phi0 = [[R, G], [0, H]] with R = [[1, 1], [0, 1]] (a rigid
@@ -162,7 +170,10 @@ def _bending_relative_low(
 
 def _to_relative(k: np.ndarray, length: np.ndarray) -> np.ndarray:
     """Q^T K Q: the bending stiffness on (V0, Psi0, b, r) from the one on (V0, Psi0, VL, PsiL),
-    VL = V0 + L Psi0 + b, PsiL = Psi0 + r (for frequencies where no cancellation hurts)."""
+    VL = V0 + L Psi0 + b, PsiL = Psi0 + r (for frequencies where no cancellation hurts).
+
+    Formulation: docs/FORMULATION.md (D.6).
+    """
     q = np.zeros((length.size, 4, 4))
     q[:, [0, 1, 2, 3], [0, 1, 2, 3]] = 1.0
     q[:, 2, 0] = 1.0
@@ -174,6 +185,8 @@ def _to_relative(k: np.ndarray, length: np.ndarray) -> np.ndarray:
 
 def bending_stiffness_from_states(states: np.ndarray, table: MemberTable) -> np.ndarray:
     """Bending 4x4 dynamic stiffness on (V0, Psi0, VL, PsiL) from end states.
+
+    Formulation: docs/FORMULATION.md (D.2).
 
     Parameters
     ----------

@@ -52,6 +52,8 @@ class Layout:
 def layout(n: int, rigid_axial: bool, joint_k: tuple) -> Layout:
     """The :class:`Layout` of an n-link chain.
 
+    Formulation: docs/FORMULATION.md (D.4).
+
     Parameters
     ----------
     n : int
@@ -116,6 +118,8 @@ def geometry(
     angles_deg: np.ndarray,
 ) -> Geometry:
     """The :class:`Geometry` of P postures.
+
+    Formulation: docs/FORMULATION.md (D.5).
 
     Parameters
     ----------
@@ -189,6 +193,8 @@ def member_pencil(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Static stiffness K(0) and mass -dK/d(omega^2) at 0 of exact members, on their
     deformation coordinates (U0, V0, Psi0, e, b, r), shape (n, 6, 6) each.
+
+    Formulation: docs/FORMULATION.md (R.1, R.2).
 
     Both are energies of the member's static shape functions (the exact solutions of the
     field equations at omega = 0): with the start clamped, a tip deflection b and rotation r

@@ -105,6 +105,8 @@ def _low_transfer(w2, L, EI, rhoS, rhoI, kGS, mu_minus, xi, inertial=True):
     """Low-regime transfer matrices of the reference-scaled bending states and their inertial
     parts, at xi = x / L.
 
+    Formulation: docs/FORMULATION.md (B.7, F.2, F.3).
+
     On y = (V / L, Psi, T / F, M / (F L)) the field equations read dy/dxi = (A0 + A1) y with
     the static, nilpotent A0 (entries 1, sigma, 1, -1) and the inertia A1 (-Omega^2 on T from
     V, -r_I on M from Psi; Omega^2 = omega^2 rho S L^4 / (E I), r_I = omega^2 rho I L^2 /
@@ -169,7 +171,10 @@ def _pair_closed(inert, EI, L, ref, mu, g, x):
     """Closed-form pair of root mu at abscissae x (P, p), shape (P, p, 4, 2), rows V, Psi, T,
     M: e^{-s x} and e^{-s (L - x)} for mu > 0, cos(k x) and sin(k x) for mu <= 0, each column
     scaled so that its largest reference-scaled state amplitude is 1. NaN or inf where mu = 0
-    (never used there)."""
+    (never used there).
+
+    Formulation: docs/FORMULATION.md (B.5, F.8).
+    """
     # sqrt(mu) or sqrt(-mu): sqrt(|mu|) for real mu, the decaying root for complex moduli
     expo = (np.real(mu) > 0)[:, None]
     r = np.sqrt(np.where(expo[:, 0], mu, -mu))[:, None]
@@ -205,6 +210,8 @@ def _pair_closed(inert, EI, L, ref, mu, g, x):
 def _pair_entire(inert, EI, ref, mu, g, x):
     """The pair of root mu in entire, rotation-normalised form at x (P, p), (P, p, 4, 2).
 
+    Formulation: docs/FORMULATION.md (B.6).
+
     With C = cosh(sqrt(mu) x) and S = sinh(sqrt(mu) x) / sqrt(mu) (cos and sin / k for mu < 0),
     both entire in mu: (V, Psi, T, M) = (mu S / g, C, -omega^2 rho S C / g, E I mu S) and
     (C / g, S, -omega^2 rho S S / g, E I C), g = mu + q > 0. At the cut-off (mu = 0) they are
@@ -236,7 +243,10 @@ def _pair_entire(inert, EI, ref, mu, g, x):
 def _pair_closed_ends(inert, EI, L, ref, mu, g):
     """:func:`_pair_closed` at the two ends x = (0, L), shape (P, 2, 4, 2), without the
     general abscissae: e^{-s x}, e^{-s (L - x)} are (1, E) and (E, 1) with E = e^{-s L};
-    cos and sin are (1, C) and (0, S)."""
+    cos and sin are (1, C) and (0, S).
+
+    Formulation: docs/FORMULATION.md (B.5).
+    """
     r = np.sqrt(np.abs(mu))
     expo = mu > 0
     rl = r * L
@@ -412,6 +422,8 @@ def basis_states(
     inertial: bool = False,
 ) -> BasisStates:
     """States of the six basis functions of every member, at every frequency, in one pass.
+
+    Formulation: docs/FORMULATION.md (B.3, F.1, F.4, F.9, F.11).
 
     The kernel behind :func:`member_states` and both exact methods: every (frequency, member)
     pair is evaluated at once, each bending regime in a few numpy calls over all the pairs

@@ -55,23 +55,35 @@ class Member:
 
     @property
     def force_scale(self) -> float:
-        """Reference force F = E I / L^2, N (moments are scaled by F L)."""
+        """Reference force F = E I / L^2, N (moments are scaled by F L).
+
+        Formulation: docs/FORMULATION.md (B.2).
+        """
         return self.EI / self.L**2
 
     @property
     def state_scales(self) -> np.ndarray:
-        """Reference sizes of (U, V, Psi, N, T, M): (L, L, 1, F, F, F L), shape (6,)."""
+        """Reference sizes of (U, V, Psi, N, T, M): (L, L, 1, F, F, F L), shape (6,).
+
+        Formulation: docs/FORMULATION.md (B.2).
+        """
         f = self.force_scale
         return np.array([self.L, self.L, 1.0, f, f, f * self.L])
 
     @property
     def wave_speed(self) -> float:
-        """Bar wave speed sqrt(E S / (rho S)), m/s."""
+        """Bar wave speed sqrt(E S / (rho S)), m/s.
+
+        Formulation: docs/FORMULATION.md (F.9).
+        """
         return math.sqrt(self.ES / self.rhoS)
 
     @property
     def cutoff_omega(self) -> float:
-        """Timoshenko cut-off sqrt(k G S / (rho I)), rad/s (``inf`` for Euler-Bernoulli)."""
+        """Timoshenko cut-off sqrt(k G S / (rho I)), rad/s (``inf`` for Euler-Bernoulli).
+
+        Formulation: docs/FORMULATION.md (F.7).
+        """
         return math.sqrt(self.kGS / self.rhoI) if self.timoshenko else math.inf
 
 

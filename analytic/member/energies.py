@@ -46,6 +46,8 @@ def gauss_rule(mem: Member, omega: float) -> tuple[np.ndarray, np.ndarray]:
 def strain_energies(mem: Member, omega: float, coefficients: np.ndarray) -> tuple[float, float]:
     """Axial and flexural (bending + shear) strain energy of one member's field.
 
+    Formulation: docs/FORMULATION.md (S.1).
+
     Parameters
     ----------
     mem : Member

@@ -33,6 +33,8 @@ Z2_HYBRID = 6.0
 class Wavenumbers:
     """Roots mu = s^2 of the bending characteristic equation, for each frequency.
 
+    Formulation: docs/FORMULATION.md (B.1).
+
     Attributes
     ----------
     mu_plus, mu_minus : ndarray, shape (m,)
@@ -60,6 +62,8 @@ def wavenumbers(mem: Member, omega: np.ndarray) -> Wavenumbers:
 
 def regime_breakpoints(mem: Member) -> np.ndarray:
     """Circular frequencies (rad/s, ascending) where the bending basis switches regime.
+
+    Formulation: docs/FORMULATION.md (B.4).
 
     The omega > 0 where sqrt(|mu_+|) L = TAU or sqrt(|mu_-|) L = Z2_HYBRID and :func:`regime`
     changes value: one for Euler-Bernoulli; for Timoshenko up to five.
@@ -95,6 +99,8 @@ def regime_of(mu_plus, mu_minus, length) -> np.ndarray:
 
 def regime(mem: Member, omega: np.ndarray) -> np.ndarray:
     """Which bending basis is used at each frequency, shape (m,) of int.
+
+    Formulation: docs/FORMULATION.md (B.4).
 
     0: balanced matrix exponential (low frequency: both growth and oscillation small);
     1: hybrid, entire rotation-normalised pair for mu_+ with the trigonometric pair for mu_-

@@ -199,6 +199,8 @@ def characteristic_from_states(
 ) -> np.ndarray:
     """The characteristic matrix from the link end states (see the module docstring).
 
+    Formulation: docs/FORMULATION.md (P.1, P.2, C.1, C.2, C.3, C.4, C.5, C.6, C.7).
+
     Parameters
     ----------
     plan : Plan
@@ -323,6 +325,8 @@ def term_weights(plan: Plan, omega: np.ndarray) -> np.ndarray:
 
 def characteristic_matrix(manipulator: Manipulator, theory: str, omega) -> np.ndarray:
     """The block-bidiagonal characteristic matrix M(omega) of the seed paper.
+
+    Formulation: docs/FORMULATION.md (P.1).
 
     Parameters
     ----------

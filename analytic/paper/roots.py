@@ -377,7 +377,10 @@ def _sample(plan, systems, omega, interval, stats, previous=None) -> list[_Sampl
 
 
 def _phase_count(plan: Plan, omega: np.ndarray) -> np.ndarray:
-    """G(omega) = sum over links of L (k_axial + k_bending + k_second) / pi, shape (m,)."""
+    """G(omega) = sum over links of L (k_axial + k_bending + k_second) / pi, shape (m,).
+
+    Formulation: docs/FORMULATION.md (P.4).
+    """
     omega = np.asarray(omega, dtype=float)
     total = np.zeros(omega.shape)
     for d, mem in enumerate(plan.distinct):
@@ -394,7 +397,10 @@ def _resolution(plan: Plan, omega: np.ndarray, r: float, r_log: float) -> np.nda
 
 
 def _grid(plan: Plan, w_lo: float, g_hi: float, r: float, r_log: float) -> np.ndarray:
-    """Points from w_lo to where the phase count reaches g_hi, uniform in the resolution."""
+    """Points from w_lo to where the phase count reaches g_hi, uniform in the resolution.
+
+    Formulation: docs/FORMULATION.md (P.4).
+    """
     span = w_lo * np.geomspace(1.0, 1e3, 64)
     while True:
         g = _phase_count(plan, span)
@@ -441,6 +447,8 @@ def _nodes(plan: Plan, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _lowest_root_bound(plan: Plan, system: _System, stats: _Stats) -> float:
     """A lower bound on the lowest non-zero root of the subsystem, rad/s.
+
+    Formulation: docs/FORMULATION.md (P.3).
 
     g(lambda) = log |det M / lambda^p| = const + sum_j log(1 - lambda / lambda_j) is concave
     below the lowest root, so the secant slope over any interval there is steeper than
@@ -511,6 +519,8 @@ def _lowest_root_bound(plan: Plan, system: _System, stats: _Stats) -> float:
 
 def _predict(w, iv, mc, size) -> np.ndarray:
     """Roots predicted near each sample by the local linear model of the matrix.
+
+    Formulation: docs/FORMULATION.md (P.5).
 
     At node j, M(omega_j + delta) ~ M_j + delta M'_j, with M'_j the (second-order, on uneven
     spacing) central difference of the neighbouring samples in the same regime interval
