@@ -9,7 +9,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["WavenumberSquares", "bending_wavenumbers", "largest_bending_wavenumber"]
+__all__ = [
+    "WavenumberSquares",
+    "bending_wavenumbers",
+    "largest_bending_wavenumber",
+    "mac_vectors",
+]
 
 
 class WavenumberSquares(NamedTuple):
@@ -99,3 +104,42 @@ def bending_wavenumbers(w2, EI, rhoS, rhoI, kGS, timoshenko: bool) -> Wavenumber
     g_plus2 = np.where(use_minus, prod / np.where(use_minus, g_minus, 1.0), g_plus)
     g_minus2 = np.where(use_plus, prod / np.where(use_plus, g_plus, 1.0), g_minus)
     return WavenumberSquares(mu_plus, mu_minus, g_plus2, g_minus2)
+
+
+def mac_vectors(phi_a: np.ndarray, phi_b: np.ndarray) -> np.ndarray:
+    """MAC matrix of two sets of real mode vectors, docs/FORMULATION.md (M.1).
+
+    Parameters
+    ----------
+    phi_a : ndarray, shape (m_a, d)
+    phi_b : ndarray, shape (m_b, d)
+
+    Returns
+    -------
+    ndarray, shape (m_a, m_b)
+        Values in [0, 1]; a zero vector has MAC 0 with everything.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexmodes.formulas import mac_vectors
+    >>> a = np.array([[1.0, 0.0], [1.0, 1.0]])
+    >>> b = np.array([[-2.0, 0.0], [0.0, 1.0]])  # scale and sign do not count
+    >>> mac_vectors(a, b)
+    array([[1. , 0. ],
+           [0.5, 0.5]])
+    """
+    phi_a = np.asarray(phi_a, dtype=float)
+    phi_b = np.asarray(phi_b, dtype=float)
+    if phi_a.ndim != 2 or phi_b.ndim != 2 or phi_a.shape[1] != phi_b.shape[1]:
+        raise ValueError(
+            "phi_a and phi_b must be 2-D with the same number of columns; got shapes "
+            f"{phi_a.shape} and {phi_b.shape}"
+        )
+    cross = phi_a @ phi_b.T
+    na = np.einsum("ij,ij->i", phi_a, phi_a)
+    nb = np.einsum("ij,ij->i", phi_b, phi_b)
+    denom = np.outer(na, nb)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mac = np.where(denom > 0, cross**2 / np.where(denom > 0, denom, 1.0), 0.0)
+    return np.clip(mac, 0.0, 1.0)

@@ -35,6 +35,7 @@ import numpy as np
 from scipy import optimize, stats
 
 from flexmodes.errors import CaseError
+from flexmodes.formulas import mac_vectors
 from flexmodes.model import Manipulator, Theory
 
 #: A Jacobian (of weighted residuals, scaled parameters) whose smallest singular value is
@@ -243,9 +244,7 @@ def pair_by_mac(
     ).reshape(count, -1)
     rows = [int(np.flatnonzero(shapes.mode == m)[0]) for m in measured.mode]
     meas = shapes.values[rows].reshape(len(rows), -1)
-    num = (meas @ model.T) ** 2
-    den = np.einsum("ip,ip->i", meas, meas)[:, None] * np.einsum("jp,jp->j", model, model)
-    mac = num / np.where(den > 0, den, 1.0)
+    mac = mac_vectors(meas, model)
     r, c = linear_sum_assignment(-mac)
     order = np.argsort(r)
     return MacPairs(c[order] + 1, mac[r[order], c[order]])

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from flexmodes.formulas import mac_vectors
 from flexmodes.modal import FrequencyResponse, ModalModel, check_grid, modal_data, modal_model
 from flexmodes.model import Manipulator, Theory
 
@@ -169,14 +170,6 @@ def state_space(model: ModalModel) -> StateSpace:
     )
 
 
-def mac(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """MAC_ij = (a_i . b_j)^2 / ((a_i . a_i)(b_j . b_j)) of real shapes a (m, P), b (k, P):
-    docs/FORMULATION.md (M.1)."""
-    num = (a @ b.T) ** 2
-    den = np.einsum("ip,ip->i", a, a)[:, None] * np.einsum("jp,jp->j", b, b)[None, :]
-    return num / np.where(den > 0, den, 1.0)
-
-
 @dataclass(frozen=True, eq=False)
 class PostureTable:
     """State-space models over a grid of postures, modes tracked by MAC.
@@ -275,7 +268,7 @@ def posture_table(
             sign = np.ones(modes)
             best = np.ones(modes)
         else:
-            m = mac(prev, shapes)
+            m = mac_vectors(prev, shapes)
             _, perm = linear_sum_assignment(-m)
             best = m[np.arange(modes), perm]
             sign = np.sign(np.einsum("kp,kp->k", prev, shapes[perm]))

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from flexmodes.formulas import mac_vectors
 from flexmodes.results import ModalResult
 
 #: A pair whose MAC is below this is flagged as weak (a common threshold in modal testing:
@@ -66,45 +67,6 @@ def _check_same_stations(a: ModalResult, b: ModalResult) -> None:
             f"the same posture); their station positions differ by up to {gap:.3g} m "
             f"(a: {a.case!r} at {a.angles_deg}, b: {b.case!r} at {b.angles_deg})"
         )
-
-
-def mac_vectors(phi_a: np.ndarray, phi_b: np.ndarray) -> np.ndarray:
-    """MAC matrix of two sets of real mode vectors, docs/FORMULATION.md (M.1).
-
-    Parameters
-    ----------
-    phi_a : ndarray, shape (m_a, d)
-    phi_b : ndarray, shape (m_b, d)
-
-    Returns
-    -------
-    ndarray, shape (m_a, m_b)
-        Values in [0, 1]; a zero vector has MAC 0 with everything.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from validation.compare import mac_vectors
-    >>> a = np.array([[1.0, 0.0], [1.0, 1.0]])
-    >>> b = np.array([[-2.0, 0.0], [0.0, 1.0]])  # scale and sign do not count
-    >>> mac_vectors(a, b)
-    array([[1. , 0. ],
-           [0.5, 0.5]])
-    """
-    phi_a = np.asarray(phi_a, dtype=float)
-    phi_b = np.asarray(phi_b, dtype=float)
-    if phi_a.ndim != 2 or phi_b.ndim != 2 or phi_a.shape[1] != phi_b.shape[1]:
-        raise ValueError(
-            "phi_a and phi_b must be 2-D with the same number of columns; got shapes "
-            f"{phi_a.shape} and {phi_b.shape}"
-        )
-    cross = phi_a @ phi_b.T
-    na = np.einsum("ij,ij->i", phi_a, phi_a)
-    nb = np.einsum("ij,ij->i", phi_b, phi_b)
-    denom = np.outer(na, nb)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        mac = np.where(denom > 0, cross**2 / np.where(denom > 0, denom, 1.0), 0.0)
-    return np.clip(mac, 0.0, 1.0)
 
 
 def mac_matrix(a: ModalResult, b: ModalResult) -> np.ndarray:

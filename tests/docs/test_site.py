@@ -30,7 +30,7 @@ ENTRY_POINTS = (
     "flexmodes.statespace:state_space",
     "flexmodes.identify:identify",
     "validation.compare:pair_modes",
-    "validation.compare:mac_vectors",
+    "flexmodes.formulas:mac_vectors",
 )
 
 
