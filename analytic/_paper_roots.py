@@ -39,7 +39,10 @@ machine precision:
 
 The scan is extended until enough roots are found, and only the brackets that can hold one of
 the requested roots are refined. Mode vectors are the right singular vectors of the smallest
-singular values of the scaled matrix at each root (both of a double root).
+singular values of the scaled matrix at each root (both of a double root); the rigid-body
+modes' come from the mechanism's kinematics (:func:`analytic.paper.rigid_body_coefficients`),
+so that an elastic mode far below the links' own frequencies, which makes M(0) nearly singular
+in one more direction, needs no separating from them.
 """
 
 from __future__ import annotations
@@ -52,7 +55,7 @@ from scipy.optimize import elementwise
 
 from analytic._probes import measured, pairs, secant_distance
 from analytic.fields import wavenumbers
-from analytic.paper import Plan, assemble, end_states, term_weights
+from analytic.paper import Plan, assemble, end_states, rigid_body_coefficients, term_weights
 from analytic.shapes import ExactModes
 from flexmodes.errors import SolverError
 
@@ -78,15 +81,6 @@ ZOOM_ROUNDS = 40
 #: sign changes holds roots closer than this: a double root (or roots closer than 1e-12,
 #: reported as one multiple root).
 CLUSTER_RTOL = 1e-12
-#: At omega = 0 with p pins, sigma_p must be this much smaller than sigma_{p+1}: the null space
-#: of the rigid-body modes is p-dimensional (sigma_p ~ 1e-16; a stiff arm with a very flexible
-#: link can bring sigma_{p+1} down to ~1e-9, so no absolute threshold is used).
-PIN_GAP = 1e-5
-#: ... or, where sigma_p is at the rounding level (below PIN_ROUNDING), at least this much
-#: smaller: a stout link beside a slender one brought sigma_{p+1} down to 1.6e-13 (10 of 400
-#: fuzzed arms), an exact null space all the same; the null vectors' residual is checked.
-PIN_GAP_AT_ROUNDING = 1e-2
-PIN_ROUNDING = 64.0 * np.finfo(float).eps
 #: Half-width, in cells, of the bracket placed around a predicted root before refinement.
 TIGHT_BRACKET = 4e-3
 #: Roots from the two bases of one breakpoint closer than this (relative) are one root.
@@ -993,6 +987,16 @@ def _accuracy(plan, systems, roots: list, stats: _Stats, rtol: float) -> np.ndar
 # ---------------------------------------------------------------------------------------------
 
 
+def _rigid_vectors(plan: Plan, size: np.ndarray) -> np.ndarray:
+    """The rigid-body modes' coefficients (:func:`analytic.paper.rigid_body_coefficients`),
+    orthonormal in the column-sized coordinates of :func:`_raw` at 0 Hz (``size``, shape
+    (6 n,)) as the singular vectors of the other roots are, each of unit norm; shape
+    (p, 6 n)."""
+    q, _ = np.linalg.qr((rigid_body_coefficients(plan) * size[None, :]).T)
+    c = q.T / size[None, :]
+    return c / np.linalg.norm(c, axis=1, keepdims=True)
+
+
 def _null_vectors(me: np.ndarray, cscale: np.ndarray, count: int) -> tuple[np.ndarray, ...]:
     """The ``count`` null vectors (unit coefficient vectors) of equilibrated matrices.
 
@@ -1064,8 +1068,13 @@ def find_modes(
                 sv_low[j] = [sv[r, mult - 1], sv[r, mult] if mult < sv.shape[1] else np.inf]
                 rows = np.arange(first[j], first[j] + mult)
                 rows = rows[rows < owner.size]
-                vec = np.zeros((rows.size, plan.size))
-                vec[:, system.cols] = c[r, : rows.size]
+                if distinct[j][0] == 0.0:
+                    # the rigid-body modes from the kinematics: no singular value of M(0)
+                    # has to be told from the small one of a soft elastic mode
+                    vec = _rigid_vectors(plan, size[loc[r]])[: rows.size]
+                else:
+                    vec = np.zeros((rows.size, plan.size))
+                    vec[:, system.cols] = c[r, : rows.size]
                 coeffs[rows] = vec
                 m_full = raw[loc[r]] * size[loc[r]][None, :]
                 norm = np.linalg.norm(m_full, ord=2)
@@ -1073,18 +1082,7 @@ def find_modes(
                     norm * np.linalg.norm(vec, axis=1)
                 )
     smallest, gaps = [], []
-    for j, (x, mult, _) in enumerate(distinct):
-        gap = PIN_GAP_AT_ROUNDING if sv_low[j, 0] <= PIN_ROUNDING else PIN_GAP
-        if x == 0.0 and not sv_low[j, 0] <= gap * sv_low[j, 1]:
-            raise SolverError(
-                "analytic",
-                f"the rigid-body null space at 0 Hz is not {mult}-dimensional "
-                f"(smallest singular values {sv_low[j, 0]:.3e} and {sv_low[j, 1]:.3e}): an "
-                f"elastic mode far below the links' own frequencies is too close to the "
-                f"rigid-body modes for this method's determinant; the dynamic-stiffness "
-                f"method, which counts the pins, separates them",
-                mode=1,
-            )
+    for j, (_, mult, _) in enumerate(distinct):
         for _ in range(mult):
             smallest.append(float(sv_low[j, 0]))
             nxt = sv_low[j, 1]

@@ -265,6 +265,45 @@ def assemble(plan: Plan, omega: np.ndarray, states: list[np.ndarray]) -> np.ndar
     return out
 
 
+def rigid_body_coefficients(plan: Plan) -> np.ndarray:
+    """The basis coefficients of the mechanism's rigid-body modes, from its kinematics.
+
+    A pin at joint j (stiffness 0; j = 0 the shoulder) lets the links j, j + 1, ... turn
+    rigidly about O_j while the links before it stay still: a unit rotation starts link j
+    with (U, V, Psi) = (0, 0, 1) at x = 0, a link passes its rigid state on as
+    (U, V + L Psi, Psi) at x = L, and a joint turns it into the next link's frame with the
+    same cos/sin as the continuity rows of :func:`assemble`; the forces and moments are 0
+    throughout. Each link's coefficients solve its basis' states at x = 0 (a fundamental
+    system, so that 6 x 6 matrix is regular) for its rigid state. These p vectors span the
+    null space of M(0) exactly: p is the mechanism's mobility, so no singular value has to
+    be told from a small one (an elastic mode far below the links' own frequencies makes
+    M(0) nearly singular in one more direction).
+
+    Returns
+    -------
+    ndarray, shape (p, 6 n)
+        One row per pin, in joint order; columns as in :func:`assemble`.
+    """
+    n = plan.n
+    pins = [j for j, k in enumerate(plan.stiffness) if k == 0.0]
+    zero = np.zeros(1)
+    states = end_states(plan, zero, plan.interval_of(zero))
+    out = np.zeros((len(pins), n, 6))
+    rigid = np.zeros((len(pins), 3))  # (U, V, Psi) at x = 0 of link i, one row per pin
+    for i in range(n):
+        if i > 0:
+            c, s = plan.cos[i - 1], plan.sin[i - 1]
+            u, v = rigid[:, 0], rigid[:, 1] + plan.members[i - 1].L * rigid[:, 2]
+            rigid = np.stack([c * u + s * v, -s * u + c * v, rigid[:, 2]], axis=1)
+        for r, j in enumerate(pins):
+            if j == i:
+                rigid[r] = (0.0, 0.0, 1.0)
+        target = np.zeros((6, len(pins)))
+        target[[_U, _V, _PSI]] = rigid.T
+        out[:, i] = np.linalg.solve(states[i][0, 0], target).T
+    return out.reshape(len(pins), 6 * n)
+
+
 def term_weights(plan: Plan, omega: np.ndarray) -> np.ndarray:
     """How strongly each end state enters the rows of :func:`assemble`.
 

@@ -38,6 +38,10 @@ REFERENCE_RTOL = 1e-20
 #: covers.
 STATED_MARGIN = 1.0
 
+#: ||M(0) c|| / (||M(0)|| ||c||) of a rigid-body mode's kinematic coefficients: rounding of
+#: the 6 x 6 solves and of the product, a few hundred ulps at most (4e-23 measured).
+RIGID_RESIDUAL = 1e-13
+
 
 # --------------------------------------------------------------------------------------------
 # The reference
@@ -716,14 +720,21 @@ def soft_mode_beside_the_pin() -> Manipulator:
     )
 
 
-def test_a_soft_mode_beside_the_rigid_body_mode_is_refused_with_the_reason() -> None:
-    """The paper method refuses (a SolverError naming the cause and the other method); the
-    dynamic-stiffness method, whose count knows the pin, returns 0 Hz and the soft mode."""
+def test_a_soft_mode_beside_the_rigid_body_mode_is_solved_by_both_methods() -> None:
+    """The paper method once refused this arm (its null space at 0 Hz, from the singular
+    values, was not clean); it now takes the rigid-body modes from the kinematics
+    (analytic.paper.rigid_body_coefficients), finds the soft mode as an ordinary root and
+    agrees with the dynamic-stiffness method, whose count knows the pin."""
     arm = soft_mode_beside_the_pin()
-    with pytest.raises(SolverError, match=r"not 1-dimensional .*dynamic-stiffness method"):
-        analytic.natural_modes(arm, theory="euler-bernoulli", modes=3, method="paper")
-    found = analytic.natural_modes(arm, theory="euler-bernoulli", modes=3)
-    assert found.omega[0] == 0.0 and 0.0 < found.omega[1] < 1e-3
+    theory = "euler-bernoulli"
+    ds = analytic.natural_modes(arm, theory=theory, modes=3)
+    pa = analytic.natural_modes(arm, theory=theory, modes=3, method="paper")
+    assert ds.omega[0] == 0.0 and pa.omega[0] == 0.0
+    assert 0.0 < pa.omega[1] < 1e-3
+    both = np.array(ds.details["accuracy"]) + np.array(pa.details["accuracy"])
+    gap = np.abs(ds.omega[1:] / pa.omega[1:] - 1.0)
+    assert np.all(gap <= both[1:]), gap
+    assert pa.details["residuals"][0] <= RIGID_RESIDUAL
 
 
 @pytest.mark.parametrize(

@@ -194,6 +194,55 @@ def test_rigid_body_modes_are_exactly_zero() -> None:
     assert found.details["lowest_root_bound_rad_s"] <= found.omega[2]
 
 
+#: ||M(0) c|| / (||M(0)||_2 ||c||) of the kinematic rigid-body coefficients, and their
+#: end displacements against the rigid rotation computed from the global joint positions:
+#: rounding of 6 x 6 solves and of a short chain of products, far above the ulps measured
+#: (residuals ~1e-22 .. 1e-16, displacements ~1e-16).
+RIGID_RTOL = 1e-12
+
+
+@pytest.mark.parametrize("theory", THEORIES)
+@pytest.mark.parametrize("angles", [(0.0, 0.0), (180.0, 0.0), (37.0, -121.0)])
+def test_rigid_body_coefficients_are_rotations_about_the_pins(theory, angles) -> None:
+    """A three-link arm pinned at the shoulder and both elbows: each kinematic vector is
+    annihilated by M(0), and at every link's tip it is the rigid rotation about its pin,
+    (U, V, Psi) = (-(r . n_i), r . e_i, 1) with r the tip's position from the pin (global
+    positions of Manipulator.joint_positions, e_i and n_i the link's axis and normal), 0 on
+    the links before the pin."""
+    from analytic.fields import member
+    from analytic.paper import make_plan, rigid_body_coefficients
+
+    case = load_case(CASES / "three_link_industrial.toml").with_angles(list(angles))
+    for j in (1, 2, 3):
+        case = case.with_joint_stiffness(j, 0.0)
+    plan = make_plan(case, theory)
+    c = rigid_body_coefficients(plan)
+    assert c.shape == (3, 18)
+    m0 = characteristic_matrix(case, theory, 0.0)[0]
+    res = np.linalg.norm(c @ m0.T, axis=1) / (np.linalg.norm(m0, 2) * np.linalg.norm(c, axis=1))
+    assert np.all(res < RIGID_RTOL), res
+    pos, phi = case.joint_positions, case.absolute_angles
+    for i, link in enumerate(case.links):
+        mem = member(link, theory)
+        tip = member_states(mem, None, 0.0, link.length)
+        e = np.array([math.cos(phi[i]), math.sin(phi[i])])
+        nrm = np.array([-e[1], e[0]])
+        for pin in range(3):
+            state = tip[0, 0] @ c[pin, 6 * i : 6 * i + 6]
+            r = pos[i + 1] - pos[pin]
+            want = [-(r @ nrm), r @ e, 1.0] if i >= pin else [0.0, 0.0, 0.0]
+            # lengths against the arm's, forces against the link's scale E I / L^2
+            length, force = case.total_length, mem.force_scale
+            np.testing.assert_allclose(
+                state[:3] / [length, length, 1.0],
+                np.array(want) / [length, length, 1.0],
+                rtol=0,
+                atol=RIGID_RTOL,
+            )
+            np.testing.assert_allclose(state[3:5] / force, 0.0, atol=RIGID_RTOL)
+            np.testing.assert_allclose(state[5] / (force * length), 0.0, atol=RIGID_RTOL)
+
+
 def test_lower_bound_is_below_the_lowest_root() -> None:
     """The scan starts at a proven lower bound (1 / sum 1 / lambda_j): below the first root,
     and not far below it for a cantilever (sum 1 / beta_j^4 is 97 % the first term)."""
