@@ -102,6 +102,13 @@ BOUND_STEPS = 200
 #: agree to this (relative) to show that rounding is far below the rise; their true
 #: difference is of order step / lambda_1 <= 1e-2 at the accepted steps.
 SLOPE_RTOL = 0.05
+#: The brackets are refined to this fraction of the rtol asked (never below 4 ulps): the
+#: probes around a root (:func:`_accuracy`) measure the secant's distance from the refined
+#: root, so a root refined only to rtol itself states up to PROBE_SCATTER (3) times its own
+#: bracket error, which put simple cantilevers at 1.2-1.8e-12 for rtol 1e-12 (an
+#: AccuracyWarning on a well-conditioned arm). Chandrupatla's iteration converges
+#: superlinearly: the three decades cost about one evaluation more a root.
+REFINE_MARGIN = 1e-3
 #: Extensions of the scan before giving up.
 MAX_EXTENSIONS = 60
 
@@ -718,7 +725,7 @@ def _refine(plan, system, stats, lo, hi, iv, rtol: float = 1e-12) -> np.ndarray:
         args=(np.asarray(iv, dtype=int),),
         tolerances={
             "xatol": 0.0,
-            "xrtol": max(4 * np.finfo(float).eps, rtol),
+            "xrtol": max(4 * np.finfo(float).eps, REFINE_MARGIN * rtol),
             "fatol": 0.0,
             "frtol": 0.0,
         },
@@ -930,22 +937,32 @@ def _finish(
 # ---------------------------------------------------------------------------------------------
 
 
-def _accuracy(plan, systems, roots: list, stats: _Stats, rtol: float) -> np.ndarray:
+def _accuracy(
+    plan, systems, roots: list, stats: _Stats, rtol: float
+) -> tuple[np.ndarray, np.ndarray]:
     """The estimated relative accuracy of each found root (omega, multiplicity, system).
 
     Measured around the root as for the dynamic-stiffness method (:mod:`analytic._probes`),
-    the sign test being det's (it must change across root (1 -/+ d)); at least the
-    refinement's tolerance. A root several models located within CLUSTER_RTOL (a multiple
-    root) is known to that.
+    the sign test being det's (it must change across root (1 -/+ d)); at least the rtol
+    asked. A root several models located within CLUSTER_RTOL (a multiple root) is known to
+    that.
+
+    Returns
+    -------
+    stated : ndarray, shape (len(roots),)
+    probed : ndarray, shape (len(roots),)
+        What the probes alone measured (0 for a multiple root): how far below rtol the
+        statement could go.
     """
     omega = np.array([x for x, _, _ in roots], dtype=float)
     mult = np.array([m for _, m, _ in roots], dtype=int)
     system = np.array([si for _, _, si in roots], dtype=int)
     out = np.full(omega.size, max(rtol, 4.0 * np.finfo(float).eps))
     out[mult > 1] = np.maximum(out[mult > 1], CLUSTER_RTOL)
+    probed = np.zeros(omega.size)
     single = np.flatnonzero(mult == 1)
     if single.size == 0:
-        return out
+        return out, probed
     # the relative distance to the nearest other root (of any system): the secants'
     # truncation is about d^2 / room
     order = np.argsort(omega)
@@ -978,8 +995,9 @@ def _accuracy(plan, systems, roots: list, stats: _Stats, rtol: float) -> np.ndar
         dist[rows, cols] = secant_distance(w[at], d, room[at], x_lo, x_hi, ratio, bps)
         return fails, dist
 
-    out[single] = np.maximum(out[single], measured(single.size, probe))
-    return out
+    probed[single] = measured(single.size, probe)
+    out[single] = np.maximum(out[single], probed[single])
+    return out, probed
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1039,7 +1057,7 @@ def find_modes(
         kept.append(root)
         total += root[1]
     roots = kept
-    accuracy = _accuracy(plan, systems, roots, stats, rtol)
+    accuracy, probed = _accuracy(plan, systems, roots, stats, rtol)
     # (omega, multiplicity, system) of every distinct root, rigid-body modes first
     pinned = [i for i, s in enumerate(systems) if s.pins] or [len(systems) - 1]
     distinct = ([(0.0, plan.n_pins, pinned[0])] if n_zero else []) + roots
@@ -1094,6 +1112,7 @@ def find_modes(
     mults = [int(np.sum(group == g)) for g in group]
     index = owner
     acc_all = np.concatenate([[0.0] if n_zero else [], accuracy])[index]
+    probed_all = np.concatenate([[0.0] if n_zero else [], probed])[index]
     # a loose refinement tolerance leaves the null vector a residual of its order
     limit = max(RESIDUAL_LIMIT, RESIDUAL_PER_RTOL * rtol)
     bad = np.flatnonzero(residuals > limit)
@@ -1109,6 +1128,7 @@ def find_modes(
         coefficients=coeffs.reshape(len(omega), plan.n, 6),
         details={
             "accuracy": [float(x) for x in acc_all],
+            "probed_accuracy": [float(x) for x in probed_all],
             "residuals": [float(x) for x in residuals],
             "max_residual": float(residuals.max()),
             "multiplicities": mults,

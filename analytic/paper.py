@@ -409,8 +409,10 @@ def natural_modes(
         out as a double root with one vector of each kind). False searches the one
         determinant, which exercises the close-pair search; for testing.
     rtol : float
-        Relative tolerance of the root refinement, in (0, 1e-2]: the bracket width at which
-        Chandrupatla's iteration stops (never below 4 ulps).
+        Requested relative accuracy of the frequencies, in (0, 1e-2]: Chandrupatla's
+        iteration narrows each bracket to 1e-3 of it (never below 4 ulps:
+        :data:`analytic._paper_roots.REFINE_MARGIN`), so that the stated accuracy reaches
+        rtol wherever the determinant's conditioning allows.
 
     Returns
     -------
@@ -419,6 +421,8 @@ def natural_modes(
         coefficients; ``details`` holds ``accuracy`` (the estimated relative accuracy of
         each frequency, measured around its root: see
         :func:`analytic._paper_roots._accuracy`; 0 for a rigid-body mode, which is exact),
+        ``probed_accuracy`` (what the probes around each root measured, before the floor at
+        ``rtol``; 0 for rigid-body and multiple roots),
         ``residuals`` (||M c|| / (||M||_2 ||c||) of each mode), ``max_residual``,
         ``multiplicities``, ``null_singular_value`` and ``next_singular_value`` (of the
         scaled matrix at each root: the null direction and the gap above it),

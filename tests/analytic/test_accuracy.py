@@ -446,6 +446,38 @@ def test_self_similar_copies_agree_to_their_stated_accuracy() -> None:
         assert np.all(rel <= both[1:]), (modes, rel.max())
 
 
+#: On the bundled (well-conditioned) arms the paper method's probes must read at most this
+#: fraction of the default rtol, so that no machine's rounding tips a statement over it: they
+#: measure 4e-16 to 2.2e-14 once each root is refined far below rtol
+#: (analytic._paper_roots.REFINE_MARGIN); refined only to rtol itself they read up to 7e-13
+#: here (the secant's distance from a root that is itself up to 1e-12 off) and 1.2-1.8e-12,
+#: an AccuracyWarning, on another machine.
+QUIET_MARGIN = 0.1
+
+
+@pytest.mark.parametrize("method", ["paper", "dynamic-stiffness"])
+def test_well_conditioned_bundled_arms_give_no_accuracy_warning(method) -> None:
+    """Every bundled case under every theory, 10 modes at the default rtol (what
+    ``flexmodes solve --method ...`` asks): no AccuracyWarning, the stated accuracy meets
+    rtol, and (paper method) its probes read well below it."""
+    from flexmodes import load_case
+    from validation.bundled import case_names, case_path
+
+    rtol = analytic.DEFAULT_RTOL
+    for name in case_names():
+        arm = load_case(case_path(name))
+        for theory in ("timoshenko", "euler-bernoulli", "inextensible"):
+            with warnings.catch_warnings():
+                warnings.simplefilter("error", AccuracyWarning)
+                result = analytic.solve(arm, theory=theory, modes=10, method=method)
+            assert result.accuracy.met, (name, theory)
+            assert np.all(result.accuracy.frequency_error <= rtol), (name, theory)
+            if method == "paper":
+                found = analytic.natural_modes(arm, theory=theory, modes=10, method=method)
+                probed = max(found.details["probed_accuracy"])
+                assert probed <= QUIET_MARGIN * rtol, (name, theory, probed)
+
+
 def test_an_unreachable_rtol_is_a_warning_naming_the_modes() -> None:
     """Asked for 1e-15, below the rounding level of the determinant, the solver says which
     modes it could not resolve that far instead of claiming it."""
