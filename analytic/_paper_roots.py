@@ -48,7 +48,7 @@ in one more direction, needs no separating from them.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import elementwise
@@ -109,6 +109,11 @@ SLOPE_RTOL = 0.05
 #: AccuracyWarning on a well-conditioned arm). Chandrupatla's iteration converges
 #: superlinearly: the three decades cost about one evaluation more a root.
 REFINE_MARGIN = 1e-3
+#: Relative step of the central difference of the matrix at a root for the elimination's
+#: error bound (:func:`_elimination_error`), at most an eighth of the distance to the nearest
+#: other root: its truncation (h^2 relative) and rounding (eps / h of the entries' size
+#: against their change) are both far below the bound's own factor-of-ten slack.
+DIFF_STEP = 1e-6
 #: Extensions of the scan before giving up.
 MAX_EXTENSIONS = 60
 
@@ -130,6 +135,10 @@ class _System:
     cols: np.ndarray
     pins: int
     name: str
+    #: det is reported over 2^scale (:func:`_signed_det`): a constant of the solve, so that
+    #: signs, ratios and the refinement are unchanged, and the determinants of a long chain
+    #: (log det about -1000 for 200 links) neither underflow to 0 nor overflow.
+    scale: int = 0
 
 
 def _systems(plan: Plan, decouple: bool = True) -> list[_System]:
@@ -215,10 +224,79 @@ def _sub(m: np.ndarray, system: _System) -> np.ndarray:
     return m[:, system.rows[:, None], system.cols[None, :]]
 
 
-def _signed_det(me: np.ndarray) -> np.ndarray:
-    sign, logdet = np.linalg.slogdet(me)
-    with np.errstate(under="ignore"):
-        return sign * np.exp(logdet)
+def _signed_det(me: np.ndarray, scale: int = 0) -> np.ndarray:
+    """det of each matrix of ``me`` (shape (m, d, d)) over 2^scale: by the banded LU for
+    long chains, from the log of |det| (which never underflows), shape (m,)."""
+    sign, logdet = _slogdet(me)
+    with np.errstate(under="ignore", over="ignore"):
+        if abs(scale) <= SAFE_SCALE:
+            # a power of two: exact, so that the values are those of det itself, scaled
+            return np.ldexp(sign * np.exp(logdet), -scale)
+        return sign * np.exp(logdet - scale * math.log(2.0))
+
+
+#: |scale| up to which det is formed first and then scaled by the exact power of two (no
+#: underflow: |log det| stays below about 700 wherever the scale is this small).
+SAFE_SCALE = 64
+
+
+def _slogdet(me: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(sign, log |det|) of each matrix of ``me``; the banded LU for long chains."""
+    if me.shape[-1] >= BANDED_ORDER:
+        band = _bandwidths(me)
+        if 2 * band[0] + band[1] + 1 <= me.shape[-1] // 4:
+            return _banded_slogdet(me, *band)
+    return np.linalg.slogdet(me)
+
+
+def _log_scale(plan: Plan, system: _System, omega: float, stats: _Stats) -> int:
+    """The exponent that brings det of ``system`` at ``omega`` near 1 (0 if it is 0)."""
+    mc, _ = _raw(plan, np.array([omega]), plan.interval_of(np.array([omega])), stats)
+    _, logdet = _slogdet(_equilibrate(_sub(mc, system))[0])
+    if not np.isfinite(logdet[0]):
+        return 0
+    return round(float(logdet[0]) / math.log(2.0))
+
+
+#: Matrices of at least this order have their determinants from LAPACK's banded LU
+#: (``dgbtrf``): the characteristic matrix is block bidiagonal (a joint's rows reach the
+#: links on either side only), 6 sub- and super-diagonals whatever the number of links, so
+#: the factorisation costs O(d) instead of O(d^3): 0.6 s for three 600 x 600 matrices (100
+#: links) dense, 5 ms banded, the same sign and log |det| to the digits printed. Partial
+#: pivoting picks the same pivots either way (nothing outside the band can be one). Below
+#: it, numpy's batched dense LU is as fast and needs no loop over the matrices.
+BANDED_ORDER = 96
+
+
+def _bandwidths(me: np.ndarray) -> tuple[int, int]:
+    """Sub- and super-diagonals (kl, ku) holding every non-zero of the matrices ``me``."""
+    i, j = np.nonzero(np.any(me != 0.0, axis=0))
+    if i.size == 0:
+        return 0, 0
+    return int(max(0, np.max(i - j))), int(max(0, np.max(j - i)))
+
+
+def _banded_slogdet(me: np.ndarray, kl: int, ku: int) -> tuple[np.ndarray, np.ndarray]:
+    """(sign, log |det|) of each matrix of ``me`` (shape (m, d, d), zero outside kl sub-
+    and ku super-diagonals) from LAPACK's banded LU with partial pivoting, each (m,)."""
+    from analytic._lazy import lapack
+
+    gbtrf = lapack().dgbtrf
+    m, d = me.shape[0], me.shape[-1]
+    offset = np.subtract.outer(np.arange(d), np.arange(d))  # i - j
+    i, j = np.nonzero((offset <= kl) & (offset >= -ku))
+    sign, logdet = np.zeros(m), np.full(m, -np.inf)
+    unmoved = np.arange(d)
+    for k in range(m):
+        ab = np.zeros((2 * kl + ku + 1, d))
+        ab[kl + ku + i - j, j] = me[k, i, j]
+        lu, piv, info = gbtrf(ab, kl, ku, overwrite_ab=1)
+        if info > 0:
+            continue  # an exactly zero pivot: det is 0
+        diag = lu[kl + ku]
+        sign[k] = np.prod(np.sign(diag)) * (-1.0) ** np.count_nonzero(piv != unmoved)
+        logdet[k] = np.sum(np.log(np.abs(diag)))
+    return sign, logdet
 
 
 #: Characteristic matrices of at most about this many bytes, with their work copies, are held
@@ -314,7 +392,7 @@ def _dets(plan, systems, omega, interval, stats) -> list[np.ndarray]:
         part = slice(a, a + step)
         mc, _ = _raw(plan, omega[part], interval[part], stats)
         for si, system in enumerate(systems):
-            out[si][part] = _signed_det(_equilibrate(_sub(mc, system))[0])
+            out[si][part] = _signed_det(_equilibrate(_sub(mc, system))[0], system.scale)
     return out
 
 
@@ -348,7 +426,7 @@ def _sample(plan, systems, omega, interval, stats, previous=None) -> list[_Sampl
         for si, system in enumerate(systems):
             sub = _sub(mc, system)
             sz = size[:, system.cols]
-            det[si][a:b] = _signed_det(_equilibrate(sub[: b - a])[0])
+            det[si][a:b] = _signed_det(_equilibrate(sub[: b - a])[0], system.scale)
             c = 0 if ctx[si] is None else ctx[si][0].size
             if c:
                 bw = np.concatenate([ctx[si][0], omega[a:hi]])
@@ -486,6 +564,14 @@ def _lowest_root_bound(plan: Plan, system: _System, stats: _Stats) -> float:
         worst = float(np.sum(np.minimum(cond, 1.0 / eps))) * scaled.shape[-1] * eps
         agree = abs(slopes[1] - slopes[0]) <= SLOPE_RTOL * abs(slopes[1])
         rounding = worst if worst <= 0.1 * -rise or not agree else 0.0
+        steep = max(-slopes[0], -slopes[1])
+        if not agree and rise < 0 and slopes[0] < 0 and step * steep > SLOPE_RTOL:
+            # the secants disagree by their truncation (step / lambda_1 ~ step * slope is
+            # not small), not by rounding: a root close above the step (several soft modes
+            # beside a pin's); look closer to 0
+            step = target / steep
+            raised = False
+            continue
         if rise >= 0 or slopes[0] >= 0 or rounding > 0.1 * -rise:
             # |det| cannot grow for a real-rooted product, or it falls by less than its
             # rounding: the step is too short
@@ -780,6 +866,8 @@ def _search(plan, systems, needed, oversampling, stats, rtol=1e-12) -> tuple[lis
     r = CELLS_PER_ROOT * oversampling
     r_log = CELLS_PER_EFOLD * oversampling
     w_start = 0.999 * min(_lowest_root_bound(plan, s, stats) for s in systems)
+    # (in place: the caller's accuracy probes use the same scales)
+    systems[:] = [replace(s, scale=_log_scale(plan, s, w_start, stats)) for s in systems]
     g_target = _phase_count(plan, np.array([w_start]))[0] + 0.6 * needed + 1.0
     omega, interval = _nodes(plan, _grid(plan, w_start, g_target, r, r_log))
     samples = _sample(plan, systems, omega, interval, stats)
@@ -939,13 +1027,14 @@ def _finish(
 
 def _accuracy(
     plan, systems, roots: list, stats: _Stats, rtol: float
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The estimated relative accuracy of each found root (omega, multiplicity, system).
 
     Measured around the root as for the dynamic-stiffness method (:mod:`analytic._probes`),
-    the sign test being det's (it must change across root (1 -/+ d)); at least the rtol
-    asked. A root several models located within CLUSTER_RTOL (a multiple root) is known to
-    that.
+    the sign test being det's (it must change across root (1 -/+ d)), and at least the
+    error the elimination of det itself can put into the root (:func:`_elimination_error`,
+    smooth in omega, so that no probe sees it); at least the rtol asked. A root several
+    models located within CLUSTER_RTOL (a multiple root) is known to that.
 
     Returns
     -------
@@ -953,6 +1042,8 @@ def _accuracy(
     probed : ndarray, shape (len(roots),)
         What the probes alone measured (0 for a multiple root): how far below rtol the
         statement could go.
+    elimination : ndarray, shape (len(roots),)
+        The bound of :func:`_elimination_error` (0 for a multiple root).
     """
     omega = np.array([x for x, _, _ in roots], dtype=float)
     mult = np.array([m for _, m, _ in roots], dtype=int)
@@ -962,7 +1053,7 @@ def _accuracy(
     probed = np.zeros(omega.size)
     single = np.flatnonzero(mult == 1)
     if single.size == 0:
-        return out, probed
+        return out, probed, probed.copy()
     # the relative distance to the nearest other root (of any system): the secants'
     # truncation is about d^2 / room
     order = np.argsort(omega)
@@ -996,8 +1087,78 @@ def _accuracy(
         return fails, dist
 
     probed[single] = measured(single.size, probe)
-    out[single] = np.maximum(out[single], probed[single])
-    return out, probed
+    elimination = np.zeros(omega.size)
+    elimination[single] = _elimination_error(plan, systems, w, sy, room, plan.interval_of(w), stats)
+    out[single] = np.maximum(out[single], np.maximum(probed[single], elimination[single]))
+    return out, probed, elimination
+
+
+def _elimination_error(plan, systems, w, sy, room, iv, stats: _Stats) -> np.ndarray:
+    """The relative error the LU factorisation of the determinant puts into each root.
+
+    det is computed from P A = L U of the scaled matrix A, which is exact for A + E with
+    |E| <= eps |L| |U| (entrywise, to first order; P^T |L| |U| in A's row order). At a simple
+    root with left and right null vectors y, x (the singular vectors of A's smallest
+    singular value), E moves the zero of det by y^T E x / (y^T A' x), so the relative error
+    is at most
+
+        eps (|y|^T P^T |L|) (|U| |x|) / |omega y^T A' x|,
+
+    with omega A' the central difference of A (one fixed scaling, the root's) over
+    omega (1 -/+ h). Where the elimination combines large entries to resolve a root that
+    lives in small ones (a soft spring or a light body far below the links' own
+    frequencies), that error is smooth in omega, so no probe around the root sees it: on
+    the arm of test_accuracy.py's soft_springs_behind_a_stout_tube the root was 9.5e-9 off
+    (the exact determinant of the very same double entries has its zero 1e-16 from the
+    reference, so the entries are right) while the probes said 3.3e-9; this bound says
+    2.6e-7. On well-conditioned arms it is about 1e-15.
+
+    Parameters
+    ----------
+    w, sy, room, iv : ndarray, shape (k,)
+        The roots (rad/s), their systems, relative distances to the nearest other root and
+        regime intervals.
+
+    Returns
+    -------
+    ndarray, shape (k,)
+    """
+    from analytic._lazy import lapack
+
+    out = np.zeros(w.size)
+    if w.size == 0:
+        return out
+    eps = np.finfo(float).eps
+    h = np.minimum(DIFF_STEP, room / 8.0)
+    step = max(1, _chunk(plan) // 3)
+    getrf = lapack().dgetrf
+    for a in range(0, w.size, step):
+        part = np.arange(a, min(a + step, w.size))
+        k = part.size
+        x = np.concatenate([w[part], w[part] * (1.0 - h[part]), w[part] * (1.0 + h[part])])
+        mc, size = _raw(plan, x, np.tile(iv[part], 3), stats)
+        raw = mc * size[:, None, :]
+        for si in np.unique(sy[part]):
+            sel = np.flatnonzero(sy[part] == si)
+            system = systems[si]
+            col = size[sel][:, system.cols][:, None, :]
+            at, lo, hi = (_sub(raw[j * k + sel], system) / col for j in range(3))
+            rn = _row_norms(at)[:, :, None]
+            at, lo, hi = at / rn, lo / rn, hi / rn
+            left, _, right = np.linalg.svd(at)
+            y, xv = left[:, :, -1], right[:, -1, :]
+            slope = np.abs(np.einsum("ki,kij,kj->k", y, hi - lo, xv)) / (2.0 * h[part][sel])
+            bound = np.empty(sel.size)
+            for r in range(sel.size):
+                lu, piv, _ = getrf(at[r])
+                perm = np.arange(lu.shape[0])
+                for i, p in enumerate(piv):
+                    perm[i], perm[p] = perm[p], perm[i]
+                lower = np.abs(np.tril(lu, -1)) + np.eye(lu.shape[0])
+                bound[r] = (np.abs(y[r])[perm] @ lower) @ (np.abs(np.triu(lu)) @ np.abs(xv[r]))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                out[part[sel]] = np.where(slope > 0, eps * bound / slope, np.inf)
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1057,7 +1218,7 @@ def find_modes(
         kept.append(root)
         total += root[1]
     roots = kept
-    accuracy, probed = _accuracy(plan, systems, roots, stats, rtol)
+    accuracy, probed, elimination = _accuracy(plan, systems, roots, stats, rtol)
     # (omega, multiplicity, system) of every distinct root, rigid-body modes first
     pinned = [i for i, s in enumerate(systems) if s.pins] or [len(systems) - 1]
     distinct = ([(0.0, plan.n_pins, pinned[0])] if n_zero else []) + roots
@@ -1113,6 +1274,7 @@ def find_modes(
     index = owner
     acc_all = np.concatenate([[0.0] if n_zero else [], accuracy])[index]
     probed_all = np.concatenate([[0.0] if n_zero else [], probed])[index]
+    elimination_all = np.concatenate([[0.0] if n_zero else [], elimination])[index]
     # a loose refinement tolerance leaves the null vector a residual of its order
     limit = max(RESIDUAL_LIMIT, RESIDUAL_PER_RTOL * rtol)
     bad = np.flatnonzero(residuals > limit)
@@ -1129,6 +1291,7 @@ def find_modes(
         details={
             "accuracy": [float(x) for x in acc_all],
             "probed_accuracy": [float(x) for x in probed_all],
+            "elimination_error": [float(x) for x in elimination_all],
             "residuals": [float(x) for x in residuals],
             "max_residual": float(residuals.max()),
             "multiplicities": mults,

@@ -422,7 +422,9 @@ def natural_modes(
         each frequency, measured around its root: see
         :func:`analytic._paper_roots._accuracy`; 0 for a rigid-body mode, which is exact),
         ``probed_accuracy`` (what the probes around each root measured, before the floor at
-        ``rtol``; 0 for rigid-body and multiple roots),
+        ``rtol``; 0 for rigid-body and multiple roots), ``elimination_error`` (the bound on
+        what the LU factorisation of the determinant moves each root by, which no probe
+        sees: :func:`analytic._paper_roots._elimination_error`; part of ``accuracy``),
         ``residuals`` (||M c|| / (||M||_2 ||c||) of each mode), ``max_residual``,
         ``multiplicities``, ``null_singular_value`` and ``next_singular_value`` (of the
         scaled matrix at each root: the null direction and the gap above it),

@@ -334,8 +334,10 @@ def soft_springs_behind_a_stout_tube() -> Manipulator:
     """Five links: a stout carbon tube on a 1846 N m/rad shoulder, a 58 um polymer tube,
     a thin glass-fibre strip, then two titanium and carbon blocks on 0.01 N m/rad springs
     (found by the fuzz of tests/analytic/test_fuzz.py, long profile): mode 1 is at 7.1e-6
-    rad/s. The paper method's root is 9.5e-9 off the reference while it states 3.3e-9 (its
-    determinant's zero moves smoothly, so no sign test around the root sees it); the
+    rad/s. The paper method's root is 9.5e-9 off the reference; its probes say 3.3e-9 (the
+    LU factorisation of its determinant moves the zero smoothly, so no sign test around
+    the root sees it; the exact determinant of the same double entries has its zero 1e-16
+    from the reference), its bound on the elimination's error 2.6e-7; the
     dynamic-stiffness root is 1e-13 off (stated 3e-13)."""
     return _arm(
         [
@@ -387,20 +389,9 @@ CHECKED = [
     # 4.3e-8 off on mode 33, stated 3e-9 (a sporadic band of failing counts)
     (three_link_euler_bernoulli, "euler-bernoulli", 58, (33,), "dynamic-stiffness"),
     (soft_springs_behind_a_stout_tube, "timoshenko", 3, (1,), "dynamic-stiffness"),
-    pytest.param(
-        soft_springs_behind_a_stout_tube,
-        "timoshenko",
-        3,
-        (1,),
-        "paper",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="known limit, not fixed: the paper method's mode 1 is 9.5e-9 off, stated "
-            "3.3e-9 (a smooth error of its determinant that no probe around the root sees; "
-            "the entrywise condition number of the root is 2e-15, so the error is in the "
-            "entries themselves)",
-        ),
-    ),
+    # 9.5e-9 off, stated 3.3e-9 by the probes, before the elimination's own error was bounded
+    # (analytic._paper_roots._elimination_error: 2.6e-7)
+    (soft_springs_behind_a_stout_tube, "timoshenko", 3, (1,), "paper"),
 ]
 
 
@@ -767,6 +758,53 @@ def test_a_soft_mode_beside_the_rigid_body_mode_is_solved_by_both_methods() -> N
     gap = np.abs(ds.omega[1:] / pa.omega[1:] - 1.0)
     assert np.all(gap <= both[1:]), gap
     assert pa.details["residuals"][0] <= RIGID_RESIDUAL
+
+
+def soft_modes_beside_the_pin_family(count: int) -> list[tuple[Manipulator, str]]:
+    """``count`` arms around soft_mode_beside_the_pin, seeded: every link's length times
+    U(0.5, 2) and body mass times 10^U(-1, 1), every unpinned elbow at U(-170, 170) degrees,
+    the theories in turn. Of the first six the paper method refused four ("rigid-body null
+    space at 0 Hz is not 1-dimensional") and one more (inextensible, two elastic modes at
+    3.6e-4 and 6.0e-4 rad/s beside the pin's) found no lower bound: its secants disagreed
+    by their truncation, which was taken for rounding, and the step was raised past the
+    roots. Of 60 such arms the paper method refused 54 before; now none, and all 60 agree
+    with the dynamic-stiffness method to the two methods' stated accuracies (worst 3.4e-10)."""
+    base = soft_mode_beside_the_pin()
+    rng = np.random.default_rng(20261220)
+    theories = ("timoshenko", "euler-bernoulli", "inextensible")
+    out = []
+    for k in range(count):
+        links = tuple(
+            replace(
+                link,
+                length=link.length * float(rng.uniform(0.5, 2.0)),
+                tip_mass=link.tip_mass * float(10 ** rng.uniform(-1.0, 1.0)),
+            )
+            for link in base.links
+        )
+        joints = (
+            base.joints[0],
+            *(
+                j if j.is_pin else replace(j, angle_deg=float(rng.uniform(-170.0, 170.0)))
+                for j in base.joints[1:]
+            ),
+        )
+        out.append((replace(base, links=links, joints=joints), theories[k % 3]))
+    return out
+
+
+@pytest.mark.parametrize("index", range(6))
+def test_soft_modes_beside_a_pin_are_solved_by_both_methods(index: int) -> None:
+    arm, theory = soft_modes_beside_the_pin_family(6)[index]
+    ds = analytic.natural_modes(arm, theory=theory, modes=4)
+    pa = analytic.natural_modes(arm, theory=theory, modes=4, method="paper")
+    assert ds.omega[0] == 0.0 and pa.omega[0] == 0.0
+    assert np.all(pa.omega[1:] > 0.0)
+    both = np.array(ds.details["accuracy"]) + np.array(pa.details["accuracy"])
+    gap = np.abs(ds.omega[1:] / pa.omega[1:] - 1.0)
+    assert np.all(gap <= both[1:]), (gap, both)
+    assert pa.details["residuals"][0] <= RIGID_RESIDUAL
+    assert pa.details["lowest_root_bound_rad_s"] <= pa.omega[1]
 
 
 @pytest.mark.parametrize(

@@ -243,6 +243,48 @@ def test_rigid_body_coefficients_are_rotations_about_the_pins(theory, angles) ->
             np.testing.assert_allclose(state[5] / (force * length), 0.0, atol=RIGID_RTOL)
 
 
+#: log |det| of the banded and the dense LU of one matrix: the same pivots, rounding apart.
+BANDED_LOGDET_ATOL = 1e-9
+
+
+def test_long_chains_take_det_from_the_banded_lu_without_underflow() -> None:
+    """From BANDED_ORDER rows on, det comes from the banded LU: the same sign and log |det|
+    as numpy's dense LU (a 20-link chain, 120 rows, at frequencies across its first modes);
+    and a det whose log is -2300 (far below the smallest double) comes out finite and
+    signed once scaled by 2^scale, as the root search does for long chains (log det about
+    -1000 for 200 links, where it used to underflow to 0 and lose every sign change)."""
+    from analytic._paper_roots import (
+        BANDED_ORDER,
+        _equilibrate,
+        _raw,
+        _signed_det,
+        _slogdet,
+        _Stats,
+    )
+    from analytic.paper import make_plan
+
+    case = load_case(CASES / "three_link_industrial.toml")
+    links = tuple(case.links[i % 3] for i in range(20))
+    joints = (case.joints[0], *(Joint(angle_deg=20.0 * (-1) ** i) for i in range(19)))
+    chain = Manipulator(name="20 links", links=links, joints=joints)
+    plan = make_plan(chain, "timoshenko")
+    assert plan.size >= BANDED_ORDER
+    omega = np.geomspace(0.1, 300.0, 7)
+    mc, _ = _raw(plan, omega, plan.interval_of(omega), _Stats())
+    me, _ = _equilibrate(mc)
+    sign, logdet = _slogdet(me)
+    s_dense, l_dense = np.linalg.slogdet(me)
+    np.testing.assert_array_equal(sign, s_dense)
+    np.testing.assert_allclose(logdet, l_dense, rtol=0, atol=BANDED_LOGDET_ATOL)
+    # a tiny det: 200 x 200 bidiagonal, diagonal 1e-5 (log det = -2302.6), one sign flip
+    tiny = (np.diag(np.full(200, 1e-5)) + np.diag(np.full(199, 0.3), 1))[None]
+    tiny[0, 0, 0] = -1e-5
+    assert _signed_det(tiny)[0] == 0.0  # what an unscaled det gives
+    scale = round(200 * math.log2(1e-5))
+    value = _signed_det(tiny, scale)[0]
+    assert value < 0 and math.isclose(math.log(-value) + scale * math.log(2), 200 * math.log(1e-5))
+
+
 def test_lower_bound_is_below_the_lowest_root() -> None:
     """The scan starts at a proven lower bound (1 / sum 1 / lambda_j): below the first root,
     and not far below it for a cantilever (sum 1 / beta_j^4 is 97 % the first term)."""
