@@ -642,6 +642,15 @@ def _predict(w, iv, mc, size) -> np.ndarray:
     base = mc[j]
     rn = _row_norms(base)[:, :, None]
     a, b = base / rn, deriv / rn
+    band = _bandwidths(a) if d >= BANDED_ORDER else (d, d)
+    if 2 * band[0] + band[1] + 1 <= d // 4:
+        # a long chain: only the roots within reach of a node are of use (_excess reads
+        # those within half a cell), the few largest |mu|, from the banded LU
+        reach = np.maximum(h1, h2)
+        mu = np.stack([_banded_pencil(a[r], b[r], reach[r], *band) for r in range(j.size)])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out[j] = w[j][:, None] - 1.0 / mu
+        return out
     try:
         mu = np.linalg.eigvals(np.linalg.solve(a, b))
     except np.linalg.LinAlgError:
@@ -656,6 +665,57 @@ def _predict(w, iv, mc, size) -> np.ndarray:
         delta = -1.0 / mu
     out[j] = w[j][:, None] + delta
     return out
+
+
+def _banded_pencil(a: np.ndarray, b: np.ndarray, reach: float, kl: int, ku: int) -> np.ndarray:
+    """The eigenvalues mu of a^-1 b with |1 / mu| <= ``reach`` (NaN for the rest), shape (d,).
+
+    ``a`` is zero outside kl sub- and ku super-diagonals (the characteristic matrix of a long
+    chain): ARPACK's implicitly restarted Arnoldi iteration on x -> a^-1 (b x), with a's
+    banded LU, finds the largest |mu| a few at a time (6, then twice as many while the
+    smallest found is still within reach) in O(d) work per product instead of the dense
+    eigenvalues' O(d^3): on a 30-link chain the same predictions to every digit printed,
+    0.03 s instead of 4.9 s for ten nodes. Where it does not converge, the dense eigenvalues
+    are taken. An exactly singular ``a`` gives mu = inf (the node is a root).
+    """
+    from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
+
+    from analytic._lazy import lapack
+
+    d = a.shape[0]
+    out = np.full(d, np.nan + 0j)
+    offset = np.subtract.outer(np.arange(d), np.arange(d))  # i - j
+    i, j = np.nonzero((offset <= kl) & (offset >= -ku))
+    ab = np.zeros((2 * kl + ku + 1, d))
+    ab[kl + ku + i - j, j] = a[i, j]
+    lu, piv, info = lapack().dgbtrf(ab, kl, ku)
+    if info > 0:
+        out[0] = np.inf
+        return out
+    gbtrs = lapack().dgbtrs
+
+    def apply(x: np.ndarray) -> np.ndarray:
+        return gbtrs(lu, kl, ku, b @ np.asarray(x, dtype=float).ravel(), piv)[0]
+
+    op = LinearOperator((d, d), matvec=apply, dtype=float)
+    k = ARNOLDI_FIRST
+    while True:
+        try:
+            mu = eigs(op, k=k, which="LM", v0=np.ones(d), return_eigenvectors=False)
+        except ArpackNoConvergence:
+            mu = np.linalg.eigvals(np.linalg.solve(a, b))
+            break
+        if np.min(np.abs(mu)) * reach < 1.0 or k >= d - 2:
+            break
+        k = min(2 * k, d - 2)
+    mu = mu[np.abs(mu) * reach >= 1.0]
+    out[: mu.size] = mu
+    return out
+
+
+#: Eigenvalues of the first Arnoldi call of :func:`_banded_pencil` (about six grid cells per
+#: root put one or two within reach of a node).
+ARNOLDI_FIRST = 6
 
 
 def _excess(smp: _Samples) -> tuple[np.ndarray, np.ndarray]:

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
+import analytic
 from analytic.fields import member_states
 from analytic.paper import characteristic_matrix, natural_modes
 from flexmodes import Joint, Link, Manipulator, Material, Rectangle, load_case
@@ -283,6 +284,41 @@ def test_long_chains_take_det_from_the_banded_lu_without_underflow() -> None:
     scale = round(200 * math.log2(1e-5))
     value = _signed_det(tiny, scale)[0]
     assert value < 0 and math.isclose(math.log(-value) + scale * math.log(2), 200 * math.log(1e-5))
+
+
+def test_long_chains_search_with_banded_operations_find_the_same_roots(monkeypatch) -> None:
+    """A 20-link chain (120 rows, above BANDED_ORDER): the search with the banded LU and the
+    Arnoldi pencil predictions (analytic._paper_roots._banded_pencil) finds the roots the
+    dense determinants and eigenvalues find (3.3e-15 apart measured; SAME_ROOTS_RTOL)."""
+    import analytic._paper_roots as roots
+
+    case = load_case(CASES / "three_link_industrial.toml")
+    links = tuple(case.links[i % 3] for i in range(20))
+    joints = (case.joints[0], *(Joint(angle_deg=20.0 * (-1) ** i) for i in range(19)))
+    chain = Manipulator(name="20 links", links=links, joints=joints)
+    from analytic.paper import make_plan
+
+    # the local models' predicted roots within reach of each node, both ways
+    plan = make_plan(chain, "timoshenko")
+    w = np.geomspace(1.0, 300.0, 16)
+    iv = plan.interval_of(w)
+    mc, size = roots._raw(plan, w, iv, roots._Stats())
+    reach = np.maximum(np.r_[0.0, np.diff(w)], np.r_[np.diff(w), 0.0])
+
+    def near(pred: np.ndarray) -> list[np.ndarray]:
+        keep = np.isfinite(pred) & (np.abs(pred - w[:, None]) <= 0.999 * reach[:, None])
+        return [np.sort_complex(p[k]) for p, k in zip(pred, keep, strict=True)]
+
+    fast = near(roots._predict(w, iv, mc, size))
+    banded = analytic.natural_modes(chain, theory="timoshenko", modes=8, method="paper")
+    monkeypatch.setattr(roots, "BANDED_ORDER", 10**9)
+    slow = near(roots._predict(w, iv, mc, size))
+    assert sum(p.size for p in slow) > 0
+    for a, b, h in zip(fast, slow, reach, strict=True):
+        assert a.size == b.size
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-9 * h)
+    dense = analytic.natural_modes(chain, theory="timoshenko", modes=8, method="paper")
+    np.testing.assert_allclose(banded.omega, dense.omega, rtol=SAME_ROOTS_RTOL)
 
 
 def test_lower_bound_is_below_the_lowest_root() -> None:
