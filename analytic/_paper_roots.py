@@ -1158,9 +1158,9 @@ def _elimination_error(plan, systems, w, sy, room, iv, stats: _Stats) -> np.ndar
 
     det is computed from P A = L U of the scaled matrix A, which is exact for A + E with
     |E| <= eps |L| |U| (entrywise, to first order; P^T |L| |U| in A's row order). At a simple
-    root with left and right null vectors y, x (the singular vectors of A's smallest
-    singular value), E moves the zero of det by y^T E x / (y^T A' x), so the relative error
-    is at most
+    root with left and right null vectors y, x (by inverse iteration on the same LU; the
+    singular vectors of the smallest singular value where a pivot is exactly 0), E moves
+    the zero of det by y^T E x / (y^T A' x), so the relative error is at most
 
         eps (|y|^T P^T |L|) (|U| |x|) / |omega y^T A' x|,
 
@@ -1191,7 +1191,7 @@ def _elimination_error(plan, systems, w, sy, room, iv, stats: _Stats) -> np.ndar
     eps = np.finfo(float).eps
     h = np.minimum(DIFF_STEP, room / 8.0)
     step = max(1, _chunk(plan) // 3)
-    getrf = lapack().dgetrf
+    getrf, getrs = lapack().dgetrf, lapack().dgetrs
     for a in range(0, w.size, step):
         part = np.arange(a, min(a + step, w.size))
         k = part.size
@@ -1205,20 +1205,43 @@ def _elimination_error(plan, systems, w, sy, room, iv, stats: _Stats) -> np.ndar
             at, lo, hi = (_sub(raw[j * k + sel], system) / col for j in range(3))
             rn = _row_norms(at)[:, :, None]
             at, lo, hi = at / rn, lo / rn, hi / rn
-            left, _, right = np.linalg.svd(at)
-            y, xv = left[:, :, -1], right[:, -1, :]
-            slope = np.abs(np.einsum("ki,kij,kj->k", y, hi - lo, xv)) / (2.0 * h[part][sel])
-            bound = np.empty(sel.size)
+            bound, slope = np.empty(sel.size), np.empty(sel.size)
             for r in range(sel.size):
                 lu, piv, _ = getrf(at[r])
+                y, xv = _null_pair(lu, piv, getrs)
+                if not (np.all(np.isfinite(y)) and np.all(np.isfinite(xv))):
+                    # an exactly zero pivot (the root is where det rounds to 0): the SVD
+                    left, _, right = np.linalg.svd(at[r])
+                    y, xv = left[:, -1], right[-1]
+                slope[r] = abs(y @ (hi[r] - lo[r]) @ xv) / (2.0 * h[part][sel][r])
                 perm = np.arange(lu.shape[0])
                 for i, p in enumerate(piv):
                     perm[i], perm[p] = perm[p], perm[i]
                 lower = np.abs(np.tril(lu, -1)) + np.eye(lu.shape[0])
-                bound[r] = (np.abs(y[r])[perm] @ lower) @ (np.abs(np.triu(lu)) @ np.abs(xv[r]))
+                bound[r] = (np.abs(y)[perm] @ lower) @ (np.abs(np.triu(lu)) @ np.abs(xv))
             with np.errstate(divide="ignore", invalid="ignore"):
                 out[part[sel]] = np.where(slope > 0, eps * bound / slope, np.inf)
     return out
+
+
+def _null_pair(lu: np.ndarray, piv: np.ndarray, getrs) -> tuple[np.ndarray, np.ndarray]:
+    """Unit left and right null vectors (y, x) of the matrix whose LU factors (LAPACK
+    ``dgetrf``) are ``lu``, ``piv``, at a simple root: NULL_ITERATIONS steps of inverse
+    iteration from a vector of ones (each step multiplies the null direction's share by
+    sigma_2 / sigma_1, which is 1e13 and more at a root refined to 1e-15), O(d^2) a step
+    instead of the SVD's O(d^3)."""
+    x = np.ones(lu.shape[0])
+    y = np.ones(lu.shape[0])
+    for _ in range(NULL_ITERATIONS):
+        x = getrs(lu, piv, x)[0]
+        x /= np.linalg.norm(x)
+        y = getrs(lu, piv, y, trans=1)[0]
+        y /= np.linalg.norm(y)
+    return y, x
+
+
+#: Inverse iteration steps of :func:`_null_pair`.
+NULL_ITERATIONS = 3
 
 
 # ---------------------------------------------------------------------------------------------
