@@ -47,6 +47,7 @@ in one more direction, needs no separating from them.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, replace
 
@@ -221,6 +222,9 @@ def _row_norms(m: np.ndarray) -> np.ndarray:
 
 
 def _sub(m: np.ndarray, system: _System) -> np.ndarray:
+    d = m.shape[-1]
+    if system.rows.size == d and system.cols.size == d:
+        return m  # the whole matrix (rows and columns are arange(d)): no copy
     return m[:, system.rows[:, None], system.cols[None, :]]
 
 
@@ -276,6 +280,14 @@ def _bandwidths(me: np.ndarray) -> tuple[int, int]:
     return int(max(0, np.max(i - j))), int(max(0, np.max(j - i)))
 
 
+@functools.lru_cache(maxsize=8)
+def _band_indices(d: int, kl: int, ku: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rows and columns (i, j) of the entries of a d x d matrix within kl sub- and ku
+    super-diagonals (the same for every matrix of a solve: computed once)."""
+    offset = np.subtract.outer(np.arange(d), np.arange(d))  # i - j
+    return np.nonzero((offset <= kl) & (offset >= -ku))
+
+
 def _banded_slogdet(me: np.ndarray, kl: int, ku: int) -> tuple[np.ndarray, np.ndarray]:
     """(sign, log |det|) of each matrix of ``me`` (shape (m, d, d), zero outside kl sub-
     and ku super-diagonals) from LAPACK's banded LU with partial pivoting, each (m,)."""
@@ -283,8 +295,7 @@ def _banded_slogdet(me: np.ndarray, kl: int, ku: int) -> tuple[np.ndarray, np.nd
 
     gbtrf = lapack().dgbtrf
     m, d = me.shape[0], me.shape[-1]
-    offset = np.subtract.outer(np.arange(d), np.arange(d))  # i - j
-    i, j = np.nonzero((offset <= kl) & (offset >= -ku))
+    i, j = _band_indices(d, kl, ku)
     sign, logdet = np.zeros(m), np.full(m, -np.inf)
     unmoved = np.arange(d)
     for k in range(m):
@@ -684,8 +695,7 @@ def _banded_pencil(a: np.ndarray, b: np.ndarray, reach: float, kl: int, ku: int)
 
     d = a.shape[0]
     out = np.full(d, np.nan + 0j)
-    offset = np.subtract.outer(np.arange(d), np.arange(d))  # i - j
-    i, j = np.nonzero((offset <= kl) & (offset >= -ku))
+    i, j = _band_indices(d, kl, ku)
     ab = np.zeros((2 * kl + ku + 1, d))
     ab[kl + ku + i - j, j] = a[i, j]
     lu, piv, info = lapack().dgbtrf(ab, kl, ku)
@@ -693,9 +703,17 @@ def _banded_pencil(a: np.ndarray, b: np.ndarray, reach: float, kl: int, ku: int)
         out[0] = np.inf
         return out
     gbtrs = lapack().dgbtrs
+    # b has a's band (both are combinations of the characteristic matrix): b x by diagonals
+    bb = np.zeros((kl + ku + 1, d))
+    bb[ku + i - j, j] = b[i, j]
 
     def apply(x: np.ndarray) -> np.ndarray:
-        return gbtrs(lu, kl, ku, b @ np.asarray(x, dtype=float).ravel(), piv)[0]
+        x = np.asarray(x, dtype=float).ravel()
+        y = np.zeros(d)
+        for k in range(-ku, kl + 1):  # the diagonal i - j = k
+            lo, hi = max(0, -k), min(d, d - k)  # columns j of that diagonal
+            y[lo + k : hi + k] += bb[ku + k, lo:hi] * x[lo:hi]
+        return gbtrs(lu, kl, ku, y, piv)[0]
 
     op = LinearOperator((d, d), matvec=apply, dtype=float)
     k = ARNOLDI_FIRST
