@@ -25,8 +25,8 @@ import pytest
 from arm_strategies import MATERIALS
 
 import analytic
-from analytic._ds_chain import condense_joint
-from analytic.wittrick_williams import count, member_j0
+from analytic.dynamic_stiffness.bordered import count, member_j0
+from analytic.dynamic_stiffness.chain import condense_joint
 from flexmodes.errors import AccuracyWarning, SolverError
 from flexmodes.model import Circle, Joint, Link, Manipulator, Material, Rectangle, Tube
 
@@ -380,7 +380,7 @@ def short_link_arm(middle: float) -> Manipulator:
 
 #: (arm, theory, modes asked, modes checked against the reference (1-based), method).
 CHECKED = [
-    # before the series condensation of a pin (analytic._ds_chain.condense_joint) the
+    # before the series condensation of a pin (analytic.dynamic_stiffness.chain.condense_joint) the
     # dynamic-stiffness root of mode 7 was 3.6e-4 off, mode 3 8e-9 (claimed 1e-11)
     (wire_arm, "inextensible", 52, (3, 7), "dynamic-stiffness"),
     (wire_arm, "inextensible", 52, (3, 7), "paper"),
@@ -390,7 +390,7 @@ CHECKED = [
     (three_link_euler_bernoulli, "euler-bernoulli", 58, (33,), "dynamic-stiffness"),
     (soft_springs_behind_a_stout_tube, "timoshenko", 3, (1,), "dynamic-stiffness"),
     # 9.5e-9 off, stated 3.3e-9 by the probes, before the elimination's own error was bounded
-    # (analytic._paper_roots._elimination_error: 2.6e-7)
+    # (analytic.paper.roots._elimination_error: 2.6e-7)
     (soft_springs_behind_a_stout_tube, "timoshenko", 3, (1,), "paper"),
 ]
 
@@ -440,7 +440,7 @@ def test_self_similar_copies_agree_to_their_stated_accuracy() -> None:
 #: On the bundled (well-conditioned) arms the paper method's probes must read at most this
 #: fraction of the default rtol, so that no machine's rounding tips a statement over it: they
 #: measure 4e-16 to 2.2e-14 once each root is refined far below rtol
-#: (analytic._paper_roots.REFINE_MARGIN); refined only to rtol itself they read up to 7e-13
+#: (analytic.paper.roots.REFINE_MARGIN); refined only to rtol itself they read up to 7e-13
 #: here (the secant's distance from a root that is itself up to 1e-12 off) and 1.2-1.8e-12,
 #: an AccuracyWarning, on another machine.
 QUIET_MARGIN = 0.1
@@ -522,7 +522,7 @@ def four_pins() -> Manipulator:
 
 @pytest.mark.parametrize("theory", ["timoshenko", "euler-bernoulli", "inextensible"])
 def test_both_methods_return_every_rigid_body_mode_of_a_mechanism(theory: str) -> None:
-    """Before the lower bound accepted a longer secant step (analytic._paper_roots) the
+    """Before the lower bound accepted a longer secant step (analytic.paper.roots) the
     paper method refused such arms: 'no lower bound on the lowest natural frequency was
     found'. The count of the dynamic-stiffness method starts at the mobility."""
     arm = four_pins()
@@ -746,7 +746,7 @@ def soft_mode_beside_the_pin() -> Manipulator:
 def test_a_soft_mode_beside_the_rigid_body_mode_is_solved_by_both_methods() -> None:
     """The paper method once refused this arm (its null space at 0 Hz, from the singular
     values, was not clean); it now takes the rigid-body modes from the kinematics
-    (analytic.paper.rigid_body_coefficients), finds the soft mode as an ordinary root and
+    (analytic.paper.matrix.rigid_body_coefficients), finds the soft mode as an ordinary root and
     agrees with the dynamic-stiffness method, whose count knows the pin."""
     arm = soft_mode_beside_the_pin()
     theory = "euler-bernoulli"

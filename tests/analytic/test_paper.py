@@ -18,8 +18,9 @@ import pytest
 from scipy.optimize import brentq
 
 import analytic
-from analytic.fields import member_states
-from analytic.paper import characteristic_matrix, natural_modes
+from analytic.member.basis import member_states
+from analytic.paper import natural_modes
+from analytic.paper.matrix import characteristic_matrix
 from flexmodes import Joint, Link, Manipulator, Material, Rectangle, load_case
 
 CASES = Path(__file__).resolve().parents[2] / "cases"
@@ -69,7 +70,7 @@ def test_characteristic_matrix_is_block_bidiagonal_and_vectorised() -> None:
 
 
 def test_characteristic_matrix_rows_are_the_section_conditions() -> None:
-    """Assembled from analytic.fields.member_states by hand for a two-link arm: the base row
+    """Assembled from analytic.member.basis.member_states by hand for a two-link arm: the base row
     V_1(0) / L_1, the elbow's transverse force balance and the tip moment balance."""
     case = _two_link(50.0, 30.0)
     omega = 777.0
@@ -210,8 +211,8 @@ def test_rigid_body_coefficients_are_rotations_about_the_pins(theory, angles) ->
     (U, V, Psi) = (-(r . n_i), r . e_i, 1) with r the tip's position from the pin (global
     positions of Manipulator.joint_positions, e_i and n_i the link's axis and normal), 0 on
     the links before the pin."""
-    from analytic.fields import member
-    from analytic.paper import make_plan, rigid_body_coefficients
+    from analytic.member.constants import member
+    from analytic.paper.matrix import make_plan, rigid_body_coefficients
 
     case = load_case(CASES / "three_link_industrial.toml").with_angles(list(angles))
     for j in (1, 2, 3):
@@ -254,7 +255,8 @@ def test_long_chains_take_det_from_the_banded_lu_without_underflow() -> None:
     and a det whose log is -2300 (far below the smallest double) comes out finite and
     signed once scaled by 2^scale, as the root search does for long chains (log det about
     -1000 for 200 links, where it used to underflow to 0 and lose every sign change)."""
-    from analytic._paper_roots import (
+    from analytic.paper.matrix import make_plan
+    from analytic.paper.roots import (
         BANDED_ORDER,
         _equilibrate,
         _raw,
@@ -262,7 +264,6 @@ def test_long_chains_take_det_from_the_banded_lu_without_underflow() -> None:
         _slogdet,
         _Stats,
     )
-    from analytic.paper import make_plan
 
     case = load_case(CASES / "three_link_industrial.toml")
     links = tuple(case.links[i % 3] for i in range(20))
@@ -288,15 +289,15 @@ def test_long_chains_take_det_from_the_banded_lu_without_underflow() -> None:
 
 def test_long_chains_search_with_banded_operations_find_the_same_roots(monkeypatch) -> None:
     """A 20-link chain (120 rows, above BANDED_ORDER): the search with the banded LU and the
-    Arnoldi pencil predictions (analytic._paper_roots._banded_pencil) finds the roots the
+    Arnoldi pencil predictions (analytic.paper.roots._banded_pencil) finds the roots the
     dense determinants and eigenvalues find (3.3e-15 apart measured; SAME_ROOTS_RTOL)."""
-    import analytic._paper_roots as roots
+    import analytic.paper.roots as roots
 
     case = load_case(CASES / "three_link_industrial.toml")
     links = tuple(case.links[i % 3] for i in range(20))
     joints = (case.joints[0], *(Joint(angle_deg=20.0 * (-1) ** i) for i in range(19)))
     chain = Manipulator(name="20 links", links=links, joints=joints)
-    from analytic.paper import make_plan
+    from analytic.paper.matrix import make_plan
 
     # the local models' predicted roots within reach of each node, both ways
     plan = make_plan(chain, "timoshenko")
@@ -360,7 +361,7 @@ def test_lower_bound_survives_an_ill_conditioned_matrix(theory: str) -> None:
     added to the slope: still below the first elastic root, 1.076 rad/s here (the count J of
     the dynamic-stiffness method puts exactly one root, the pin's, below 1.07 rad/s and two
     below 1.08), which the old bound (1.079 rad/s) started the scan above and so missed."""
-    from analytic.wittrick_williams import count
+    from analytic.dynamic_stiffness.bordered import count
 
     case = _soft_link_under_heavy_ones()
     np.testing.assert_array_equal(count(case, theory, np.array([1.07, 1.08])), [1, 2])
@@ -397,7 +398,7 @@ def test_no_root_refined_twice_on_four_identical_inextensible_links() -> None:
     on the next extension, are its zoom's. They used to add their sign change as a second
     event, and the one root at 340.479 rad/s came out twice (found in 1 of 6000 random arms;
     the dynamic-stiffness count and fem at 128 el/link agree on one root)."""
-    from analytic.wittrick_williams import count
+    from analytic.dynamic_stiffness.bordered import count
 
     def link(m: float, j: float) -> Link:
         sec = Rectangle(width=0.03, thickness=0.0013084623415703014)

@@ -16,8 +16,8 @@ machine precision:
    sum_i L_i (k_axial + k_bending + k_second-spectrum) / pi. The grid is uniform in
    R G(omega) + R_log ln(omega): about R cells per expected root, and relative steps of at most
    1 / R_log where lumped bodies and springs rather than waves set the roots. Each link's
-   regime breakpoints (:func:`analytic.fields.regime_breakpoints`) are grid points, evaluated
-   in the basis of either side; signs are never compared across them.
+   regime breakpoints (:func:`analytic.member.wavenumbers.regime_breakpoints`) are grid points,
+   evaluated in the basis of either side; signs are never compared across them.
 3. *Two tests per cell.* The matrix is used with columns of comparable size and rows scaled to
    unit norm (positive factors: the determinant keeps its sign and continuity).
 
@@ -40,7 +40,7 @@ machine precision:
 The scan is extended until enough roots are found, and only the brackets that can hold one of
 the requested roots are refined. Mode vectors are the right singular vectors of the smallest
 singular values of the scaled matrix at each root (both of a double root); the rigid-body
-modes' come from the mechanism's kinematics (:func:`analytic.paper.rigid_body_coefficients`),
+modes' come from the mechanism's kinematics (:func:`analytic.paper.matrix.rigid_body_coefficients`),
 so that an elastic mode far below the links' own frequencies, which makes M(0) nearly singular
 in one more direction, needs no separating from them.
 """
@@ -54,9 +54,15 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.optimize import elementwise
 
-from analytic._probes import measured, pairs, secant_distance
-from analytic.fields import wavenumbers
-from analytic.paper import Plan, assemble, end_states, rigid_body_coefficients, term_weights
+from analytic.member.wavenumbers import wavenumbers
+from analytic.paper.matrix import (
+    Plan,
+    characteristic_from_states,
+    link_end_states,
+    rigid_body_coefficients,
+    term_weights,
+)
+from analytic.probes import measured, pairs, secant_distance
 from analytic.shapes import ExactModes
 from flexmodes.errors import SolverError
 
@@ -170,7 +176,7 @@ def _raw(
     """The characteristic matrix with columns of comparable size, and the column sizes.
 
     Column b is divided by the size of its basis function: the root sum of squares of every
-    term it contributes to the rows before cancellation (:func:`analytic.paper.term_weights`,
+    term it contributes to the rows before cancellation (:func:`analytic.paper.matrix.term_weights`,
     so that the inertia of a heavy body counts) and of its reference-scaled end states. That
     size never vanishes, even where the column itself does (a basis function that meets every
     condition it enters, such as the second axial function of a single link at an axial
@@ -184,7 +190,7 @@ def _raw(
     size : ndarray, shape (m, 6 n)
     """
     stats.evaluations += int(omega.size)
-    states = end_states(plan, omega, interval)
+    states = link_end_states(plan, omega, interval)
     weights = term_weights(plan, omega)
     size = np.concatenate(
         [
@@ -199,7 +205,7 @@ def _raw(
         ],
         axis=1,
     )
-    return assemble(plan, omega, states) / size[:, None, :], size
+    return characteristic_from_states(plan, omega, states) / size[:, None, :], size
 
 
 def _equilibrate(mc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -285,13 +291,14 @@ def _band_indices(d: int, kl: int, ku: int) -> tuple[np.ndarray, np.ndarray]:
     """Rows and columns (i, j) of the entries of a d x d matrix within kl sub- and ku
     super-diagonals (the same for every matrix of a solve: computed once)."""
     offset = np.subtract.outer(np.arange(d), np.arange(d))  # i - j
-    return np.nonzero((offset <= kl) & (offset >= -ku))
+    i, j = np.nonzero((offset <= kl) & (offset >= -ku))
+    return i, j
 
 
 def _banded_slogdet(me: np.ndarray, kl: int, ku: int) -> tuple[np.ndarray, np.ndarray]:
     """(sign, log |det|) of each matrix of ``me`` (shape (m, d, d), zero outside kl sub-
     and ku super-diagonals) from LAPACK's banded LU with partial pivoting, each (m,)."""
-    from analytic._lazy import lapack
+    from analytic.linalg import lapack
 
     gbtrf = lapack().dgbtrf
     m, d = me.shape[0], me.shape[-1]
@@ -691,7 +698,7 @@ def _banded_pencil(a: np.ndarray, b: np.ndarray, reach: float, kl: int, ku: int)
     """
     from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
 
-    from analytic._lazy import lapack
+    from analytic.linalg import lapack
 
     d = a.shape[0]
     out = np.full(d, np.nan + 0j)
@@ -1108,7 +1115,7 @@ def _accuracy(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The estimated relative accuracy of each found root (omega, multiplicity, system).
 
-    Measured around the root as for the dynamic-stiffness method (:mod:`analytic._probes`),
+    Measured around the root as for the dynamic-stiffness method (:mod:`analytic.probes`),
     the sign test being det's (it must change across root (1 -/+ d)), and at least the
     error the elimination of det itself can put into the root (:func:`_elimination_error`,
     smooth in omega, so that no probe sees it); at least the rtol asked. A root several
@@ -1201,7 +1208,7 @@ def _elimination_error(plan, systems, w, sy, room, iv, stats: _Stats) -> np.ndar
     -------
     ndarray, shape (k,)
     """
-    from analytic._lazy import lapack
+    from analytic.linalg import lapack
 
     out = np.zeros(w.size)
     if w.size == 0:
@@ -1268,7 +1275,7 @@ NULL_ITERATIONS = 3
 
 
 def _rigid_vectors(plan: Plan, size: np.ndarray) -> np.ndarray:
-    """The rigid-body modes' coefficients (:func:`analytic.paper.rigid_body_coefficients`),
+    """The rigid-body modes' coefficients (:func:`analytic.paper.matrix.rigid_body_coefficients`),
     orthonormal in the column-sized coordinates of :func:`_raw` at 0 Hz (``size``, shape
     (6 n,)) as the singular vectors of the other roots are, each of unit norm; shape
     (p, 6 n)."""
