@@ -39,19 +39,29 @@ machine precision:
 
 The scan is extended until enough roots are found, and only the brackets that can hold one of
 the requested roots are refined. Mode vectors are the right singular vectors of the smallest
-singular values of the scaled matrix at each root (both of a double root).
+singular values of the scaled matrix at each root (both of a double root); the rigid-body
+modes' come from the mechanism's kinematics (:func:`analytic.paper.matrix.rigid_body_coefficients`),
+so that an elastic mode far below the links' own frequencies, which makes M(0) nearly singular
+in one more direction, needs no separating from them.
 """
 
 from __future__ import annotations
 
+import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import elementwise
 
 from analytic.member.wavenumbers import wavenumbers
-from analytic.paper.matrix import Plan, characteristic_from_states, link_end_states, term_weights
+from analytic.paper.matrix import (
+    Plan,
+    characteristic_from_states,
+    link_end_states,
+    rigid_body_coefficients,
+    term_weights,
+)
 from analytic.probes import measured, pairs, secant_distance
 from analytic.shapes import ExactModes
 from flexmodes.errors import SolverError
@@ -78,15 +88,6 @@ ZOOM_ROUNDS = 40
 #: sign changes holds roots closer than this: a double root (or roots closer than 1e-12,
 #: reported as one multiple root).
 CLUSTER_RTOL = 1e-12
-#: At omega = 0 with p pins, sigma_p must be this much smaller than sigma_{p+1}: the null space
-#: of the rigid-body modes is p-dimensional (sigma_p ~ 1e-16; a stiff arm with a very flexible
-#: link can bring sigma_{p+1} down to ~1e-9, so no absolute threshold is used).
-PIN_GAP = 1e-5
-#: ... or, where sigma_p is at the rounding level (below PIN_ROUNDING), at least this much
-#: smaller: a stout link beside a slender one brought sigma_{p+1} down to 1.6e-13 (10 of 400
-#: fuzzed arms), an exact null space all the same; the null vectors' residual is checked.
-PIN_GAP_AT_ROUNDING = 1e-2
-PIN_ROUNDING = 64.0 * np.finfo(float).eps
 #: Half-width, in cells, of the bracket placed around a predicted root before refinement.
 TIGHT_BRACKET = 4e-3
 #: Roots from the two bases of one breakpoint closer than this (relative) are one root.
@@ -108,6 +109,18 @@ BOUND_STEPS = 200
 #: agree to this (relative) to show that rounding is far below the rise; their true
 #: difference is of order step / lambda_1 <= 1e-2 at the accepted steps.
 SLOPE_RTOL = 0.05
+#: The brackets are refined to this fraction of the rtol asked (never below 4 ulps): the
+#: probes around a root (:func:`_accuracy`) measure the secant's distance from the refined
+#: root, so a root refined only to rtol itself states up to PROBE_SCATTER (3) times its own
+#: bracket error, which put simple cantilevers at 1.2-1.8e-12 for rtol 1e-12 (an
+#: AccuracyWarning on a well-conditioned arm). Chandrupatla's iteration converges
+#: superlinearly: the three decades cost about one evaluation more a root.
+REFINE_MARGIN = 1e-3
+#: Relative step of the central difference of the matrix at a root for the elimination's
+#: error bound (:func:`_elimination_error`), at most an eighth of the distance to the nearest
+#: other root: its truncation (h^2 relative) and rounding (eps / h of the entries' size
+#: against their change) are both far below the bound's own factor-of-ten slack.
+DIFF_STEP = 1e-6
 #: Extensions of the scan before giving up.
 MAX_EXTENSIONS = 60
 
@@ -129,6 +142,10 @@ class _System:
     cols: np.ndarray
     pins: int
     name: str
+    #: det is reported over 2^scale (:func:`_signed_det`): a constant of the solve, so that
+    #: signs, ratios and the refinement are unchanged, and the determinants of a long chain
+    #: (log det about -1000 for 200 links) neither underflow to 0 nor overflow.
+    scale: int = 0
 
 
 def _systems(plan: Plan, decouple: bool = True) -> list[_System]:
@@ -211,13 +228,93 @@ def _row_norms(m: np.ndarray) -> np.ndarray:
 
 
 def _sub(m: np.ndarray, system: _System) -> np.ndarray:
+    d = m.shape[-1]
+    if system.rows.size == d and system.cols.size == d:
+        return m  # the whole matrix (rows and columns are arange(d)): no copy
     return m[:, system.rows[:, None], system.cols[None, :]]
 
 
-def _signed_det(me: np.ndarray) -> np.ndarray:
-    sign, logdet = np.linalg.slogdet(me)
-    with np.errstate(under="ignore"):
-        return sign * np.exp(logdet)
+def _signed_det(me: np.ndarray, scale: int = 0) -> np.ndarray:
+    """det of each matrix of ``me`` (shape (m, d, d)) over 2^scale: by the banded LU for
+    long chains, from the log of |det| (which never underflows), shape (m,)."""
+    sign, logdet = _slogdet(me)
+    with np.errstate(under="ignore", over="ignore"):
+        if abs(scale) <= SAFE_SCALE:
+            # a power of two: exact, so that the values are those of det itself, scaled
+            return np.ldexp(sign * np.exp(logdet), -scale)
+        return sign * np.exp(logdet - scale * math.log(2.0))
+
+
+#: |scale| up to which det is formed first and then scaled by the exact power of two (no
+#: underflow: |log det| stays below about 700 wherever the scale is this small).
+SAFE_SCALE = 64
+
+
+def _slogdet(me: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(sign, log |det|) of each matrix of ``me``; the banded LU for long chains."""
+    if me.shape[-1] >= BANDED_ORDER:
+        band = _bandwidths(me)
+        if 2 * band[0] + band[1] + 1 <= me.shape[-1] // 4:
+            return _banded_slogdet(me, *band)
+    return np.linalg.slogdet(me)
+
+
+def _log_scale(plan: Plan, system: _System, omega: float, stats: _Stats) -> int:
+    """The exponent that brings det of ``system`` at ``omega`` near 1 (0 if it is 0)."""
+    mc, _ = _raw(plan, np.array([omega]), plan.interval_of(np.array([omega])), stats)
+    _, logdet = _slogdet(_equilibrate(_sub(mc, system))[0])
+    if not np.isfinite(logdet[0]):
+        return 0
+    return round(float(logdet[0]) / math.log(2.0))
+
+
+#: Matrices of at least this order have their determinants from LAPACK's banded LU
+#: (``dgbtrf``): the characteristic matrix is block bidiagonal (a joint's rows reach the
+#: links on either side only), 6 sub- and super-diagonals whatever the number of links, so
+#: the factorisation costs O(d) instead of O(d^3): 0.6 s for three 600 x 600 matrices (100
+#: links) dense, 5 ms banded, the same sign and log |det| to the digits printed. Partial
+#: pivoting picks the same pivots either way (nothing outside the band can be one). Below
+#: it, numpy's batched dense LU is as fast and needs no loop over the matrices.
+BANDED_ORDER = 96
+
+
+def _bandwidths(me: np.ndarray) -> tuple[int, int]:
+    """Sub- and super-diagonals (kl, ku) holding every non-zero of the matrices ``me``."""
+    i, j = np.nonzero(np.any(me != 0.0, axis=0))
+    if i.size == 0:
+        return 0, 0
+    return int(max(0, np.max(i - j))), int(max(0, np.max(j - i)))
+
+
+@functools.lru_cache(maxsize=8)
+def _band_indices(d: int, kl: int, ku: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rows and columns (i, j) of the entries of a d x d matrix within kl sub- and ku
+    super-diagonals (the same for every matrix of a solve: computed once)."""
+    offset = np.subtract.outer(np.arange(d), np.arange(d))  # i - j
+    i, j = np.nonzero((offset <= kl) & (offset >= -ku))
+    return i, j
+
+
+def _banded_slogdet(me: np.ndarray, kl: int, ku: int) -> tuple[np.ndarray, np.ndarray]:
+    """(sign, log |det|) of each matrix of ``me`` (shape (m, d, d), zero outside kl sub-
+    and ku super-diagonals) from LAPACK's banded LU with partial pivoting, each (m,)."""
+    from analytic.linalg import lapack
+
+    gbtrf = lapack().dgbtrf
+    m, d = me.shape[0], me.shape[-1]
+    i, j = _band_indices(d, kl, ku)
+    sign, logdet = np.zeros(m), np.full(m, -np.inf)
+    unmoved = np.arange(d)
+    for k in range(m):
+        ab = np.zeros((2 * kl + ku + 1, d))
+        ab[kl + ku + i - j, j] = me[k, i, j]
+        lu, piv, info = gbtrf(ab, kl, ku, overwrite_ab=1)
+        if info > 0:
+            continue  # an exactly zero pivot: det is 0
+        diag = lu[kl + ku]
+        sign[k] = np.prod(np.sign(diag)) * (-1.0) ** np.count_nonzero(piv != unmoved)
+        logdet[k] = np.sum(np.log(np.abs(diag)))
+    return sign, logdet
 
 
 #: Characteristic matrices of at most about this many bytes, with their work copies, are held
@@ -313,7 +410,7 @@ def _dets(plan, systems, omega, interval, stats) -> list[np.ndarray]:
         part = slice(a, a + step)
         mc, _ = _raw(plan, omega[part], interval[part], stats)
         for si, system in enumerate(systems):
-            out[si][part] = _signed_det(_equilibrate(_sub(mc, system))[0])
+            out[si][part] = _signed_det(_equilibrate(_sub(mc, system))[0], system.scale)
     return out
 
 
@@ -347,7 +444,7 @@ def _sample(plan, systems, omega, interval, stats, previous=None) -> list[_Sampl
         for si, system in enumerate(systems):
             sub = _sub(mc, system)
             sz = size[:, system.cols]
-            det[si][a:b] = _signed_det(_equilibrate(sub[: b - a])[0])
+            det[si][a:b] = _signed_det(_equilibrate(sub[: b - a])[0], system.scale)
             c = 0 if ctx[si] is None else ctx[si][0].size
             if c:
                 bw = np.concatenate([ctx[si][0], omega[a:hi]])
@@ -493,6 +590,14 @@ def _lowest_root_bound(plan: Plan, system: _System, stats: _Stats) -> float:
         worst = float(np.sum(np.minimum(cond, 1.0 / eps))) * scaled.shape[-1] * eps
         agree = abs(slopes[1] - slopes[0]) <= SLOPE_RTOL * abs(slopes[1])
         rounding = worst if worst <= 0.1 * -rise or not agree else 0.0
+        steep = max(-slopes[0], -slopes[1])
+        if not agree and rise < 0 and slopes[0] < 0 and step * steep > SLOPE_RTOL:
+            # the secants disagree by their truncation (step / lambda_1 ~ step * slope is
+            # not small), not by rounding: a root close above the step (several soft modes
+            # beside a pin's); look closer to 0
+            step = target / steep
+            raised = False
+            continue
         if rise >= 0 or slopes[0] >= 0 or rounding > 0.1 * -rise:
             # |det| cannot grow for a real-rooted product, or it falls by less than its
             # rounding: the step is too short
@@ -565,6 +670,15 @@ def _predict(w, iv, mc, size) -> np.ndarray:
     base = mc[j]
     rn = _row_norms(base)[:, :, None]
     a, b = base / rn, deriv / rn
+    band = _bandwidths(a) if d >= BANDED_ORDER else (d, d)
+    if 2 * band[0] + band[1] + 1 <= d // 4:
+        # a long chain: only the roots within reach of a node are of use (_excess reads
+        # those within half a cell), the few largest |mu|, from the banded LU
+        reach = np.maximum(h1, h2)
+        mu = np.stack([_banded_pencil(a[r], b[r], reach[r], *band) for r in range(j.size)])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out[j] = w[j][:, None] - 1.0 / mu
+        return out
     try:
         mu = np.linalg.eigvals(np.linalg.solve(a, b))
     except np.linalg.LinAlgError:
@@ -579,6 +693,64 @@ def _predict(w, iv, mc, size) -> np.ndarray:
         delta = -1.0 / mu
     out[j] = w[j][:, None] + delta
     return out
+
+
+def _banded_pencil(a: np.ndarray, b: np.ndarray, reach: float, kl: int, ku: int) -> np.ndarray:
+    """The eigenvalues mu of a^-1 b with |1 / mu| <= ``reach`` (NaN for the rest), shape (d,).
+
+    ``a`` is zero outside kl sub- and ku super-diagonals (the characteristic matrix of a long
+    chain): ARPACK's implicitly restarted Arnoldi iteration on x -> a^-1 (b x), with a's
+    banded LU, finds the largest |mu| a few at a time (6, then twice as many while the
+    smallest found is still within reach) in O(d) work per product instead of the dense
+    eigenvalues' O(d^3): on a 30-link chain the same predictions to every digit printed,
+    0.03 s instead of 4.9 s for ten nodes. Where it does not converge, the dense eigenvalues
+    are taken. An exactly singular ``a`` gives mu = inf (the node is a root).
+    """
+    from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
+
+    from analytic.linalg import lapack
+
+    d = a.shape[0]
+    out = np.full(d, np.nan + 0j)
+    i, j = _band_indices(d, kl, ku)
+    ab = np.zeros((2 * kl + ku + 1, d))
+    ab[kl + ku + i - j, j] = a[i, j]
+    lu, piv, info = lapack().dgbtrf(ab, kl, ku)
+    if info > 0:
+        out[0] = np.inf
+        return out
+    gbtrs = lapack().dgbtrs
+    # b has a's band (both are combinations of the characteristic matrix): b x by diagonals
+    bb = np.zeros((kl + ku + 1, d))
+    bb[ku + i - j, j] = b[i, j]
+
+    def apply(x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float).ravel()
+        y = np.zeros(d)
+        for k in range(-ku, kl + 1):  # the diagonal i - j = k
+            lo, hi = max(0, -k), min(d, d - k)  # columns j of that diagonal
+            y[lo + k : hi + k] += bb[ku + k, lo:hi] * x[lo:hi]
+        return gbtrs(lu, kl, ku, y, piv)[0]
+
+    op = LinearOperator((d, d), matvec=apply, dtype=float)
+    k = ARNOLDI_FIRST
+    while True:
+        try:
+            mu = eigs(op, k=k, which="LM", v0=np.ones(d), return_eigenvectors=False)
+        except ArpackNoConvergence:
+            mu = np.linalg.eigvals(np.linalg.solve(a, b))
+            break
+        if np.min(np.abs(mu)) * reach < 1.0 or k >= d - 2:
+            break
+        k = min(2 * k, d - 2)
+    mu = mu[np.abs(mu) * reach >= 1.0]
+    out[: mu.size] = mu
+    return out
+
+
+#: Eigenvalues of the first Arnoldi call of :func:`_banded_pencil` (about six grid cells per
+#: root put one or two within reach of a node).
+ARNOLDI_FIRST = 6
 
 
 def _excess(smp: _Samples) -> tuple[np.ndarray, np.ndarray]:
@@ -734,7 +906,7 @@ def _refine(plan, system, stats, lo, hi, iv, rtol: float = 1e-12) -> np.ndarray:
         args=(np.asarray(iv, dtype=int),),
         tolerances={
             "xatol": 0.0,
-            "xrtol": max(4 * np.finfo(float).eps, rtol),
+            "xrtol": max(4 * np.finfo(float).eps, REFINE_MARGIN * rtol),
             "fatol": 0.0,
             "frtol": 0.0,
         },
@@ -789,6 +961,8 @@ def _search(plan, systems, needed, oversampling, stats, rtol=1e-12) -> tuple[lis
     r = CELLS_PER_ROOT * oversampling
     r_log = CELLS_PER_EFOLD * oversampling
     w_start = 0.999 * min(_lowest_root_bound(plan, s, stats) for s in systems)
+    # (in place: the caller's accuracy probes use the same scales)
+    systems[:] = [replace(s, scale=_log_scale(plan, s, w_start, stats)) for s in systems]
     g_target = _phase_count(plan, np.array([w_start]))[0] + 0.6 * needed + 1.0
     omega, interval = _nodes(plan, _grid(plan, w_start, g_target, r, r_log))
     samples = _sample(plan, systems, omega, interval, stats)
@@ -946,22 +1120,35 @@ def _finish(
 # ---------------------------------------------------------------------------------------------
 
 
-def _accuracy(plan, systems, roots: list, stats: _Stats, rtol: float) -> np.ndarray:
+def _accuracy(
+    plan, systems, roots: list, stats: _Stats, rtol: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The estimated relative accuracy of each found root (omega, multiplicity, system).
 
     Measured around the root as for the dynamic-stiffness method (:mod:`analytic.probes`),
-    the sign test being det's (it must change across root (1 -/+ d)); at least the
-    refinement's tolerance. A root several models located within CLUSTER_RTOL (a multiple
-    root) is known to that.
+    the sign test being det's (it must change across root (1 -/+ d)), and at least the
+    error the elimination of det itself can put into the root (:func:`_elimination_error`,
+    smooth in omega, so that no probe sees it); at least the rtol asked. A root several
+    models located within CLUSTER_RTOL (a multiple root) is known to that.
+
+    Returns
+    -------
+    stated : ndarray, shape (len(roots),)
+    probed : ndarray, shape (len(roots),)
+        What the probes alone measured (0 for a multiple root): how far below rtol the
+        statement could go.
+    elimination : ndarray, shape (len(roots),)
+        The bound of :func:`_elimination_error` (0 for a multiple root).
     """
     omega = np.array([x for x, _, _ in roots], dtype=float)
     mult = np.array([m for _, m, _ in roots], dtype=int)
     system = np.array([si for _, _, si in roots], dtype=int)
     out = np.full(omega.size, max(rtol, 4.0 * np.finfo(float).eps))
     out[mult > 1] = np.maximum(out[mult > 1], CLUSTER_RTOL)
+    probed = np.zeros(omega.size)
     single = np.flatnonzero(mult == 1)
     if single.size == 0:
-        return out
+        return out, probed, probed.copy()
     # the relative distance to the nearest other root (of any system): the secants'
     # truncation is about d^2 / room
     order = np.argsort(omega)
@@ -994,13 +1181,117 @@ def _accuracy(plan, systems, roots: list, stats: _Stats, rtol: float) -> np.ndar
         dist[rows, cols] = secant_distance(w[at], d, room[at], x_lo, x_hi, ratio, bps)
         return fails, dist
 
-    out[single] = np.maximum(out[single], measured(single.size, probe))
+    probed[single] = measured(single.size, probe)
+    elimination = np.zeros(omega.size)
+    elimination[single] = _elimination_error(plan, systems, w, sy, room, plan.interval_of(w), stats)
+    out[single] = np.maximum(out[single], np.maximum(probed[single], elimination[single]))
+    return out, probed, elimination
+
+
+def _elimination_error(plan, systems, w, sy, room, iv, stats: _Stats) -> np.ndarray:
+    """The relative error the LU factorisation of the determinant puts into each root.
+
+    det is computed from P A = L U of the scaled matrix A, which is exact for A + E with
+    |E| <= eps |L| |U| (entrywise, to first order; P^T |L| |U| in A's row order). At a simple
+    root with left and right null vectors y, x (by inverse iteration on the same LU; the
+    singular vectors of the smallest singular value where a pivot is exactly 0), E moves
+    the zero of det by y^T E x / (y^T A' x), so the relative error is at most
+
+        eps (|y|^T P^T |L|) (|U| |x|) / |omega y^T A' x|,
+
+    with omega A' the central difference of A (one fixed scaling, the root's) over
+    omega (1 -/+ h). Where the elimination combines large entries to resolve a root that
+    lives in small ones (a soft spring or a light body far below the links' own
+    frequencies), that error is smooth in omega, so no probe around the root sees it: on
+    the arm of test_accuracy.py's soft_springs_behind_a_stout_tube the root was 9.5e-9 off
+    (the exact determinant of the very same double entries has its zero 1e-16 from the
+    reference, so the entries are right) while the probes said 3.3e-9; this bound says
+    2.6e-7. On well-conditioned arms it is about 1e-15.
+
+    Parameters
+    ----------
+    w, sy, room, iv : ndarray, shape (k,)
+        The roots (rad/s), their systems, relative distances to the nearest other root and
+        regime intervals.
+
+    Returns
+    -------
+    ndarray, shape (k,)
+    """
+    from analytic.linalg import lapack
+
+    out = np.zeros(w.size)
+    if w.size == 0:
+        return out
+    eps = np.finfo(float).eps
+    h = np.minimum(DIFF_STEP, room / 8.0)
+    step = max(1, _chunk(plan) // 3)
+    getrf, getrs = lapack().dgetrf, lapack().dgetrs
+    for a in range(0, w.size, step):
+        part = np.arange(a, min(a + step, w.size))
+        k = part.size
+        x = np.concatenate([w[part], w[part] * (1.0 - h[part]), w[part] * (1.0 + h[part])])
+        mc, size = _raw(plan, x, np.tile(iv[part], 3), stats)
+        raw = mc * size[:, None, :]
+        for si in np.unique(sy[part]):
+            sel = np.flatnonzero(sy[part] == si)
+            system = systems[si]
+            col = size[sel][:, system.cols][:, None, :]
+            at, lo, hi = (_sub(raw[j * k + sel], system) / col for j in range(3))
+            rn = _row_norms(at)[:, :, None]
+            at, lo, hi = at / rn, lo / rn, hi / rn
+            bound, slope = np.empty(sel.size), np.empty(sel.size)
+            for r in range(sel.size):
+                lu, piv, _ = getrf(at[r])
+                y, xv = _null_pair(lu, piv, getrs)
+                if not (np.all(np.isfinite(y)) and np.all(np.isfinite(xv))):
+                    # an exactly zero pivot (the root is where det rounds to 0): the SVD
+                    left, _, right = np.linalg.svd(at[r])
+                    y, xv = left[:, -1], right[-1]
+                slope[r] = abs(y @ (hi[r] - lo[r]) @ xv) / (2.0 * h[part][sel][r])
+                perm = np.arange(lu.shape[0])
+                for i, p in enumerate(piv):
+                    perm[i], perm[p] = perm[p], perm[i]
+                lower = np.abs(np.tril(lu, -1)) + np.eye(lu.shape[0])
+                bound[r] = (np.abs(y)[perm] @ lower) @ (np.abs(np.triu(lu)) @ np.abs(xv))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                out[part[sel]] = np.where(slope > 0, eps * bound / slope, np.inf)
     return out
+
+
+def _null_pair(lu: np.ndarray, piv: np.ndarray, getrs) -> tuple[np.ndarray, np.ndarray]:
+    """Unit left and right null vectors (y, x) of the matrix whose LU factors (LAPACK
+    ``dgetrf``) are ``lu``, ``piv``, at a simple root: NULL_ITERATIONS steps of inverse
+    iteration from a vector of ones (each step multiplies the null direction's share by
+    sigma_2 / sigma_1, which is 1e13 and more at a root refined to 1e-15), O(d^2) a step
+    instead of the SVD's O(d^3)."""
+    x = np.ones(lu.shape[0])
+    y = np.ones(lu.shape[0])
+    for _ in range(NULL_ITERATIONS):
+        x = getrs(lu, piv, x)[0]
+        x /= np.linalg.norm(x)
+        y = getrs(lu, piv, y, trans=1)[0]
+        y /= np.linalg.norm(y)
+    return y, x
+
+
+#: Inverse iteration steps of :func:`_null_pair`.
+NULL_ITERATIONS = 3
 
 
 # ---------------------------------------------------------------------------------------------
 # Modes
 # ---------------------------------------------------------------------------------------------
+
+
+def _rigid_vectors(plan: Plan, size: np.ndarray) -> np.ndarray:
+    """The rigid-body modes' coefficients (:func:`analytic.paper.matrix.rigid_body_coefficients`),
+    orthonormal in the column-sized coordinates of :func:`_raw` at 0 Hz (``size``, shape
+    (6 n,)) as the singular vectors of the other roots are, each of unit norm; shape
+    (p, 6 n)."""
+    q, _ = np.linalg.qr((rigid_body_coefficients(plan) * size[None, :]).T)
+    c = q.T / size[None, :]
+    return c / np.linalg.norm(c, axis=1, keepdims=True)
 
 
 def _null_vectors(me: np.ndarray, cscale: np.ndarray, count: int) -> tuple[np.ndarray, ...]:
@@ -1045,7 +1336,7 @@ def find_modes(
         kept.append(root)
         total += root[1]
     roots = kept
-    accuracy = _accuracy(plan, systems, roots, stats, rtol)
+    accuracy, probed, elimination = _accuracy(plan, systems, roots, stats, rtol)
     # (omega, multiplicity, system) of every distinct root, rigid-body modes first
     pinned = [i for i, s in enumerate(systems) if s.pins] or [len(systems) - 1]
     distinct = ([(0.0, plan.n_pins, pinned[0])] if n_zero else []) + roots
@@ -1074,8 +1365,13 @@ def find_modes(
                 sv_low[j] = [sv[r, mult - 1], sv[r, mult] if mult < sv.shape[1] else np.inf]
                 rows = np.arange(first[j], first[j] + mult)
                 rows = rows[rows < owner.size]
-                vec = np.zeros((rows.size, plan.size))
-                vec[:, system.cols] = c[r, : rows.size]
+                if distinct[j][0] == 0.0:
+                    # the rigid-body modes from the kinematics: no singular value of M(0)
+                    # has to be told from the small one of a soft elastic mode
+                    vec = _rigid_vectors(plan, size[loc[r]])[: rows.size]
+                else:
+                    vec = np.zeros((rows.size, plan.size))
+                    vec[:, system.cols] = c[r, : rows.size]
                 coeffs[rows] = vec
                 m_full = raw[loc[r]] * size[loc[r]][None, :]
                 norm = np.linalg.norm(m_full, ord=2)
@@ -1083,18 +1379,7 @@ def find_modes(
                     norm * np.linalg.norm(vec, axis=1)
                 )
     smallest, gaps = [], []
-    for j, (x, mult, _) in enumerate(distinct):
-        gap = PIN_GAP_AT_ROUNDING if sv_low[j, 0] <= PIN_ROUNDING else PIN_GAP
-        if x == 0.0 and not sv_low[j, 0] <= gap * sv_low[j, 1]:
-            raise SolverError(
-                "analytic",
-                f"the rigid-body null space at 0 Hz is not {mult}-dimensional "
-                f"(smallest singular values {sv_low[j, 0]:.3e} and {sv_low[j, 1]:.3e}): an "
-                f"elastic mode far below the links' own frequencies is too close to the "
-                f"rigid-body modes for this method's determinant; the dynamic-stiffness "
-                f"method, which counts the pins, separates them",
-                mode=1,
-            )
+    for j, (_, mult, _) in enumerate(distinct):
         for _ in range(mult):
             smallest.append(float(sv_low[j, 0]))
             nxt = sv_low[j, 1]
@@ -1106,6 +1391,8 @@ def find_modes(
     mults = [int(np.sum(group == g)) for g in group]
     index = owner
     acc_all = np.concatenate([[0.0] if n_zero else [], accuracy])[index]
+    probed_all = np.concatenate([[0.0] if n_zero else [], probed])[index]
+    elimination_all = np.concatenate([[0.0] if n_zero else [], elimination])[index]
     # a loose refinement tolerance leaves the null vector a residual of its order
     limit = max(RESIDUAL_LIMIT, RESIDUAL_PER_RTOL * rtol)
     bad = np.flatnonzero(residuals > limit)
@@ -1121,6 +1408,8 @@ def find_modes(
         coefficients=coeffs.reshape(len(omega), plan.n, 6),
         details={
             "accuracy": [float(x) for x in acc_all],
+            "probed_accuracy": [float(x) for x in probed_all],
+            "elimination_error": [float(x) for x in elimination_all],
             "residuals": [float(x) for x in residuals],
             "max_residual": float(residuals.max()),
             "multiplicities": mults,

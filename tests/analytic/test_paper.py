@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
+import analytic
 from analytic.member.basis import member_states
 from analytic.paper import natural_modes
 from analytic.paper.matrix import characteristic_matrix
@@ -193,6 +194,132 @@ def test_rigid_body_modes_are_exactly_zero() -> None:
     for c in found.coefficients[:2].reshape(2, -1):
         assert np.linalg.norm(m @ c) < 1e-12 * np.linalg.norm(m, 2) * np.linalg.norm(c)
     assert found.details["lowest_root_bound_rad_s"] <= found.omega[2]
+
+
+#: ||M(0) c|| / (||M(0)||_2 ||c||) of the kinematic rigid-body coefficients, and their
+#: end displacements against the rigid rotation computed from the global joint positions:
+#: rounding of 6 x 6 solves and of a short chain of products, far above the ulps measured
+#: (residuals ~1e-22 .. 1e-16, displacements ~1e-16).
+RIGID_RTOL = 1e-12
+
+
+@pytest.mark.parametrize("theory", THEORIES)
+@pytest.mark.parametrize("angles", [(0.0, 0.0), (180.0, 0.0), (37.0, -121.0)])
+def test_rigid_body_coefficients_are_rotations_about_the_pins(theory, angles) -> None:
+    """A three-link arm pinned at the shoulder and both elbows: each kinematic vector is
+    annihilated by M(0), and at every link's tip it is the rigid rotation about its pin,
+    (U, V, Psi) = (-(r . n_i), r . e_i, 1) with r the tip's position from the pin (global
+    positions of Manipulator.joint_positions, e_i and n_i the link's axis and normal), 0 on
+    the links before the pin."""
+    from analytic.member.constants import member
+    from analytic.paper.matrix import make_plan, rigid_body_coefficients
+
+    case = load_case(CASES / "three_link_industrial.toml").with_angles(list(angles))
+    for j in (1, 2, 3):
+        case = case.with_joint_stiffness(j, 0.0)
+    plan = make_plan(case, theory)
+    c = rigid_body_coefficients(plan)
+    assert c.shape == (3, 18)
+    m0 = characteristic_matrix(case, theory, 0.0)[0]
+    res = np.linalg.norm(c @ m0.T, axis=1) / (np.linalg.norm(m0, 2) * np.linalg.norm(c, axis=1))
+    assert np.all(res < RIGID_RTOL), res
+    pos, phi = case.joint_positions, case.absolute_angles
+    for i, link in enumerate(case.links):
+        mem = member(link, theory)
+        tip = member_states(mem, None, 0.0, link.length)
+        e = np.array([math.cos(phi[i]), math.sin(phi[i])])
+        nrm = np.array([-e[1], e[0]])
+        for pin in range(3):
+            state = tip[0, 0] @ c[pin, 6 * i : 6 * i + 6]
+            r = pos[i + 1] - pos[pin]
+            want = [-(r @ nrm), r @ e, 1.0] if i >= pin else [0.0, 0.0, 0.0]
+            # lengths against the arm's, forces against the link's scale E I / L^2
+            length, force = case.total_length, mem.force_scale
+            np.testing.assert_allclose(
+                state[:3] / [length, length, 1.0],
+                np.array(want) / [length, length, 1.0],
+                rtol=0,
+                atol=RIGID_RTOL,
+            )
+            np.testing.assert_allclose(state[3:5] / force, 0.0, atol=RIGID_RTOL)
+            np.testing.assert_allclose(state[5] / (force * length), 0.0, atol=RIGID_RTOL)
+
+
+#: log |det| of the banded and the dense LU of one matrix: the same pivots, rounding apart.
+BANDED_LOGDET_ATOL = 1e-9
+
+
+def test_long_chains_take_det_from_the_banded_lu_without_underflow() -> None:
+    """From BANDED_ORDER rows on, det comes from the banded LU: the same sign and log |det|
+    as numpy's dense LU (a 20-link chain, 120 rows, at frequencies across its first modes);
+    and a det whose log is -2300 (far below the smallest double) comes out finite and
+    signed once scaled by 2^scale, as the root search does for long chains (log det about
+    -1000 for 200 links, where it used to underflow to 0 and lose every sign change)."""
+    from analytic.paper.matrix import make_plan
+    from analytic.paper.roots import (
+        BANDED_ORDER,
+        _equilibrate,
+        _raw,
+        _signed_det,
+        _slogdet,
+        _Stats,
+    )
+
+    case = load_case(CASES / "three_link_industrial.toml")
+    links = tuple(case.links[i % 3] for i in range(20))
+    joints = (case.joints[0], *(Joint(angle_deg=20.0 * (-1) ** i) for i in range(19)))
+    chain = Manipulator(name="20 links", links=links, joints=joints)
+    plan = make_plan(chain, "timoshenko")
+    assert plan.size >= BANDED_ORDER
+    omega = np.geomspace(0.1, 300.0, 7)
+    mc, _ = _raw(plan, omega, plan.interval_of(omega), _Stats())
+    me, _ = _equilibrate(mc)
+    sign, logdet = _slogdet(me)
+    s_dense, l_dense = np.linalg.slogdet(me)
+    np.testing.assert_array_equal(sign, s_dense)
+    np.testing.assert_allclose(logdet, l_dense, rtol=0, atol=BANDED_LOGDET_ATOL)
+    # a tiny det: 200 x 200 bidiagonal, diagonal 1e-5 (log det = -2302.6), one sign flip
+    tiny = (np.diag(np.full(200, 1e-5)) + np.diag(np.full(199, 0.3), 1))[None]
+    tiny[0, 0, 0] = -1e-5
+    assert _signed_det(tiny)[0] == 0.0  # what an unscaled det gives
+    scale = round(200 * math.log2(1e-5))
+    value = _signed_det(tiny, scale)[0]
+    assert value < 0 and math.isclose(math.log(-value) + scale * math.log(2), 200 * math.log(1e-5))
+
+
+def test_long_chains_search_with_banded_operations_find_the_same_roots(monkeypatch) -> None:
+    """A 20-link chain (120 rows, above BANDED_ORDER): the search with the banded LU and the
+    Arnoldi pencil predictions (analytic.paper.roots._banded_pencil) finds the roots the
+    dense determinants and eigenvalues find (3.3e-15 apart measured; SAME_ROOTS_RTOL)."""
+    import analytic.paper.roots as roots
+
+    case = load_case(CASES / "three_link_industrial.toml")
+    links = tuple(case.links[i % 3] for i in range(20))
+    joints = (case.joints[0], *(Joint(angle_deg=20.0 * (-1) ** i) for i in range(19)))
+    chain = Manipulator(name="20 links", links=links, joints=joints)
+    from analytic.paper.matrix import make_plan
+
+    # the local models' predicted roots within reach of each node, both ways
+    plan = make_plan(chain, "timoshenko")
+    w = np.geomspace(1.0, 300.0, 16)
+    iv = plan.interval_of(w)
+    mc, size = roots._raw(plan, w, iv, roots._Stats())
+    reach = np.maximum(np.r_[0.0, np.diff(w)], np.r_[np.diff(w), 0.0])
+
+    def near(pred: np.ndarray) -> list[np.ndarray]:
+        keep = np.isfinite(pred) & (np.abs(pred - w[:, None]) <= 0.999 * reach[:, None])
+        return [np.sort_complex(p[k]) for p, k in zip(pred, keep, strict=True)]
+
+    fast = near(roots._predict(w, iv, mc, size))
+    banded = analytic.natural_modes(chain, theory="timoshenko", modes=8, method="paper")
+    monkeypatch.setattr(roots, "BANDED_ORDER", 10**9)
+    slow = near(roots._predict(w, iv, mc, size))
+    assert sum(p.size for p in slow) > 0
+    for a, b, h in zip(fast, slow, reach, strict=True):
+        assert a.size == b.size
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-9 * h)
+    dense = analytic.natural_modes(chain, theory="timoshenko", modes=8, method="paper")
+    np.testing.assert_allclose(banded.omega, dense.omega, rtol=SAME_ROOTS_RTOL)
 
 
 def test_lower_bound_is_below_the_lowest_root() -> None:
