@@ -38,6 +38,10 @@ REFERENCE_RTOL = 1e-20
 #: covers.
 STATED_MARGIN = 1.0
 
+#: ||M(0) c|| / (||M(0)|| ||c||) of a rigid-body mode's kinematic coefficients: rounding of
+#: the 6 x 6 solves and of the product, a few hundred ulps at most (4e-23 measured).
+RIGID_RESIDUAL = 1e-13
+
 
 # --------------------------------------------------------------------------------------------
 # The reference
@@ -330,8 +334,10 @@ def soft_springs_behind_a_stout_tube() -> Manipulator:
     """Five links: a stout carbon tube on a 1846 N m/rad shoulder, a 58 um polymer tube,
     a thin glass-fibre strip, then two titanium and carbon blocks on 0.01 N m/rad springs
     (found by the fuzz of tests/analytic/test_fuzz.py, long profile): mode 1 is at 7.1e-6
-    rad/s. The paper method's root is 9.5e-9 off the reference while it states 3.3e-9 (its
-    determinant's zero moves smoothly, so no sign test around the root sees it); the
+    rad/s. The paper method's root is 9.5e-9 off the reference; its probes say 3.3e-9 (the
+    LU factorisation of its determinant moves the zero smoothly, so no sign test around
+    the root sees it; the exact determinant of the same double entries has its zero 1e-16
+    from the reference), its bound on the elimination's error 2.6e-7; the
     dynamic-stiffness root is 1e-13 off (stated 3e-13)."""
     return _arm(
         [
@@ -383,20 +389,9 @@ CHECKED = [
     # 4.3e-8 off on mode 33, stated 3e-9 (a sporadic band of failing counts)
     (three_link_euler_bernoulli, "euler-bernoulli", 58, (33,), "dynamic-stiffness"),
     (soft_springs_behind_a_stout_tube, "timoshenko", 3, (1,), "dynamic-stiffness"),
-    pytest.param(
-        soft_springs_behind_a_stout_tube,
-        "timoshenko",
-        3,
-        (1,),
-        "paper",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="known limit, not fixed: the paper method's mode 1 is 9.5e-9 off, stated "
-            "3.3e-9 (a smooth error of its determinant that no probe around the root sees; "
-            "the entrywise condition number of the root is 2e-15, so the error is in the "
-            "entries themselves)",
-        ),
-    ),
+    # 9.5e-9 off, stated 3.3e-9 by the probes, before the elimination's own error was bounded
+    # (analytic.paper.roots._elimination_error: 2.6e-7)
+    (soft_springs_behind_a_stout_tube, "timoshenko", 3, (1,), "paper"),
 ]
 
 
@@ -440,6 +435,38 @@ def test_self_similar_copies_agree_to_their_stated_accuracy() -> None:
         both = acc[:k] + np.array(other.details["accuracy"])[:k]
         rel = np.abs(other.omega[1:k] / base.omega[1:k] - 1.0)
         assert np.all(rel <= both[1:]), (modes, rel.max())
+
+
+#: On the bundled (well-conditioned) arms the paper method's probes must read at most this
+#: fraction of the default rtol, so that no machine's rounding tips a statement over it: they
+#: measure 4e-16 to 2.2e-14 once each root is refined far below rtol
+#: (analytic.paper.roots.REFINE_MARGIN); refined only to rtol itself they read up to 7e-13
+#: here (the secant's distance from a root that is itself up to 1e-12 off) and 1.2-1.8e-12,
+#: an AccuracyWarning, on another machine.
+QUIET_MARGIN = 0.1
+
+
+@pytest.mark.parametrize("method", ["paper", "dynamic-stiffness"])
+def test_well_conditioned_bundled_arms_give_no_accuracy_warning(method) -> None:
+    """Every bundled case under every theory, 10 modes at the default rtol (what
+    ``flexmodes solve --method ...`` asks): no AccuracyWarning, the stated accuracy meets
+    rtol, and (paper method) its probes read well below it."""
+    from flexmodes import load_case
+    from validation.bundled import case_names, case_path
+
+    rtol = analytic.DEFAULT_RTOL
+    for name in case_names():
+        arm = load_case(case_path(name))
+        for theory in ("timoshenko", "euler-bernoulli", "inextensible"):
+            with warnings.catch_warnings():
+                warnings.simplefilter("error", AccuracyWarning)
+                result = analytic.solve(arm, theory=theory, modes=10, method=method)
+            assert result.accuracy.met, (name, theory)
+            assert np.all(result.accuracy.frequency_error <= rtol), (name, theory)
+            if method == "paper":
+                found = analytic.natural_modes(arm, theory=theory, modes=10, method=method)
+                probed = max(found.details["probed_accuracy"])
+                assert probed <= QUIET_MARGIN * rtol, (name, theory, probed)
 
 
 def test_an_unreachable_rtol_is_a_warning_naming_the_modes() -> None:
@@ -716,14 +743,68 @@ def soft_mode_beside_the_pin() -> Manipulator:
     )
 
 
-def test_a_soft_mode_beside_the_rigid_body_mode_is_refused_with_the_reason() -> None:
-    """The paper method refuses (a SolverError naming the cause and the other method); the
-    dynamic-stiffness method, whose count knows the pin, returns 0 Hz and the soft mode."""
+def test_a_soft_mode_beside_the_rigid_body_mode_is_solved_by_both_methods() -> None:
+    """The paper method once refused this arm (its null space at 0 Hz, from the singular
+    values, was not clean); it now takes the rigid-body modes from the kinematics
+    (analytic.paper.matrix.rigid_body_coefficients), finds the soft mode as an ordinary root and
+    agrees with the dynamic-stiffness method, whose count knows the pin."""
     arm = soft_mode_beside_the_pin()
-    with pytest.raises(SolverError, match=r"not 1-dimensional .*dynamic-stiffness method"):
-        analytic.natural_modes(arm, theory="euler-bernoulli", modes=3, method="paper")
-    found = analytic.natural_modes(arm, theory="euler-bernoulli", modes=3)
-    assert found.omega[0] == 0.0 and 0.0 < found.omega[1] < 1e-3
+    theory = "euler-bernoulli"
+    ds = analytic.natural_modes(arm, theory=theory, modes=3)
+    pa = analytic.natural_modes(arm, theory=theory, modes=3, method="paper")
+    assert ds.omega[0] == 0.0 and pa.omega[0] == 0.0
+    assert 0.0 < pa.omega[1] < 1e-3
+    both = np.array(ds.details["accuracy"]) + np.array(pa.details["accuracy"])
+    gap = np.abs(ds.omega[1:] / pa.omega[1:] - 1.0)
+    assert np.all(gap <= both[1:]), gap
+    assert pa.details["residuals"][0] <= RIGID_RESIDUAL
+
+
+def soft_modes_beside_the_pin_family(count: int) -> list[tuple[Manipulator, str]]:
+    """``count`` arms around soft_mode_beside_the_pin, seeded: every link's length times
+    U(0.5, 2) and body mass times 10^U(-1, 1), every unpinned elbow at U(-170, 170) degrees,
+    the theories in turn. Of the first six the paper method refused four ("rigid-body null
+    space at 0 Hz is not 1-dimensional") and one more (inextensible, two elastic modes at
+    3.6e-4 and 6.0e-4 rad/s beside the pin's) found no lower bound: its secants disagreed
+    by their truncation, which was taken for rounding, and the step was raised past the
+    roots. Of 60 such arms the paper method refused 54 before; now none, and all 60 agree
+    with the dynamic-stiffness method to the two methods' stated accuracies (worst 3.4e-10)."""
+    base = soft_mode_beside_the_pin()
+    rng = np.random.default_rng(20261220)
+    theories = ("timoshenko", "euler-bernoulli", "inextensible")
+    out = []
+    for k in range(count):
+        links = tuple(
+            replace(
+                link,
+                length=link.length * float(rng.uniform(0.5, 2.0)),
+                tip_mass=link.tip_mass * float(10 ** rng.uniform(-1.0, 1.0)),
+            )
+            for link in base.links
+        )
+        joints = (
+            base.joints[0],
+            *(
+                j if j.is_pin else replace(j, angle_deg=float(rng.uniform(-170.0, 170.0)))
+                for j in base.joints[1:]
+            ),
+        )
+        out.append((replace(base, links=links, joints=joints), theories[k % 3]))
+    return out
+
+
+@pytest.mark.parametrize("index", range(6))
+def test_soft_modes_beside_a_pin_are_solved_by_both_methods(index: int) -> None:
+    arm, theory = soft_modes_beside_the_pin_family(6)[index]
+    ds = analytic.natural_modes(arm, theory=theory, modes=4)
+    pa = analytic.natural_modes(arm, theory=theory, modes=4, method="paper")
+    assert ds.omega[0] == 0.0 and pa.omega[0] == 0.0
+    assert np.all(pa.omega[1:] > 0.0)
+    both = np.array(ds.details["accuracy"]) + np.array(pa.details["accuracy"])
+    gap = np.abs(ds.omega[1:] / pa.omega[1:] - 1.0)
+    assert np.all(gap <= both[1:]), (gap, both)
+    assert pa.details["residuals"][0] <= RIGID_RESIDUAL
+    assert pa.details["lowest_root_bound_rad_s"] <= pa.omega[1]
 
 
 @pytest.mark.parametrize(
