@@ -23,6 +23,7 @@ import os
 import warnings
 
 import numpy as np
+import pytest
 from arm_strategies import heavier, mirrored, problems, similar, stiffer, turned
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -134,3 +135,37 @@ def test_heavier_never_higher_and_stiffer_never_lower(draw, data) -> None:
     with np.errstate(divide="ignore", invalid="ignore"):
         fall = np.where(w0 > 0.0, (w0 - w2) / w2, 0.0)
     assert np.all(fall <= a0 + a2), ("stiffer", int(np.argmax(fall - a0 - a2)) + 1, fall.max())
+
+
+def _hair_between_two_tubes():
+    """Drawn by the long profile of the agreement test above (seeded hypothesis run): a steel
+    tube, a 50 micrometre steel hair and a stout 3 m tube, all joints pinned."""
+    from flexmodes.model import Joint, Link, Manipulator, Material, Tube
+
+    steel = Material(youngs_modulus=210e9, density=7800.0, poisson_ratio=0.3)
+
+    def tube(length, diameter, wall):
+        section = Tube(diameter=diameter, wall=wall)
+        return Link(length=length, material=steel, section=section)
+
+    return Manipulator(
+        name="hair between two tubes",
+        links=(tube(0.1, 0.025, 0.00625), tube(0.1, 5e-5, 6.25e-6), tube(3.0, 0.75, 0.1875)),
+        joints=(Joint(angle_deg=0.0, stiffness=None),) * 3,
+    )
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known limit, not fixed: mode 23 of the two exact methods differs by 9.7e-12 while "
+    "they state 2.9e-13 and 1e-12; which root is off is not yet known (an error of the "
+    "factorisation itself, smooth in omega, that no probe sees, as the paper method's LU "
+    "bound now covers for its own determinant)",
+)
+def test_a_hair_between_two_tubes_agrees_to_the_stated_accuracy() -> None:
+    arm = _hair_between_two_tubes()
+    ds = _solve(arm, "inextensible", 23)
+    pa = _solve(arm, "inextensible", 23, "paper")
+    assert ds is not None and pa is not None
+    (w_ds, a_ds), (w_pa, a_pa) = ds, pa
+    assert np.all(np.abs(_relative(w_ds, w_pa)) <= a_ds + a_pa)
