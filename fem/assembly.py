@@ -63,6 +63,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from fem.caching import pure_cache
 from fem.elements import (
     AXIAL_FIELDS,
     DEFORMATION_DOFS,
@@ -773,21 +774,13 @@ def assemble(
     )
 
 
+@pure_cache(maxsize=256)
 def _link_matrices(
     link: Link, h: float, theory: str, axial: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The element stiffness, its axial part and the element mass (10 x 10 each) of ``link``
     cut into elements of length ``h``; read-only arrays, computed once for each distinct
-    (link, h, theory, axial) (:func:`_cached_link_matrices`)."""
-    try:
-        return _cached_link_matrices(link, h, theory, axial)
-    except TypeError:  # an unhashable field (a subclass of the model's types): not cached
-        return _compute_link_matrices(link, h, theory, axial)
-
-
-def _compute_link_matrices(
-    link: Link, h: float, theory: str, axial: str
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    (link, h, theory, axial) (:func:`fem.caching.pure_cache`)."""
     em = element_matrices(link, np.array([h]), theory=theory, axial=axial)
     # Zero on the inextensible link's subspace anyway (no relative axial motion).
     extensible = theory != "inextensible"
@@ -797,11 +790,6 @@ def _compute_link_matrices(
     for a in out:
         a.flags.writeable = False
     return out
-
-
-#: A pure function of frozen inputs: the cache holds no state a caller could change (its
-#: arrays are read-only), only the integration of matrices already computed.
-_cached_link_matrices = functools.lru_cache(maxsize=256)(_compute_link_matrices)
 
 
 def _csr_rows(

@@ -153,6 +153,7 @@ from exudyn.itemInterface import (
     ObjectRigidBody2D,
 )
 
+from fem.caching import pure_cache
 from flexmodes.errors import AccuracyWarning, OptionError, SolverError
 from flexmodes.formulas import largest_bending_wavenumber
 from flexmodes.model import STATIONS_PER_LINK, Manipulator, check_theory, stations
@@ -2191,6 +2192,11 @@ def _second_mesh(
     return tuple(2 * n for n in elements), 2.0, False
 
 
+#: Up to this many second meshes are kept (a few floats each); a failed solve is not kept.
+SECOND_MESH_CACHE_SIZE = 64
+
+
+@pure_cache(maxsize=SECOND_MESH_CACHE_SIZE)
 def _second_eigenvalues(
     manipulator: Manipulator, theory: str, elements: tuple[int, ...], modes: int
 ) -> np.ndarray:
@@ -2198,27 +2204,10 @@ def _second_eigenvalues(
     error estimate (:func:`estimate_error`), read-only; the same request again is answered
     from a cache (a pure function of its frozen inputs: a solve repeated, or the same arm in
     several studies, pays for the second mesh once)."""
-    try:
-        return _cached_second_eigenvalues(manipulator, theory, elements, modes)
-    except TypeError:  # an unhashable field (a subclass of the model's types): not cached
-        return _compute_second_eigenvalues(manipulator, theory, elements, modes)
-
-
-def _compute_second_eigenvalues(
-    manipulator: Manipulator, theory: str, elements: tuple[int, ...], modes: int
-) -> np.ndarray:
     model = build(manipulator, theory=theory, elements=elements)
     lam = np.array(eigen(model, linearise(model), modes=modes).eigenvalues, dtype=float)
     lam.flags.writeable = False
     return lam
-
-
-#: Up to this many second meshes are kept (a few floats each); a failed solve is not kept.
-SECOND_MESH_CACHE_SIZE = 64
-
-_cached_second_eigenvalues = functools.lru_cache(maxsize=SECOND_MESH_CACHE_SIZE)(
-    _compute_second_eigenvalues
-)
 
 
 def estimate_error(

@@ -39,6 +39,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from fem.assembly import FemModel, assemble, check_elements
+from fem.caching import pure_cache
 from fem.elements import AXIAL_DOFS, BENDING_DOFS, axial_shapes, bending_shapes, used_dofs
 from fem.mesh import MESH_MARGIN, default_mesh, link_error_terms, resolution
 from fem.spectrum import DENSE_MAX_DOF, EigenSolution, eigen, eigenvalues
@@ -550,6 +551,11 @@ def _estimate(model: FemModel, sol: EigenSolution) -> _Errors:
     return _Errors(frequency=frequency, rounding=rounding, law=law, coarse=coarse)
 
 
+#: Up to this many comparison meshes are kept (a few floats each).
+COARSE_CACHE_SIZE = 64
+
+
+@pure_cache(maxsize=COARSE_CACHE_SIZE)
 def _coarse_eigenvalues(
     manipulator: Manipulator, theory: str, elements: tuple[int, ...], axial: str, modes: int
 ) -> np.ndarray:
@@ -557,28 +563,11 @@ def _coarse_eigenvalues(
     (:func:`_estimate`), read-only; the same request again is answered from a cache (a pure
     function of its frozen inputs: a solve repeated, or the same arm in several studies,
     pays for the comparison mesh once)."""
-    try:
-        return _cached_coarse_eigenvalues(manipulator, theory, elements, axial, modes)
-    except TypeError:  # an unhashable field (a subclass of the model's types): not cached
-        return _compute_coarse_eigenvalues(manipulator, theory, elements, axial, modes)
-
-
-def _compute_coarse_eigenvalues(
-    manipulator: Manipulator, theory: str, elements: tuple[int, ...], axial: str, modes: int
-) -> np.ndarray:
     small = assemble(manipulator, theory=theory, elements=elements, axial=axial)
     have = min(modes, small.n_dof)
     lam = eigenvalues(small, modes=have)
     lam.flags.writeable = False
     return lam
-
-
-#: Up to this many comparison meshes are kept (a few floats each).
-COARSE_CACHE_SIZE = 64
-
-_cached_coarse_eigenvalues = functools.lru_cache(maxsize=COARSE_CACHE_SIZE)(
-    _compute_coarse_eigenvalues
-)
 
 
 def _refined(

@@ -58,7 +58,7 @@ def test_cached_arrays_are_read_only(three_link):
     assert not (k.flags.writeable or k_axial.flags.writeable or m.flags.writeable)
     lam = modal._coarse_eigenvalues(three_link, "timoshenko", (3, 3, 3), "quadratic", 5)
     assert not lam.flags.writeable
-    uncached = modal._compute_coarse_eigenvalues(
+    uncached = modal._coarse_eigenvalues.uncached(
         three_link, "timoshenko", (3, 3, 3), "quadratic", 5
     )
     assert np.array_equal(lam, uncached)
@@ -107,5 +107,5 @@ def test_a_repeated_solve_is_the_first_bit_for_bit(three_link, solver):
 def test_exudyn_second_mesh_cache_equals_a_fresh_solve(three_link):
     arm = three_link.with_angles([10.0, 20.0])
     cached = exudyn_model._second_eigenvalues(arm, "euler-bernoulli", (4, 4, 4), 5)
-    fresh = exudyn_model._compute_second_eigenvalues(arm, "euler-bernoulli", (4, 4, 4), 5)
+    fresh = exudyn_model._second_eigenvalues.uncached(arm, "euler-bernoulli", (4, 4, 4), 5)
     assert np.array_equal(cached, fresh) and not cached.flags.writeable
