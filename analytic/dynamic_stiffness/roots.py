@@ -28,7 +28,7 @@ geometric ladder of counts and bisection.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal, overload
 
 import numpy as np
@@ -134,6 +134,32 @@ FINE_OCTAVES = 16
 #: Geometric ladder used to find an upper bound on the wanted frequencies: LADDER points a
 #: factor 2 apart, from a frequency far below the links' first clamped-free frequencies.
 LADDER = 32
+
+#: Perturbed evaluations of f at each root for the factorisation's error
+#: (:func:`_factorisation_error`): every input of the factorisation (member matrices, bodies,
+#: springs, joint cosines and sines) times (1 + eps u), u uniform in (-1, 1), fixed seed.
+FACTOR_SAMPLES = 6
+
+#: The factorisation's error at a root is stated as this times the root-mean-square shift of
+#: f's zero over the FACTOR_SAMPLES perturbations. Against mpmath roots of the four arms of
+#: tests/analytic/test_accuracy.py on which the stated accuracy once fell short (a hair
+#: between two tubes; two-link Euler-Bernoulli, three-link inextensible arms of the long
+#: fuzz) the true error was 0.3 to 1.3 times that shift's standard deviation (16 samples);
+#: six samples estimate it to within a factor 2 nine times in ten.
+FACTOR_GRADING = 4.0
+
+#: Relative steps of the central difference that gives f's slope at a root (the larger one
+#: that brackets the root alone, no regime breakpoint inside, at most an eighth of the
+#: distance to the next root): its truncation and the rounding of f are both far below
+#: FACTOR_GRADING's slack.
+SLOPE_STEPS = np.array([1e-6, 1e-8])
+
+#: A root refined on the assembled matrix whose LU error exceeds this many times the chain's
+#: is refined again on the chain.
+FACTOR_SWITCH = 4.0
+
+#: Seed of the perturbations (the statement is a function of the arm alone).
+FACTOR_SEED = 20261221
 
 
 # --------------------------------------------------------------------------------------------
@@ -1063,6 +1089,233 @@ def _probe(counter, plan, post, roots, j_lo, mask, below, above) -> np.ndarray:
     return measured(roots.size, probe)
 
 
+def _perturbed_inputs(ps: Postures, members: MemberEval, post, rng, on, dense: bool):
+    """The factorisation's inputs at m frequencies, the rows ``on`` (m,) each perturbed by
+    its own (1 + eps u), u uniform in (-1, 1) from ``rng``: the members, and for ``dense``
+    the postures' operators, else a chain of m postures (one a row)."""
+    eps = np.finfo(float).eps
+
+    def scaled(a, axis=0):
+        shape = [1] * a.ndim
+        shape[axis] = on.size
+        return a * (1.0 + eps * rng.uniform(-1.0, 1.0, size=a.shape) * on.reshape(shape))
+
+    m = post.size
+    mem = replace(
+        members,
+        local_rel=scaled(members.local_rel),
+        d_bending_rel=scaled(members.d_bending_rel),
+        f_bending_rel=scaled(members.f_bending_rel),
+        kappa=scaled(members.kappa),
+    )
+    if dense:
+        return mem, replace(
+            ps,
+            g_hat=scaled(ps.g_hat[post]),
+            springs_hat=scaled(ps.springs_hat[post]),
+            bodies_hat=scaled(ps.bodies_hat[post]),
+        )
+    ch = ps.chain
+    cos = ch.cos if ch.cos.ndim == 2 else ch.cos[:, None]
+    sin = ch.sin if ch.sin.ndim == 2 else ch.sin[:, None]
+
+    def spring(k):
+        return None if k is None else scaled(np.full(m, float(k)))
+
+    return mem, replace(
+        ch,
+        cos=scaled(cos[:, post], axis=1),
+        sin=scaled(sin[:, post], axis=1),
+        tip_mass=scaled(np.repeat(ch.tip_mass[:, None], m, axis=1), axis=1),
+        tip_inertia=scaled(np.repeat(ch.tip_inertia[:, None], m, axis=1), axis=1),
+        joint_k=tuple(spring(k) for k in ch.joint_k),
+        shoulder_k=spring(ch.shoulder_k),
+    )
+
+
+def _f_values(plan, ps, omega, post, mask, rng, on, dense: bool):
+    """Sign and log |f| (f of :func:`dense_determinant` or of the chain's :func:`factor`)
+    at ``omega`` (m,) of postures ``post``, the inputs of the rows ``on`` perturbed
+    (:func:`_perturbed_inputs`); each (m,)."""
+    members = evaluate_members(plan.table, omega)
+    mem, rows = _perturbed_inputs(ps, members, post, rng, on, dense)
+    idx = np.arange(omega.size)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        if dense:
+            ev = dense_determinant(rows, mem, omega, idx, mask)
+            return ev.sign, ev.logabs
+        out = factor(rows, omega, mem, mask, posture=idx)
+    return out.sign, out.logabs
+
+
+def _factorisation_error(
+    plan: ChainPlan,
+    ps: Postures,
+    post: np.ndarray,
+    roots: np.ndarray,
+    mask: np.ndarray,
+    gap: np.ndarray,
+    *,
+    dense: bool,
+) -> np.ndarray:
+    """The relative error that rounding in the evaluation and factorisation of f can put into
+    each root, by perturbation: shape (r,).
+
+    Formulation: docs/FORMULATION.md (R.7).
+
+    The factorisation (link by link, :func:`analytic.dynamic_stiffness.chain.factor`, or,
+    ``dense``, LU of the assembled bordered matrix, :func:`dense_determinant`) is backward
+    stable stage by stage: the computed f is the exact f of inputs each off by a few ulps. So
+    f is evaluated at the root with every input (member matrices, bodies, springs, the
+    joints' cosines and sines) perturbed by (1 + eps u), u uniform in (-1, 1), FACTOR_SAMPLES
+    times, and each perturbation moves f's zero by delta = (f_u - f) / f' (f' from the
+    central difference over SLOPE_STEPS). The error stated is FACTOR_GRADING times the root
+    mean square of delta (inf where no step brackets the root alone). It covers what the
+    probes around the root cannot see: an error of f smooth in omega, and a band of rounding
+    that the count's sparse probes miss or that the bracket cuts off (on a 50 um hair
+    between two steel tubes the count was noise over 2.5e-11 of mode 23, the bracket from
+    it ended below the true root, and the root 9.7e-12 off was stated 2.9e-13; this says
+    1.6e-10). On the bundled arms it is 1e-15 to 5e-14 link by link.
+
+    Parameters
+    ----------
+    post, roots : ndarray, shape (r,)
+        Posture and root (rad/s) of each simple root.
+    mask : ndarray of bool, shape (r, n, 2)
+        The blocks bordered in f.
+    gap : ndarray, shape (r,)
+        Relative distance to the nearest other root.
+    dense : bool
+        Perturb the assembled matrix's LU instead of the link-by-link factorisation.
+    """
+    r = roots.size
+    shift = np.full(r, np.inf)
+    if r == 0:
+        return shift
+    rng = np.random.default_rng(FACTOR_SEED)
+    steps = SLOPE_STEPS
+    plain = 1 + 2 * steps.size
+    # per root: the root, then (1 -/+ h) for each step, then the perturbed roots
+    rel = np.concatenate(
+        [[0.0], np.ravel(np.stack([-steps, steps], axis=1)), np.zeros(FACTOR_SAMPLES)]
+    )
+    width = rel.size
+    perturb = np.arange(width) >= plain
+    per = width * frequency_bytes(plan.table.n, ps.g_hat.shape[-1], dense)
+    chunk = max(1, int(CHUNK_BYTES // per))
+    jumps = plan.breakpoints
+    for a in range(0, r, chunk):
+        part = np.arange(a, min(a + chunk, r))
+        q = part.size
+        om = (roots[part, None] * (1.0 + rel[None, :])).reshape(-1)
+        sg, la = _f_values(
+            plan,
+            ps,
+            om,
+            np.repeat(post[part], width),
+            np.repeat(mask[part], width, axis=0),
+            rng,
+            np.tile(perturb, q),
+            dense,
+        )
+        sg, la = sg.reshape(q, width), la.reshape(q, width)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            f = sg * np.exp(la - la[:, 1:2])
+            lo, hi = f[:, 1:plain:2], f[:, 2:plain:2]  # (q, steps)
+            w_lo = roots[part, None] * (1.0 - steps[None, :])
+            w_hi = roots[part, None] * (1.0 + steps[None, :])
+            ok = (
+                (lo * hi < 0)
+                & (steps[None, :] <= gap[part, None] / 8.0)
+                & (np.searchsorted(jumps, w_lo) == np.searchsorted(jumps, w_hi))
+            )
+            slope = ((hi - lo) / (2.0 * steps[None, :]))[np.arange(q), np.argmax(ok, axis=1)]
+            delta = (f[:, plain:] - f[:, :1]) / slope[:, None]
+            rms = np.sqrt(np.mean(delta * delta, axis=1))
+        shift[part] = np.where(ok.any(axis=1) & np.isfinite(rms), rms, np.inf)
+    return FACTOR_GRADING * shift
+
+
+def _bounded(
+    counter,
+    plan,
+    ps,
+    post,
+    lo,
+    hi,
+    j_lo,
+    roots,
+    rel,
+    measured,
+    x,
+    err,
+    s_lo,
+    mask,
+    below,
+    above,
+    rtol,
+):
+    """The roots, their refinement's accuracy and the measured accuracy, the latter at least
+    the factorisation's error (:func:`_factorisation_error`): of the link-by-link
+    factorisation (the count's), and where the roots were refined on the assembled matrix,
+    of its LU. A root whose LU error exceeds FACTOR_SWITCH times the chain's is refined again
+    on the chain (and probed there), where the count confirms it: on the bundled three-link
+    arm (inextensible, mode 9) the LU put 1e-13 into the root, the chain 3e-15."""
+    m = mask.copy()
+    m[:, :, 1] = True
+    gap = _gaps(post, roots)
+    chain_err = _factorisation_error(plan, ps, post, roots, m, gap, dense=False)
+    if not counter.dense:
+        return roots, rel, np.maximum(measured, chain_err)
+    lu_err = _factorisation_error(plan, ps, post, roots, m, gap, dense=True)
+    again = np.flatnonzero(lu_err > FACTOR_SWITCH * chain_err)
+    if again.size:
+        chain = Counter(plan, ps, dense=False)
+        r2, a2 = _refine(
+            chain,
+            post[again],
+            lo[again],
+            hi[again],
+            x[again],
+            err[again],
+            s_lo[again],
+            mask[again],
+            rtol,
+        )
+        ok = ~_misplaced(counter, post[again], lo[again], hi[again], j_lo[again], r2, a2)
+        sel = again[ok]
+        if sel.size:
+            roots, rel, measured = roots.copy(), rel.copy(), measured.copy()
+            roots[sel], rel[sel] = r2[ok], a2[ok]
+            measured[sel] = _probe(
+                counter,
+                plan,
+                post[sel],
+                roots[sel],
+                j_lo[sel],
+                mask[sel],
+                below[sel],
+                above[sel],
+            )
+            chain_err[sel] = _factorisation_error(
+                plan, ps, post[sel], roots[sel], m[sel], gap[sel], dense=False
+            )
+            lu_err[sel] = 0.0
+        counter.batches += chain.batches
+        counter.frequencies += chain.frequencies
+    return roots, rel, np.maximum(measured, np.maximum(chain_err, lu_err))
+
+
+def _gaps(post: np.ndarray, roots: np.ndarray) -> np.ndarray:
+    """The relative distance from each root to the nearest other one of its posture (roots
+    sorted by posture, then omega), inf for a lone root; shape (r,)."""
+    if roots.size == 0:
+        return np.zeros(0)
+    same = post[1:] == post[:-1]
+    d = np.where(same, np.diff(roots), np.inf)
+    return np.minimum(np.r_[np.inf, d], np.r_[d, np.inf]) / roots
+
+
 def _multisection_step(ev, k_ms, ms, pts, sign_lo, lo, hi, x, err, mask, accuracy, n):
     """The multisection of the brackets ``ms``: the cell where det K changes sign, and the
     estimates of :func:`_estimate` from the samples around it (one posture per bracket)."""
@@ -1110,9 +1363,9 @@ class Roots:
         rad/s, ascending within each posture.
     multiplicity : ndarray of int, shape (R,)
     accuracy : ndarray, shape (R,)
-        Estimated relative accuracy: the larger of the refinement's own estimate and the one
-        measured around the root (:func:`_probe`), or the width of a repeated root's
-        bracket.
+        Estimated relative accuracy: the largest of the refinement's own estimate, the one
+        measured around the root (:func:`_probe`) and the factorisation's error
+        (:func:`_factorisation_error`), or the width of a repeated root's bracket.
     flags : list of list of (member, kind)
         The member blocks whose clamped-clamped count changes across a degenerate bracket
         (a root on a member pole); empty for refined roots.
@@ -1137,7 +1390,8 @@ def find_roots(
 ) -> Roots:
     """Every natural frequency above 0 of each posture up to count ``wanted`` (rigid-body
     modes included in the count), bracketed by the count and refined to ``rtol``; with
-    ``probe`` the accuracy of each root is also measured around it (:func:`_probe`).
+    ``probe`` the accuracy of each root is also measured around it (:func:`_probe`) and
+    bounded by perturbing the factorisation (:func:`_factorisation_error`).
 
     Raises
     ------
@@ -1181,6 +1435,25 @@ def find_roots(
     if probe:
         below, above = _root_free(points, simple)
         measured = _probe(counter, plan, ps_simple, roots, jj[simple], mask, below, above)
+        roots, rel, measured = _bounded(
+            counter,
+            plan,
+            ps,
+            ps_simple,
+            lo,
+            hi,
+            jj[simple],
+            roots,
+            rel,
+            measured,
+            x,
+            err,
+            s_lo,
+            mask,
+            below,
+            above,
+            rtol,
+        )
     limit = max(FAIL_RTOL, rtol)
     bad = ~(rel <= limit)
     if np.any(bad):

@@ -363,6 +363,66 @@ def soft_springs_behind_a_stout_tube() -> Manipulator:
     )
 
 
+def strip_between_a_plate_and_a_bar(shoulder: float) -> Manipulator:
+    """Three links: a 0.1 m titanium plate, a 0.2 x 0.3 mm titanium strip and a 2.4 m nylon
+    bar carrying a 26 kg body, both elbows pinned, the shoulder on a spring of ``shoulder``
+    N m/rad (drawn by the long profile of tests/analytic/test_fuzz.py's agreement test, with
+    0.01 and 2.0e6). Inextensible, 52 modes: the dynamic-stiffness root of mode 34 (0.01) was
+    2.6e-10 off, stated 1.6e-10; of mode 21 (2.0e6) 2.5e-11, stated 1.1e-11: the count,
+    factored link by link, is noise over 1e-9 and 1e-10 of those roots, which the probes
+    sampled too sparsely to see."""
+    return _arm(
+        [
+            (
+                0.1,
+                2,
+                ("rect", 0.05051918753215537, 0.010103837506431073),
+                0.16185649214330913,
+                3.4073149767642214e-05,
+            ),
+            (0.28882387166935797, 2, ("rect", 0.00020920882586541884, 0.0003449473336280081)),
+            (
+                2.3772014320738273,
+                4,
+                ("rect", 0.013150559792418809, 0.01492101572956009),
+                25.854610313936636,
+                1.461066431512356e-14,
+            ),
+        ],
+        [(-164.26782963333542, shoulder), (-151.88722854132547, 0.0), (0.0, 0.0)],
+        f"strip between a plate and a bar, shoulder {shoulder:g} N m/rad",
+    )
+
+
+def strip_carrying_a_block() -> Manipulator:
+    """Two links: a 0.5 x 0.4 mm carbon strip on a pinned shoulder carrying a 3 m titanium
+    block (0.40 x 0.32 m) through an 8.7e9 N m/rad elbow (drawn by the long profile of
+    tests/analytic/test_fuzz.py's agreement test). Euler-Bernoulli, 54 modes: the
+    dynamic-stiffness root of mode 18 was 1.5e-9 off, stated 6.8e-11 (the count is noise
+    over 5e-9 of the root; the assembled matrix's f is clean, but the bracket is the
+    count's)."""
+    return _arm(
+        [
+            (
+                0.22563811594094735,
+                3,
+                ("rect", 0.0005186357938484177, 0.0003567719391393558),
+                1.6639223716845316e-07,
+                3.118630762941723e-14,
+            ),
+            (
+                2.999999999999999,
+                2,
+                ("rect", 0.40472355277155725, 0.319835910760387),
+                6.698133658449853,
+                0.09224301666959184,
+            ),
+        ],
+        [(-12.038243530814412, 0.0), (-3.2801900973301864e-251, 8665019191.926186)],
+        "strip carrying a block",
+    )
+
+
 def short_link_arm(middle: float) -> Manipulator:
     """Three steel links of 20 x 10 mm section, the middle one ``middle`` m long."""
     steel = 0
@@ -392,6 +452,23 @@ CHECKED = [
     # 9.5e-9 off, stated 3.3e-9 by the probes, before the elimination's own error was bounded
     # (analytic.paper.roots._elimination_error: 2.6e-7)
     (soft_springs_behind_a_stout_tube, "timoshenko", 3, (1,), "paper"),
+    # under-stated before the factorisation's error was bounded by perturbation
+    # (analytic.dynamic_stiffness.roots._factorisation_error)
+    (
+        lambda: strip_between_a_plate_and_a_bar(0.010000000000003225),
+        "inextensible",
+        52,
+        (34,),
+        "dynamic-stiffness",
+    ),
+    (
+        lambda: strip_between_a_plate_and_a_bar(1997741.3023598318),
+        "inextensible",
+        52,
+        (21,),
+        "dynamic-stiffness",
+    ),
+    (strip_carrying_a_block, "euler-bernoulli", 54, (18,), "dynamic-stiffness"),
 ]
 
 
@@ -405,6 +482,9 @@ CHECKED = [
         "three-link-eb-ds",
         "soft-springs-ds",
         "soft-springs-paper",
+        "strip-soft-shoulder-ds",
+        "strip-stiff-shoulder-ds",
+        "strip-carrying-a-block-ds",
     ],
 )
 def test_stated_accuracy_bounds_the_true_error(make, theory, modes, checked, method) -> None:

@@ -155,14 +155,13 @@ def _hair_between_two_tubes():
     )
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known limit, not fixed: mode 23 of the two exact methods differs by 9.7e-12 while "
-    "they state 2.9e-13 and 1e-12; which root is off is not yet known (an error of the "
-    "factorisation itself, smooth in omega, that no probe sees, as the paper method's LU "
-    "bound now covers for its own determinant)",
-)
 def test_a_hair_between_two_tubes_agrees_to_the_stated_accuracy() -> None:
+    """Mode 23 differed by 9.7e-12 between the methods while they stated 2.9e-13
+    (dynamic stiffness) and 1e-12 (paper). The dynamic-stiffness root was the one off
+    (mpmath: the paper root is exact to 1e-16): its count, factored link by link, is noise
+    over 2.5e-11 of the root, and the bracket it gave ended below the true root, with no
+    room for the probes. The perturbation bound of the factorisation
+    (analytic.dynamic_stiffness.roots._factorisation_error) now states 1.6e-10."""
     arm = _hair_between_two_tubes()
     ds = _solve(arm, "inextensible", 23)
     pa = _solve(arm, "inextensible", 23, "paper")
