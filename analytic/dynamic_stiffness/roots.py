@@ -1259,8 +1259,9 @@ def _bounded(
     the factorisation's error (:func:`_factorisation_error`): of the link-by-link
     factorisation (the count's), and where the roots were refined on the assembled matrix,
     of its LU. A root whose LU error exceeds FACTOR_SWITCH times the chain's is refined again
-    on the chain (and probed there), where the count confirms it: on the bundled three-link
-    arm (inextensible, mode 9) the LU put 1e-13 into the root, the chain 3e-15."""
+    on the chain (and probed there), and that root kept where the count confirms it and it
+    states a better accuracy: on the bundled three-link arm (inextensible, mode 9) the LU put
+    9.9e-14 into the root (stated 2.9e-13), the chain 2e-16 (stated 4.5e-15)."""
     m = mask.copy()
     m[:, :, 1] = True
     gap = _gaps(post, roots)
@@ -1283,24 +1284,17 @@ def _bounded(
             rtol,
         )
         ok = ~_misplaced(counter, post[again], lo[again], hi[again], j_lo[again], r2, a2)
-        sel = again[ok]
+        sel, r2, a2 = again[ok], r2[ok], a2[ok]
+        p2 = _probe(counter, plan, post[sel], r2, j_lo[sel], mask[sel], below[sel], above[sel])
+        c2 = _factorisation_error(plan, ps, post[sel], r2, m[sel], gap[sel], dense=False)
+        # kept where the chain's root states better than the assembled matrix's
+        old = np.maximum.reduce([rel[sel], measured[sel], chain_err[sel], lu_err[sel]])
+        better = np.maximum.reduce([a2, p2, c2]) < old
+        sel = sel[better]
         if sel.size:
             roots, rel, measured = roots.copy(), rel.copy(), measured.copy()
-            roots[sel], rel[sel] = r2[ok], a2[ok]
-            measured[sel] = _probe(
-                counter,
-                plan,
-                post[sel],
-                roots[sel],
-                j_lo[sel],
-                mask[sel],
-                below[sel],
-                above[sel],
-            )
-            chain_err[sel] = _factorisation_error(
-                plan, ps, post[sel], roots[sel], m[sel], gap[sel], dense=False
-            )
-            lu_err[sel] = 0.0
+            roots[sel], rel[sel], measured[sel] = r2[better], a2[better], p2[better]
+            chain_err[sel], lu_err[sel] = c2[better], 0.0
         counter.batches += chain.batches
         counter.frequencies += chain.frequencies
     return roots, rel, np.maximum(measured, np.maximum(chain_err, lu_err))

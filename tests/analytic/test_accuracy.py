@@ -525,12 +525,21 @@ def test_self_similar_copies_agree_to_their_stated_accuracy() -> None:
 #: an AccuracyWarning, on another machine.
 QUIET_MARGIN = 0.1
 
+#: The dynamic-stiffness method's stated accuracy on the bundled arms must stay below this
+#: fraction of the default rtol: 7.8e-14 at most (three_link_industrial, Euler-Bernoulli,
+#: mode 3, the probes), 2.5 times below it. Before its roots were refined again on the
+#: link-by-link factorisation where the assembled matrix's LU was the noisier
+#: (analytic.dynamic_stiffness.roots._bounded), mode 9 of the inextensible three_link_industrial
+#: was 9.9e-14 off (mpmath) and stated 2.9e-13.
+DS_QUIET_MARGIN = 0.2
+
 
 @pytest.mark.parametrize("method", ["paper", "dynamic-stiffness"])
 def test_well_conditioned_bundled_arms_give_no_accuracy_warning(method) -> None:
     """Every bundled case under every theory, 10 modes at the default rtol (what
     ``flexmodes solve --method ...`` asks): no AccuracyWarning, the stated accuracy meets
-    rtol, and (paper method) its probes read well below it."""
+    rtol, and the paper method's probes, the dynamic-stiffness method's statement, read well
+    below it."""
     from flexmodes import load_case
     from validation.bundled import case_names, case_path
 
@@ -547,6 +556,9 @@ def test_well_conditioned_bundled_arms_give_no_accuracy_warning(method) -> None:
                 found = analytic.natural_modes(arm, theory=theory, modes=10, method=method)
                 probed = max(found.details["probed_accuracy"])
                 assert probed <= QUIET_MARGIN * rtol, (name, theory, probed)
+            else:
+                stated = float(np.max(result.accuracy.frequency_error))
+                assert stated <= DS_QUIET_MARGIN * rtol, (name, theory, stated)
 
 
 def test_an_unreachable_rtol_is_a_warning_naming_the_modes() -> None:

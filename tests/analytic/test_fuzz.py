@@ -23,7 +23,6 @@ import os
 import warnings
 
 import numpy as np
-import pytest
 from arm_strategies import heavier, mirrored, problems, similar, stiffer, turned
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
