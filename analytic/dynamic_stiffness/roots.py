@@ -1231,8 +1231,14 @@ def _factorisation_error(
             )
             slope = ((hi - lo) / (2.0 * steps[None, :]))[np.arange(q), np.argmax(ok, axis=1)]
             delta = (f[:, plain:] - f[:, :1]) / slope[:, None]
-            rms = np.sqrt(np.mean(delta * delta, axis=1))
-        shift[part] = np.where(ok.any(axis=1) & np.isfinite(rms), rms, np.inf)
+            # (a perturbed sample may land a pivot exactly on a member's pole: no number)
+            finite = np.isfinite(delta)
+            used = finite.sum(axis=1)
+            rms = np.sqrt(
+                np.sum(np.where(finite, delta * delta, 0.0), axis=1) / np.maximum(used, 1)
+            )
+        valid = ok.any(axis=1) & np.isfinite(f[:, 0]) & (2 * used >= FACTOR_SAMPLES)
+        shift[part] = np.where(valid & np.isfinite(rms), rms, np.inf)
     return FACTOR_GRADING * shift
 
 
