@@ -36,6 +36,7 @@ from analytic.dynamic_stiffness.stiffness import (
     evaluate_members,
     local_stiffness,
 )
+from analytic.dynamic_stiffness.structure import assemble
 from analytic.member.basis import basis_states
 from analytic.member.constants import M, MemberTable, N, member_table
 from flexmodes.blas import one_blas_thread
@@ -95,11 +96,9 @@ def _assembled(dm: DofMap, table: MemberTable, omega: np.ndarray, damped: bool):
         return assemble_hat(dm, omega, local=members.local_rel), members, None
     states = basis_states(table, omega).states
     k_loc = local_stiffness(table, omega, states=states)
-    g = dm.gather_hat
-    k = np.einsum("iaj,fiab,ibk->fjk", g, k_loc, g)
-    _, _, springs, bodies = dm.stacked_hat
-    k = k + springs - (omega**2)[:, None, None] * bodies
-    return 0.5 * (k + np.swapaxes(k, -1, -2)), None, states
+    springs, bodies, _ = dm.scaled_hat
+    k = assemble(k_loc, dm.gather_hat, springs=springs, bodies=bodies, omega=omega)
+    return k, None, states
 
 
 def _coefficients(dm, table, omega, q, members, states) -> np.ndarray:

@@ -21,9 +21,10 @@ from analytic.dynamic_stiffness.dofs import DofMap, assemble_hat, dof_map
 from analytic.dynamic_stiffness.stiffness import (
     NEAR_POLE,
     MemberEval,
-    block,
+    border,
     evaluate_members,
     members_for_count,
+    without_blocks,
 )
 from analytic.linalg import ldl_inertia
 from analytic.member.constants import MemberTable, member_table
@@ -137,48 +138,28 @@ def bordered(
     m = omega.size
     if active is None:
         active = np.ones((m, len(blocks)), dtype=bool)
-    local = members.local_rel.copy()
+    mask = np.zeros(members.near.shape, dtype=bool)
     for col, (i, kind) in enumerate(blocks):
-        rows, _ = block(kind)
-        keep = ~active[:, col, None, None]
-        local[:, i, rows[:, None], rows[None, :]] *= keep
-    k_reg = assemble_hat(dofs, omega, local=local)
+        mask[:, i, kind] |= active[:, col]
+    k_reg = assemble_hat(dofs, omega, local=without_blocks(members.local_rel, mask))
     ndof = dofs.n_dofs
     sizes = [2 if kind == 0 else 4 for _, kind in blocks]
     total = ndof + 2 * sum(sizes)
     out = np.zeros((m, total, total))
     out[:, :ndof, :ndof] = k_reg
     offset = ndof
-    table = dofs.table
-    ref_bend = table.bending_refs[0]
     d_sign = np.ones(m)
     d_log = np.zeros(m)
     for col, ((i, kind), k) in enumerate(zip(blocks, sizes, strict=True)):
-        rows, _ = block(kind)
-        on = active[:, col, None, None]
-        alpha2 = table.L[i] / table.EI[i]
-        if kind == 1:
-            ref = ref_bend[i]
-            dp, fp = members.d_bending_rel[:, i], members.f_bending_rel[:, i]
-        else:
-            # on the deformation coordinates, like the assembly, so that no stiffness cancels
-            ref = np.array([table.L[i], table.L[i]])
-            dp, fp = members.axial_rel(i)
-        h = np.swapaxes(dp, -1, -2) @ fp
-        h = 0.5 * (h + np.swapaxes(h, -1, -2)) * alpha2
-        dp = dp / ref[None, :, None]
-        sd, ld = np.linalg.slogdet(dp)
-        d_sign *= np.where(on[:, 0, 0], sd, 1.0)
-        d_log += np.where(on[:, 0, 0], ld, 0.0)
-        gp = dofs.gather_rel[i][rows] / ref[:, None] / np.sqrt(alpha2)
-        c, lam = slice(offset, offset + k), slice(offset + k, offset + 2 * k)
-        eye = np.eye(k)
-        out[:, c, c] = np.where(on, h, eye)
-        out[:, lam, lam] = np.where(on, 0.0, -eye)
-        out[:, lam, c] = dp * on
-        out[:, c, lam] = np.swapaxes(dp, -1, -2) * on
-        out[:, lam, :ndof] = -gp[None] * on
-        out[:, :ndof, lam] = -gp.T[None] * on
+        bd = border(members, np.array([i]), kind)
+        on = active[:, col, None]  # (m, 1)
+        d_sign *= np.where(on[:, 0], bd.d_sign[:, 0], 1.0)
+        d_log += np.where(on[:, 0], bd.d_log[:, 0], 0.0)
+        gp = bd.coupling(dofs.gather_rel[[i]])[0]  # (k, N)
+        lam = slice(offset + k, offset + 2 * k)
+        out[:, offset : offset + 2 * k, offset : offset + 2 * k] = bd.matrix(on)[:, 0]
+        out[:, lam, :ndof] = -gp[None] * on[:, :, None]
+        out[:, :ndof, lam] = -gp.T[None] * on[:, :, None]
         offset += 2 * k
     return Bordered(out, sum(sizes), d_sign, d_log)
 

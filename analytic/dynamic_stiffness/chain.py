@@ -30,13 +30,12 @@ The same stages give the mode vectors by back substitution (:func:`chain_modes`)
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
-from analytic.dynamic_stiffness.stiffness import AXIAL, BENDING, MemberEval
+from analytic.dynamic_stiffness.stiffness import MemberEval, border, without_blocks
 from analytic.linalg import ldl_inertia
 from analytic.member.constants import exact_cos_sin_deg
 from flexmodes.model import Manipulator
@@ -123,28 +122,6 @@ def chain(manipulator: Manipulator, theory: str, angles_deg: np.ndarray | None =
         joint_k=joint_k,
         shoulder_k=None if shoulder.is_rigid else float(shoulder.stiffness),
     )
-
-
-def _block_data(members: MemberEval, i: int, kind: int):
-    """Bordering matrices of block ``kind`` of member i (as in
-    :func:`analytic.dynamic_stiffness.bordered.bordered`): H (m, k, k), D / ref (m, k, k) and the
-    gather rows (k, 6) on the member's local coordinates, scaled by 1 / (ref sqrt(alpha2))."""
-    table = members.table
-    alpha2 = table.L[i] / table.EI[i]
-    if kind == 1:
-        ref = table.bending_refs[0][i]
-        dp, fp = members.d_bending_rel[:, i], members.f_bending_rel[:, i]
-        rows = BENDING
-    else:
-        ref = np.array([table.L[i], table.L[i]])
-        dp, fp = members.axial_rel(i)
-        rows = AXIAL
-    h = np.swapaxes(dp, -1, -2) @ fp
-    h = 0.5 * (h + np.swapaxes(h, -1, -2)) * alpha2
-    g = np.zeros((rows.size, 6))
-    g[np.arange(rows.size), rows] = 1.0
-    g = g / ref[:, None] / math.sqrt(alpha2)
-    return h, dp / ref[None, :, None], g
 
 
 def small_inertia(e: np.ndarray, det_sign: np.ndarray) -> np.ndarray:
@@ -327,42 +304,38 @@ def _stage_matrices(ch: Chain, members: MemberEval, mask: np.ndarray, i: int, ne
     m = mask.shape[0]
     kd = ch.d_local.size
     xs = np.array([0, 1, 2])
-    k_loc = members.local_rel[:, i]
     kinds = [kind for kind in (0, 1) if mask[:, i, kind].any()]
+    k_loc = members.local_rel[:, i]
     if kinds:
-        k_loc = k_loc.copy()
-    blocks, size = [], kd
+        k_loc = without_blocks(k_loc, mask[:, i])
+    borders, size = [], kd
     for kind in kinds:
-        rows = AXIAL if kind == 0 else BENDING
-        on = mask[:, i, kind]
-        k_loc[np.ix_(on, rows, rows)] = 0.0
-        k = rows.size
-        blocks.append((kind, size, k))
-        size += 2 * k
+        bd = border(members, np.array([i]), kind)
+        borders.append((kind, size, bd))
+        size += 2 * bd.rows.size
     e0 = np.zeros((m, size, size))
     b0 = np.zeros((m, 3, size))
     e0[:, :kd, :kd] = k_loc[:, ch.d_local[:, None], ch.d_local[None, :]]
     b0[:, :, :kd] = k_loc[:, xs[:, None], ch.d_local[None, :]]
     a0 = k_loc[:, xs[:, None], xs[None, :]]
-    for kind, off, k in blocks:
-        on = mask[:, i, kind]
-        h, dp, g = _block_data(members, i, kind)
-        c, lam = slice(off, off + k), slice(off + k, off + 2 * k)
-        on3 = on[:, None, None]
-        eye = np.eye(k)
-        e0[:, c, c] = np.where(on3, h, eye)
-        e0[:, lam, lam] = np.where(on3, 0.0, -eye)
-        e0[:, lam, c] = dp * on3
-        e0[:, c, lam] = np.swapaxes(dp, -1, -2) * on3
+    blocks = []
+    for kind, off, bd in borders:
+        k = bd.rows.size
+        on = mask[:, i, kind, None]  # (m, 1)
+        # G_p on the member's own end vector: unit rows of its block
+        g = bd.coupling(np.eye(6)[None])[0]  # (k, 6)
+        lam = slice(off + k, off + 2 * k)
+        e0[:, off : off + 2 * k, off : off + 2 * k] = bd.matrix(on)[:, 0]
+        on3 = on[:, :, None]
         gd = g[:, ch.d_local]
         e0[:, lam, :kd] = -gd[None] * on3
         e0[:, :kd, lam] = -gd.T[None] * on3
         b0[:, :, lam] = -g[:, xs].T[None] * on3
         # the bordered blocks' det D_p, divided out of det B
-        sd, ld = np.linalg.slogdet(dp)
-        sign *= np.where(on, sd, 1.0)
-        logabs -= np.where(on, ld, 0.0)
+        sign *= np.where(on[:, 0], bd.d_sign[:, 0], 1.0)
+        logabs -= np.where(on[:, 0], bd.d_log[:, 0], 0.0)
         neg -= k  # the bordered (or filler) rows add inertia (k, k)
+        blocks.append((kind, off, k))
     return e0, b0, a0, blocks, size
 
 

@@ -39,6 +39,7 @@ import numpy as np
 from analytic.dynamic_stiffness.chain import Chain, chain
 from analytic.dynamic_stiffness.roots import ChainPlan, Postures, make_chain_plan, make_postures
 from analytic.dynamic_stiffness.stiffness import evaluate_members
+from analytic.dynamic_stiffness.structure import assemble
 from analytic.member.constants import MemberTable, member_table
 from flexmodes.model import Manipulator
 
@@ -102,15 +103,16 @@ class DofMap:
         return out
 
     @cached_property
-    def stacked_hat(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """gather_rel as one (6 n, N) matrix and its transpose, and the scaled springs and
-        bodies, for :func:`assemble_hat`."""
-        n, _, ndof = self.gather.shape
-        g = np.ascontiguousarray(self.gather_rel.reshape(6 * n, ndof))
+    def scaled_hat(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The joint springs and lumped bodies on the scaled DOFs, S K_springs S and
+        S M_bodies S, shape (N, N) each, and the stacked G^T of ``gather_rel`` (N, 6 n),
+        contiguous, for :func:`assemble_hat`."""
         s = self.scale
         springs = self.springs * s[:, None] * s[None, :]
         bodies = self.bodies * s[:, None] * s[None, :]
-        return g, np.ascontiguousarray(g.T), springs, bodies
+        n, _, ndof = self.gather_rel.shape
+        gather_t = np.ascontiguousarray(self.gather_rel.reshape(6 * n, ndof).T)
+        return springs, bodies, gather_t
 
 
 def dof_map(manipulator: Manipulator, theory: str) -> DofMap:
@@ -182,14 +184,10 @@ def assemble_hat(dofs: DofMap, omega: np.ndarray, *, local: np.ndarray | None = 
     omega = np.asarray(omega, dtype=float)
     if local is None:
         local = evaluate_members(dofs.table, omega).local_rel
-    m = omega.size
-    g, gt, springs, bodies = dofs.stacked_hat
-    n = local.shape[1]
-    ndof = g.shape[1]
-    tmp = (local @ g.reshape(n, 6, ndof)[None]).reshape(m, 6 * n, ndof)
-    k = gt @ tmp
-    k += springs - (omega**2)[:, None, None] * bodies
-    return 0.5 * (k + np.swapaxes(k, -1, -2))
+    springs, bodies, gather_t = dofs.scaled_hat
+    return assemble(
+        local, dofs.gather_rel, springs=springs, bodies=bodies, omega=omega, gather_t=gather_t
+    )
 
 
 __all__ = ["DofMap", "apply_hat", "assemble_hat", "dof_map", "member_table"]

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analytic.dynamic_stiffness.structure import Layout, geometry, layout, member_pencil
+from analytic.dynamic_stiffness.structure import Layout, assemble, geometry, layout, member_pencil
 from analytic.member.constants import MemberTable
 from flexmodes.formulas import bending_wavenumbers
 
@@ -160,14 +160,9 @@ def pencil(model: RitzModel, angles_deg: np.ndarray) -> tuple[np.ndarray, np.nda
     cuts = np.zeros((p, model.lengths.size - 1))
     cuts[:, model.joints] = angles
     geo = geometry(model.lay, model.lengths, model.tip_mass, model.tip_inertia, cuts)
-    ndof = model.n_dofs
-    g = geo.relative.reshape(p, -1, ndof)  # (P, 6 n_pieces, N)
-    gt = np.swapaxes(g, -1, -2)
-    kg = (model.k0[None] @ geo.relative).reshape(p, -1, ndof)
-    mg = (model.m1[None] @ geo.relative).reshape(p, -1, ndof)
-    k = gt @ kg + np.diag(model.lay.springs)[None]
-    m = gt @ mg + geo.bodies
-    return 0.5 * (k + np.swapaxes(k, -1, -2)), 0.5 * (m + np.swapaxes(m, -1, -2))
+    k = assemble(model.k0[None], geo.relative, springs=np.diag(model.lay.springs))
+    m = assemble(model.m1[None], geo.relative, springs=geo.bodies)
+    return k, m
 
 
 def ritz_frequencies(

@@ -24,6 +24,7 @@ from analytic.dynamic_stiffness.stiffness import (
     block,
     end_matrices,
     evaluate_members,
+    without_blocks,
 )
 from analytic.member.basis import end_states
 from analytic.member.constants import T
@@ -42,6 +43,8 @@ def _augmented(dm: DofMap, omega: float, states, local, flagged, multiplicity: i
     """Modes at one root with the member blocks ``flagged`` (near or on their pole) keeping
     their basis coefficients as unknowns.
 
+    Formulation: docs/FORMULATION.md (D.9).
+
     Unknowns: the scaled nodal DOFs q and the coefficients c_p of each flagged block;
     equations: the nodal equilibrium K_reg q + sum_p G_p^T F_p c_p = 0 (K_reg without the
     flagged blocks) and compatibility D_p c_p = G_p q. Bounded at the pole, where D_p is
@@ -55,11 +58,10 @@ def _augmented(dm: DofMap, omega: float, states, local, flagged, multiplicity: i
     extra : dict mapping (member, kind) to coefficients, shape (size, multiplicity)
     residual : ndarray, shape (multiplicity,)
     """
-    local = local.copy()
+    mask = np.zeros((*local.shape[:2], 2), dtype=bool)
     for i, kind in flagged:
-        rows, _ = block(kind)
-        local[0, i, rows[:, None], rows[None, :]] = 0.0
-    k_reg = assemble_hat(dm, np.array([omega]), local=local)[0]
+        mask[0, i, kind] = True
+    k_reg = assemble_hat(dm, np.array([omega]), local=without_blocks(local, mask))[0]
     d_mat, f_mat = end_matrices(states[0])
     ndof = dm.n_dofs
     sizes = [2 if kind == 0 else 4 for _, kind in flagged]

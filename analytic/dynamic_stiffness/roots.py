@@ -37,15 +37,16 @@ from analytic.dynamic_stiffness.chain import Chain, chain, factor
 from analytic.dynamic_stiffness.counting import Count, Determinant, concatenated, make_count
 from analytic.dynamic_stiffness.estimates import DOFS_PER_MODE, ChainSpec, estimates
 from analytic.dynamic_stiffness.stiffness import (
-    AXIAL,
-    BENDING,
     MemberEval,
+    border,
     evaluate_members,
     members_for_count,
+    without_blocks,
 )
 from analytic.dynamic_stiffness.structure import (
     Geometry,
     Layout,
+    assemble,
     geometry,
     layout,
     member_pencil,
@@ -322,74 +323,41 @@ def dense_determinant(
         only), ``sign_k`` ((-1)^s{K}), each (m,), and ``near`` (the members' blocks near a
         pole).
     """
-    m, n = mask.shape[0], mask.shape[1]
-    table = members.table
+    m = omega.size
     g = ps.g_hat[post]  # (m, n, 6, N)
     ndof = g.shape[-1]
-    local = members.local_rel
-    if mask.any():
-        local = local.copy()
-        keep_b = ~mask[:, :, 1, None, None]
-        local[:, :, BENDING[:, None], BENDING[None, :]] *= keep_b
-        keep_a = ~mask[:, :, 0, None, None]
-        local[:, :, AXIAL[:, None], AXIAL[None, :]] *= keep_a
-    tmp = (local @ g).reshape(m, 6 * n, ndof)
-    k = np.swapaxes(g.reshape(m, 6 * n, ndof), -1, -2) @ tmp
-    k += (ps.springs_hat[post])[:, :, None] * np.eye(ndof)[None]
-    k -= (omega**2)[:, None, None] * ps.bodies_hat[post]
-    k = 0.5 * (k + np.swapaxes(k, -1, -2))
+    local = without_blocks(members.local_rel, mask) if mask.any() else members.local_rel
+    springs = ps.springs_hat[post][:, :, None] * np.eye(ndof)[None]
+    k = assemble(local, g, springs=springs, bodies=ps.bodies_hat[post], omega=omega)
     used = mask.any(axis=0)  # (n, 2)
-    bend = np.flatnonzero(used[:, 1])
-    axial = np.flatnonzero(used[:, 0])
-    total = ndof + 8 * bend.size + 4 * axial.size
-    d_sign = np.ones(m)
-    d_log = np.zeros(m)
-    if total == ndof:
+    kinds = [(kind, np.flatnonzero(used[:, kind])) for kind in (1, 0) if used[:, kind].any()]
+    if not kinds:
         sign, logabs = np.linalg.slogdet(k)
         return Determinant(sign=sign, logabs=logabs, sign_k=sign, near=members.near)
+    shift = sum(idx.size * (4 if kind == 1 else 2) for kind, idx in kinds)
+    total = ndof + 2 * shift
     out = np.zeros((m, total, total))
     out[:, :ndof, :ndof] = k
     offset = ndof
-    parts = []
-    if bend.size:
-        sd = table.bending_refs[0][bend]  # (nb, 4)
-        dp = members.d_bending_rel[:, bend]
-        fp = members.f_bending_rel[:, bend]
-        parts.append((bend, 1, BENDING, sd, dp, fp))
-    if axial.size:
-        da, fa = members.axial_rel_all()
-        ref = np.stack([table.L, table.L], axis=1)[axial]
-        parts.append((axial, 0, AXIAL, ref, da[:, axial], fa[:, axial]))
-    for idx, kind, rows, ref, dp, fp in parts:
-        size = rows.size
-        nb = idx.size
-        alpha2 = table.L[idx] / table.EI[idx]
-        h = np.swapaxes(dp, -1, -2) @ fp
-        h = 0.5 * (h + np.swapaxes(h, -1, -2)) * alpha2[None, :, None, None]
-        dp = dp / ref[None, :, :, None]
+    d_sign = np.ones(m)
+    d_log = np.zeros(m)
+    for kind, idx in kinds:
+        bd = border(members, idx, kind)
+        size = bd.rows.size
         on = mask[:, idx, kind]  # (m, nb)
-        sd_, ld_ = np.linalg.slogdet(dp)
-        d_sign *= np.prod(np.where(on, sd_, 1.0), axis=1)
-        d_log += np.sum(np.where(on, ld_, 0.0), axis=1)
-        gp = g[:, idx][:, :, rows] / (ref * np.sqrt(alpha2)[:, None])[None, :, :, None]
-        on4 = on[:, :, None, None]
-        eye = np.eye(size)
-        base = offset + 2 * size * np.arange(nb)  # (nb,)
-        c = base[:, None] + np.arange(size)[None, :]  # (nb, size)
-        lam = c + size
-        rc, cc = c[:, :, None], c[:, None, :]
-        rl, cl = lam[:, :, None], lam[:, None, :]
-        out[:, rc, cc] = np.where(on4, h, eye)
-        out[:, rl, cl] = np.where(on4, 0.0, -eye)
-        out[:, rl, cc] = dp * on4
-        out[:, rc, cl] = np.swapaxes(dp, -1, -2) * on4
+        d_sign *= np.prod(np.where(on, bd.d_sign, 1.0), axis=1)
+        d_log += np.sum(np.where(on, bd.d_log, 0.0), axis=1)
+        gp = bd.coupling(g[:, idx]) * on[:, :, None, None]  # (m, nb, k, N)
+        base = offset + 2 * size * np.arange(idx.size)  # (nb,)
+        full = base[:, None] + np.arange(2 * size)[None, :]  # (nb, 2 k)
+        lam = base[:, None] + size + np.arange(size)[None, :]  # (nb, k)
+        out[:, full[:, :, None], full[:, None, :]] = bd.matrix(on)
         ndofs = np.arange(ndof)
-        out[:, rl, ndofs[None, None, :]] = -gp * on4
-        out[:, ndofs[None, None, :], lam[:, :, None]] = -gp * on4
-        offset += 2 * size * nb
+        out[:, lam[:, :, None], ndofs[None, None, :]] = -gp
+        out[:, ndofs[None, None, :], lam[:, :, None]] = -gp
+        offset += 2 * size * idx.size
     sign, logabs = np.linalg.slogdet(out)
     # the bordered (or filler) rows add inertia (k, k) each: s{K} = neg(B) - shift
-    shift = 4 * bend.size + 2 * axial.size
     sign_k = sign * (1.0 if shift % 2 == 0 else -1.0)
     return Determinant(sign=sign * d_sign, logabs=logabs - d_log, sign_k=sign_k, near=members.near)
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -308,41 +309,110 @@ class MemberEval:
         UL - U0 of D, and the conjugate forces f(U0) + f(UL), f(UL) of F, in closed form
         (1 - cos kappa = 2 sin^2(kappa / 2)), for the basis of
         :func:`~analytic.member.basis.end_states`."""
-        t = self.table
-        L, f, es = t.L[i], t.force_scale[i], t.ES[i]
-        kappa = self.kappa[:, i]
-        cos, sin = np.cos(kappa), np.sin(kappa)
-        one_minus_cos = 2.0 * np.sin(0.5 * kappa) ** 2
-        d = np.zeros((kappa.size, 2, 2))
-        fr = np.zeros((kappa.size, 2, 2))
-        d[:, 0, 0] = L
-        d[:, 1, 0] = -L * one_minus_cos
-        d[:, 1, 1] = (f * L / es) * np.sinc(kappa / math.pi)
-        fr[:, 0, 0] = fr[:, 1, 0] = -es * kappa * sin
-        fr[:, 0, 1] = -f * one_minus_cos
-        fr[:, 1, 1] = f * cos
-        return d, fr
+        return _axial_rel(self, i)
 
     def axial_rel_all(self) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`axial_rel` of every member at once, shape (m, n, 2, 2) each."""
-        return _axial_rel_all(self)
+        return _axial_rel(self, slice(None))
 
 
-def _axial_rel_all(members: MemberEval) -> tuple[np.ndarray, np.ndarray]:
+def _axial_rel(members: MemberEval, idx) -> tuple[np.ndarray, np.ndarray]:
     t = members.table
-    kappa = members.kappa
+    L, f, es = t.L[idx], t.force_scale[idx], t.ES[idx]
+    kappa = members.kappa[:, idx]
     cos, sin = np.cos(kappa), np.sin(kappa)
     one_minus_cos = 2.0 * np.sin(0.5 * kappa) ** 2
-    m, n = kappa.shape
-    d = np.zeros((m, n, 2, 2))
-    fr = np.zeros((m, n, 2, 2))
-    d[..., 0, 0] = t.L
-    d[..., 1, 0] = -t.L * one_minus_cos
-    d[..., 1, 1] = (t.force_scale * t.L / t.ES) * np.sinc(kappa / math.pi)
-    fr[..., 0, 0] = fr[..., 1, 0] = -t.ES * kappa * sin
-    fr[..., 0, 1] = -t.force_scale * one_minus_cos
-    fr[..., 1, 1] = t.force_scale * cos
+    d = np.zeros((*kappa.shape, 2, 2))
+    fr = np.zeros((*kappa.shape, 2, 2))
+    d[..., 0, 0] = L
+    d[..., 1, 0] = -L * one_minus_cos
+    d[..., 1, 1] = (f * L / es) * np.sinc(kappa / math.pi)
+    fr[..., 0, 0] = fr[..., 1, 0] = -es * kappa * sin
+    fr[..., 0, 1] = -f * one_minus_cos
+    fr[..., 1, 1] = f * cos
     return d, fr
+
+
+class Border(NamedTuple):
+    """Member blocks of one kind in bordered form, scaled to O(1) entries.
+
+    Formulation: docs/FORMULATION.md (D.8).
+
+    The unknowns c_p are scaled by sqrt(L / E I) and the multipliers l_p by its inverse
+    over the reference sizes of the block's end displacements (a fixed congruence), so that
+    H_p = alpha^2 sym(D_p^T F_p) and D_p / ref have O(1) entries through the pole.
+    """
+
+    #: H_p, shape (m, b, k, k) for b members and blocks of size k (2 axial, 4 bending).
+    h: np.ndarray
+    #: D_p / ref (rows scaled), shape (m, b, k, k).
+    d: np.ndarray
+    #: Sign and log |det| of ``d``, shape (m, b) each.
+    d_sign: np.ndarray
+    d_log: np.ndarray
+    #: The block's rows of the member's end vectors (AXIAL or BENDING), shape (k,).
+    rows: np.ndarray
+    #: Reference sizes of the block's end displacements, shape (b, k).
+    ref: np.ndarray
+    #: sqrt(L / E I) of each member, shape (b,).
+    alpha: np.ndarray
+
+    def coupling(self, gather: np.ndarray) -> np.ndarray:
+        """G_p on the scaled unknowns: the block's rows of ``gather`` (..., b, 6, N) (member
+        end vectors from the DOFs) divided by ref and alpha, shape (..., b, k, N)."""
+        g = gather[..., self.rows, :]
+        return g / (self.ref * self.alpha[:, None])[..., None]
+
+    def matrix(self, on: np.ndarray) -> np.ndarray:
+        """The middle block [[H_p, D_p^T], [D_p, 0]] of (D.8) where ``on`` (m, b) and the
+        decoupled filler [[I, 0], [0, -I]] (inertia (k, k), |det| 1) elsewhere, so that one
+        matrix size serves a whole batch; shape (m, b, 2 k, 2 k)."""
+        m, b, k = self.h.shape[0], self.h.shape[1], self.rows.size
+        on4 = on[:, :, None, None]
+        eye = np.eye(k)
+        out = np.zeros((m, b, 2 * k, 2 * k))
+        out[..., :k, :k] = np.where(on4, self.h, eye)
+        out[..., k:, k:] = np.where(on4, 0.0, -eye)
+        out[..., k:, :k] = self.d * on4
+        out[..., :k, k:] = np.swapaxes(self.d, -1, -2) * on4
+        return out
+
+
+def without_blocks(local: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """A copy of members' ``local_rel`` (..., 6, 6) with the blocks of ``mask`` (..., 2:
+    axial, bending) set to zero: those kept in bordered form (:class:`Border`) instead."""
+    out = local.copy()
+    for kind, rows in ((0, AXIAL), (1, BENDING)):
+        sub = (..., rows[:, None], rows[None, :])
+        out[sub] = np.where(mask[..., kind, None, None], 0.0, out[sub])
+    return out
+
+
+def border(members: MemberEval, idx: np.ndarray, kind: int) -> Border:
+    """The :class:`Border` of blocks ``kind`` (0 axial, 1 bending) of the members ``idx``
+    (shape (b,) of int) at the frequencies of ``members``.
+
+    Formulation: docs/FORMULATION.md (D.8).
+
+    The axial blocks are taken on the deformation coordinates (U0, e), like the assembly,
+    so that no stiffness cancels.
+    """
+    table = members.table
+    idx = np.asarray(idx, dtype=int)
+    alpha2 = table.L[idx] / table.EI[idx]
+    if kind == 1:
+        ref = table.bending_refs[0][idx]
+        dp, fp = members.d_bending_rel[:, idx], members.f_bending_rel[:, idx]
+        rows = BENDING
+    else:
+        ref = np.stack([table.L, table.L], axis=1)[idx]
+        dp, fp = _axial_rel(members, idx)
+        rows = AXIAL
+    h = np.swapaxes(dp, -1, -2) @ fp
+    h = 0.5 * (h + np.swapaxes(h, -1, -2)) * alpha2[None, :, None, None]
+    d = dp / ref[None, :, :, None]
+    d_sign, d_log = np.linalg.slogdet(d)
+    return Border(h, d, d_sign, d_log, rows, ref, np.sqrt(alpha2))
 
 
 def evaluate_members(table: MemberTable, omega: np.ndarray) -> MemberEval:

@@ -247,10 +247,61 @@ def member_pencil(
     return 0.5 * (stiff + np.swapaxes(stiff, -1, -2)), 0.5 * (mass + np.swapaxes(mass, -1, -2))
 
 
+def assemble(
+    local: np.ndarray,
+    gather: np.ndarray,
+    *,
+    springs: np.ndarray,
+    bodies: np.ndarray | None = None,
+    omega: np.ndarray | None = None,
+    gather_t: np.ndarray | None = None,
+) -> np.ndarray:
+    """The assembled matrix sum_i G_i^T K_i G_i + S - omega^2 B, symmetrised.
+
+    Formulation: docs/FORMULATION.md (D.7).
+
+    The one assembly of the method: the dynamic stiffness (members' ``local_rel`` on the
+    deformation coordinates, or their stiffness on the end displacements for complex, damped
+    members), and the static stiffness and mass of the Ritz pencil (``omega`` None).
+
+    Parameters
+    ----------
+    local : ndarray, shape (m, n, 6, 6) (or (1, n, 6, 6), broadcast)
+        Member matrices K_i, real or complex.
+    gather : ndarray, shape (n, 6, N) or (m, n, 6, N)
+        G_i: the members' end vectors from the DOFs.
+    springs : ndarray, shape (N, N) or (m, N, N)
+        Added as it is (the joint springs, or the bodies for a mass matrix).
+    bodies : ndarray, shape (N, N) or (m, N, N), optional
+        Subtracted times omega^2.
+    omega : ndarray, shape (m,), optional
+        Circular frequencies, rad/s (with ``bodies``).
+    gather_t : ndarray, shape (N, 6 n) or (m, N, 6 n), optional
+        The stacked G^T, if at hand as a contiguous array (faster when one structure is
+        assembled many times); by default a view of ``gather``.
+
+    Returns
+    -------
+    ndarray, shape (m, N, N)
+    """
+    n, ndof = gather.shape[-3], gather.shape[-1]
+    tmp = local @ gather
+    m = tmp.shape[0]
+    if gather_t is None:
+        gather_t = np.swapaxes(gather.reshape((*gather.shape[:-3], 6 * n, ndof)), -1, -2)
+    k = gather_t @ tmp.reshape(m, 6 * n, ndof)
+    k += springs
+    if bodies is not None:
+        if omega is None:
+            raise ValueError("assemble: bodies need the frequencies omega")
+        k -= (omega**2)[:, None, None] * bodies
+    return 0.5 * (k + np.swapaxes(k, -1, -2))
+
+
 def static_reference_omega(L: np.ndarray, EI: np.ndarray, rhoS: np.ndarray) -> float:
     """The smallest first clamped-free bending frequency of the links, rad/s (Euler-Bernoulli
     estimate (1.875 / L)^2 sqrt(E I / (rho S)))."""
     return float(np.min((1.875 / L) ** 2 * np.sqrt(EI / rhoS)))
 
 
-__all__ = ["Geometry", "Layout", "geometry", "layout", "member_pencil"]
+__all__ = ["Geometry", "Layout", "assemble", "geometry", "layout", "member_pencil"]
