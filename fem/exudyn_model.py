@@ -156,7 +156,7 @@ from exudyn.itemInterface import (
 from fem.caching import pure_cache
 from flexmodes.errors import AccuracyWarning, OptionError, SolverError
 from flexmodes.formulas import largest_bending_wavenumber
-from flexmodes.model import STATIONS_PER_LINK, Manipulator, check_theory, stations
+from flexmodes.model import STATIONS_PER_LINK, Manipulator, check_modes, check_theory, stations
 from flexmodes.results import Accuracy, ModalResult, make_result
 
 SOLVER = "exudyn"
@@ -504,8 +504,6 @@ class ExudynModel:
     station_u, station_v : scipy.sparse.csr_matrix, shape (n * STATIONS_PER_LINK, n_coordinates)
         Local axial (U) and transverse (V) displacement at the common stations, interpolated
         with each element's own shape functions, as linear maps of the coordinates.
-    tip_index : ndarray of int, shape (2,)
-        ODE2 indices of the global x and y displacement of the free end of the last link.
     """
 
     manipulator: Manipulator
@@ -522,7 +520,6 @@ class ExudynModel:
     translation_indices: np.ndarray
     station_u: sp.csr_matrix
     station_v: sp.csr_matrix
-    tip_index: np.ndarray
 
     @functools.cached_property
     def _assembled(self) -> _Piece:
@@ -908,7 +905,6 @@ def _build(
     n_coordinates = items.n_coordinates
     link_index = tuple(np.array([ode2[n] for n in nodes], dtype=int) for nodes in b.link_nodes)
     su, sv = _station_maps(manipulator, theory, link_index, n_coordinates)
-    last = link_index[-1][-1]
     bodies = np.array(
         [[ode2[node], link, end] for node, link, end in b.joint_bodies], dtype=int
     ).reshape(-1, 3)
@@ -927,7 +923,6 @@ def _build(
         translation_indices=np.array([[ode2[n], ode2[n] + 1] for n in b.moving_nodes]),
         station_u=su,
         station_v=sv,
-        tip_index=np.array([last, last + 1], dtype=int),
     )
 
 
@@ -1874,11 +1869,6 @@ def _mesh_text(counts: Sequence[int]) -> str:
     return f"elements {', '.join(str(n) for n in counts)} on links 1-{len(counts)}"
 
 
-def _check_modes(modes: object) -> None:
-    if isinstance(modes, bool) or not isinstance(modes, int | np.integer) or modes < 1:
-        raise OptionError("modes", repr(modes), "an integer >= 1")
-
-
 def _check_fits(
     manipulator: Manipulator, theory: str, modes: int, counts: Sequence[int] | None = None
 ) -> None:
@@ -1926,7 +1916,7 @@ def default_mesh(manipulator: Manipulator, *, theory: str = "timoshenko", modes:
     SolverError, ValueError
         As :func:`solve`.
     """
-    _check_modes(modes)
+    check_modes(modes)
     _check_theory(theory)
     _check_fits(manipulator, theory, modes)
     start = time.perf_counter()
@@ -2061,7 +2051,7 @@ def memory_estimate(
     SolverError, ValueError
         As :func:`solve` for the theory, ``modes`` and ``elements`` themselves.
     """
-    _check_modes(modes)
+    check_modes(modes)
     _check_theory(theory)
     default = predicted_mesh(manipulator, theory=theory, modes=modes)
     counts = default if elements is None else _link_elements(elements, manipulator.n_links)
@@ -2119,7 +2109,7 @@ def time_estimate(
     0.67 s
     53 s
     """
-    _check_modes(modes)
+    check_modes(modes)
     _check_theory(theory)
     default = predicted_mesh(manipulator, theory=theory, modes=modes)
     counts = default if elements is None else _link_elements(elements, manipulator.n_links)
@@ -2498,7 +2488,7 @@ def solve(
         status 2 on the command line) for a bad ``modes`` or ``elements``, or more modes than
         the model (at ``elements``, or at MAX_ELEMENTS a link) has.
     """
-    _check_modes(modes)
+    check_modes(modes)
     _check_theory(theory)
     start = time.perf_counter()
     mesh_details: dict[str, object]

@@ -44,7 +44,7 @@ from fem.elements import AXIAL_DOFS, BENDING_DOFS, axial_shapes, bending_shapes,
 from fem.mesh import MESH_MARGIN, default_mesh, link_error_terms, resolution
 from fem.spectrum import DENSE_MAX_DOF, EigenSolution, eigen, eigenvalues
 from flexmodes.errors import AccuracyWarning, SolverError
-from flexmodes.model import Manipulator, check_theory, stations
+from flexmodes.model import Manipulator, check_modes, check_theory, stations
 from flexmodes.results import Accuracy, ModalResult, make_result
 
 #: The relative frequency accuracy fem promises (see the module docstring).
@@ -185,8 +185,7 @@ def _request_mesh(
     """The mesh a request solves on (the default one when ``elements`` is None), after
     refusing an unknown theory or a mode count that is not an integer >= 1."""
     check_theory(theory)
-    if isinstance(modes, bool) or not isinstance(modes, int | np.integer) or modes < 1:
-        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
+    modes = check_modes(modes)
     if elements is None:
         return tuple(default_mesh(manipulator, theory=theory, modes=int(modes), rtol=PROMISED_RTOL))
     return tuple(check_elements(elements, manipulator.n_links))
@@ -411,8 +410,7 @@ def solve(
     8 elements: 2.08e-06
     """
     check_theory(theory)
-    if isinstance(modes, bool) or not isinstance(modes, int | np.integer) or modes < 1:
-        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
+    modes = check_modes(modes)
     explicit = elements is not None
     if explicit:
         counts = check_elements(elements, manipulator.n_links)

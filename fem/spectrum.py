@@ -40,6 +40,7 @@ import scipy.sparse.linalg as spla
 
 from fem.assembly import FemModel
 from flexmodes.errors import OptionError, SolverError
+from flexmodes.model import check_modes
 
 #: Models of at most this many DOFs are solved densely: below it the dense path (an SVD) is
 #: faster than ARPACK on the three-link arm (both Timoshenko and Euler-Bernoulli, 10 modes,
@@ -101,11 +102,10 @@ class EigenSolution:
         return np.sqrt(self.eigenvalues) / (2.0 * np.pi)
 
 
-def check_modes(model: FemModel, modes: int) -> int:
+def check_mode_count(model: FemModel, modes: int) -> int:
     """Return ``modes`` if it is an integer in 1..N, else raise ``ValueError``
     (:class:`~flexmodes.errors.OptionError` for more than N)."""
-    if isinstance(modes, bool) or not isinstance(modes, int | np.integer) or modes < 1:
-        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
+    modes = check_modes(modes)
     if modes > model.n_dof:
         # an impossible request for this model, not a solver failure (exit status 2)
         raise OptionError(
@@ -349,7 +349,7 @@ def eigen(
     >>> bool(np.allclose(phi.T @ (model.mass @ phi), np.eye(2)))  # mass-normalised
     True
     """
-    m = check_modes(model, modes)
+    m = check_mode_count(model, modes)
     if path not in EIGEN_PATHS:
         raise ValueError(f"path must be one of {', '.join(EIGEN_PATHS)}; got {path!r}")
     pairs = _pairs(model, m, path=path, maxiter=maxiter, condition=True)
@@ -408,7 +408,7 @@ def eigenvalues(model: FemModel, *, modes: int) -> np.ndarray:
     >>> bool(np.array_equal(eigenvalues(model, modes=2), eigen(model, modes=2).eigenvalues))
     True
     """
-    m = check_modes(model, modes)
+    m = check_mode_count(model, modes)
     return _pairs(model, m, path="auto", maxiter=None, condition=False).eigenvalues
 
 

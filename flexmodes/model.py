@@ -17,6 +17,7 @@ from typing import Literal, get_args
 
 import numpy as np
 
+from flexmodes.errors import OptionError
 from flexmodes.text import joint_angles_text
 
 Theory = Literal["timoshenko", "euler-bernoulli", "inextensible"]
@@ -45,16 +46,20 @@ def check_theory(theory: str) -> Theory:
 
 
 def check_modes(modes: int) -> int:
-    """Return ``modes`` if it is an integer >= 1 (not a bool), else raise ``ValueError``.
+    """Return ``modes`` as an int if it is an integer >= 1 (a Python or numpy integer, not a
+    bool), else raise :class:`~flexmodes.errors.OptionError` (a ``ValueError``): the one
+    check of a mode count for every solver.
 
     Examples
     --------
     >>> check_modes(3)
     3
+    >>> check_modes(np.int64(2))
+    2
     """
-    if isinstance(modes, bool) or not isinstance(modes, int) or modes < 1:
-        raise ValueError(f"modes must be an integer >= 1; got {modes!r}")
-    return modes
+    if isinstance(modes, bool) or not isinstance(modes, int | np.integer) or modes < 1:
+        raise OptionError("modes", repr(modes), "an integer >= 1")
+    return int(modes)
 
 
 def reduce_deg(angle_deg: float) -> float:

@@ -24,7 +24,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from flexmodes.model import Manipulator, Theory, check_theory
+from flexmodes.model import Manipulator, Theory, check_modes, check_theory
 
 #: Most points of a grid: its gathered frequencies (points x modes x 8 bytes, 480 MB for six
 #: modes) and the coordinates of its CSV rows stay well inside one machine's memory.
@@ -134,8 +134,7 @@ class SweepGrid:
 
     def __post_init__(self) -> None:
         check_theory(self.theory)
-        if isinstance(self.modes, bool) or not isinstance(self.modes, int) or self.modes < 1:
-            raise ValueError(f"modes must be an integer >= 1; got {self.modes!r}")
+        check_modes(self.modes)
         want = self.manipulator.n_links - 1
         if self.postures and len(self.postures) != want:
             raise ValueError(

@@ -220,12 +220,14 @@ def test_static_tip_deflection(theory):
     bending = L**3 / (3 * link.EI) + (L / link.kGS if theory == "timoshenko" else 0.0)
     # exudyn's stiffness on the constrained coordinates, and the deflated one solved for
     # the modes (each link's stiffness on its elastic coordinates only): the same statics
+    # the global x and y displacement of the free end (the last link's last beam node)
+    tip = model.link_nodes[-1][-1] + np.arange(2)
     for k_r in ((t.T @ lin.stiffness @ t).tocsc(), em.eigen(model, lin, modes=1).stiffness):
         for direction, expected in ((across, bending), (along, L / link.ES)):
             load = np.zeros(model.n_coordinates)
-            load[model.tip_index] = direction
+            load[tip] = direction
             q = t @ spla.spsolve(k_r, t.T @ load)
-            assert q[model.tip_index] @ direction == pytest.approx(expected, rel=STATIC_TOL)
+            assert q[tip] @ direction == pytest.approx(expected, rel=STATIC_TOL)
 
 
 # --------------------------------------------------------------------------------------------
