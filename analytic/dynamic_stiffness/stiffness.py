@@ -206,12 +206,32 @@ def bending_stiffness_from_states(states: np.ndarray, table: MemberTable) -> np.
     db = np.concatenate([states[..., 0, 1:3, 2:6], states[..., 1, 1:3, 2:6]], axis=-2)
     fb = np.concatenate([-states[..., 0, 4:6, 2:6], states[..., 1, 4:6, 2:6]], axis=-2)
     sd, sf = table.bending_refs
+    return scaled_f_dinv(db, fb, sd, sf)[0]
+
+
+def scaled_f_dinv(
+    db: np.ndarray, fb: np.ndarray, sd: np.ndarray, sf: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """K = F D^{-1} of end force and displacement matrices ``fb``, ``db`` (..., k, k),
+    solved (never inverted) on rows scaled by the reference sizes ``sd`` and ``sf`` (..., k)
+    of the displacements and forces, so that the small solve is well scaled.
+
+    Formulation: docs/FORMULATION.md (D.2).
+
+    Returns
+    -------
+    k : ndarray, shape (..., k, k)
+        K, symmetrised.
+    k_hat_t : ndarray, shape (..., k, k)
+        The transpose of K on the scaled rows and columns, F_hat D_hat^{-1} (O(1) entries
+        away from a pole), before symmetrisation.
+    """
     # K_hat = F_hat D_hat^{-1}  <=>  D_hat^T K_hat^T = F_hat^T
-    k_hat = np.linalg.solve(
-        np.swapaxes(db / sd[:, :, None], -1, -2), np.swapaxes(fb / sf[:, :, None], -1, -2)
+    k_hat_t = np.linalg.solve(
+        np.swapaxes(db / sd[..., :, None], -1, -2), np.swapaxes(fb / sf[..., :, None], -1, -2)
     )
-    k = np.swapaxes(k_hat, -1, -2) * (sf[:, :, None] / sd[:, None, :])
-    return 0.5 * (k + np.swapaxes(k, -1, -2))
+    k = np.swapaxes(k_hat_t, -1, -2) * (sf[..., :, None] / sd[..., None, :])
+    return 0.5 * (k + np.swapaxes(k, -1, -2)), k_hat_t
 
 
 def _local_stiffness(table: MemberTable, omega: np.ndarray, states: np.ndarray) -> np.ndarray:
@@ -440,12 +460,7 @@ def _evaluate_members(table: MemberTable, omega: np.ndarray) -> MemberEval:
         db = bend[:, :, 0:2].reshape(big, 4, 4)  # rows V0, Psi0, VL, PsiL
         fb = bend[:, :, 2:4].reshape(big, 4, 4) * _FORCE_SIGNS  # -T0, -M0, TL, ML
         sd, sf = table.bending_refs
-        sd, sf = sd[member_of], sf[member_of]
-        kbh = np.linalg.solve(
-            np.swapaxes(db / sd[:, :, None], -1, -2), np.swapaxes(fb / sf[:, :, None], -1, -2)
-        )
-        kb = np.swapaxes(kbh, -1, -2) * (sf[:, :, None] / sd[:, None, :])
-        kb = 0.5 * (kb + np.swapaxes(kb, -1, -2))
+        kb, kbh = scaled_f_dinv(db, fb, sd[member_of], sf[member_of])
         near = np.zeros((m, n, 2), dtype=bool)
         wmax = np.maximum(np.abs(eb.mu_plus), np.abs(eb.mu_minus)).reshape(big)
         zmax = np.maximum(1.0, np.sqrt(wmax) * length)
