@@ -29,13 +29,20 @@ _SERIES_STYLE = {
     "exudyn": ("#2ca02c", "D"),
 }
 
-#: The issue's targets, as (text, test on the measured value).
+#: The targets of the summary table: the exact solver's 10 modes of the three-link arm (with
+#: shapes) and 200 modes of the ten-link chain, medians, in ms; cost exponents; posture-map
+#: throughput on two processes. The first two and the last are what a compiled evaluation
+#: engine would reach; the numpy engine reports its distance to them.
 TARGETS = {
-    "exact_ms": 5.0,
+    "exact_ms": 1.0,
+    "chain_200_modes_ms": 100.0,
     "links_exponent": 1.0,
     "fem_exponent": 1.1,
-    "parallel_postures_per_s": 200.0,
+    "parallel_postures_per_s": 10_000.0,
 }
+
+#: Which evaluation engine the exact solver runs on, for the compile-time row.
+ENGINE = "numpy (no compiled kernels: nothing is compiled at install or on the first call)"
 
 
 def _figure(width: float, height: float) -> Figure:
@@ -249,10 +256,11 @@ def summary_rows(results: dict[str, Any]) -> list[tuple[str, str, str, str]]:
             (
                 f"exact, {wp['modes']} modes, three-link arm (slowest case)",
                 f"{_ms(worst)} (cases {', '.join(_ms(t) for t in times)})",
-                f"< {TARGETS['exact_ms']:g} ms",
-                _yes(worst < TARGETS["exact_ms"] * 1e-3),
+                f"<= {TARGETS['exact_ms']:g} ms",
+                _yes(worst <= TARGETS["exact_ms"] * 1e-3),
             )
         )
+        rows.append(("exact solver's compile time, fresh install / cached", ENGINE, "-", "-"))
         for key, what in (
             ("fem_over_exact", f"fem at {wp['targets']['fem']:.0e}"),
             ("exudyn_over_exact", f"exudyn at {wp['targets']['exudyn']:.0e}"),
@@ -277,6 +285,17 @@ def summary_rows(results: dict[str, Any]) -> list[tuple[str, str, str, str]]:
                 _yes(_le(links["exponent_upper"], TARGETS["links_exponent"])),
             )
         )
+        at_200 = [r for r in modes["rows"] if r["modes"] == 200]
+        if at_200:
+            t200 = at_200[0]["timing"]["median_s"]
+            rows.append(
+                (
+                    f"exact, 200 modes, {modes['links']}-link chain",
+                    _ms(t200),
+                    f"<= {TARGETS['chain_200_modes_ms']:g} ms",
+                    _yes(t200 <= TARGETS["chain_200_modes_ms"] * 1e-3),
+                )
+            )
         rows.append(
             (
                 f"exact vs modes: exponent >= {modes['fit_from']:g} modes (all)",

@@ -8,12 +8,14 @@ the fem they were given, and the command line's refusals.
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 
 import numpy as np
 import pytest
 
+from benchmarks import report
 from benchmarks.__main__ import EXIT_INPUT, main
 from benchmarks.workloads import Setting, run, three_link, worst_error
 
@@ -119,3 +121,19 @@ def test_command_line_refuses_bad_options(capsys):
     assert main(["--jobs", "1", "--sections", "sweeps"]) == EXIT_INPUT
     with pytest.raises(SystemExit):
         main(["--no-such-option"])
+
+
+def test_summary_states_the_compiled_speed_targets(tiny_run):
+    """The summary has a row for each speed target of the exact solver (10 modes of the
+    three-link arm, 200 modes of the ten-link chain, the parallel posture map), with the
+    target and whether it is met, and says which engine ran (for the compile-time row)."""
+    results, _ = tiny_run
+    scaling = copy.deepcopy(results["scaling"])
+    # the tiny run stops at 12 modes: a 200-mode point as the full run measures it
+    scaling["modes"]["rows"].append({"modes": 200, "timing": {"median_s": 0.25}})
+    rows = {r[0]: r for r in report.summary_rows({**results, "scaling": scaling})}
+    targets = {r[2] for r in rows.values()}
+    assert {"<= 1 ms", "<= 100 ms", ">= 10000 postures/s"} <= targets
+    (chain,) = [r for name, r in rows.items() if name.startswith("exact, 200 modes")]
+    assert chain[1:] == ("250 ms", "<= 100 ms", "NO")
+    assert any(name.startswith("exact solver's compile time") for name in rows)
