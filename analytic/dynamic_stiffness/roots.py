@@ -155,9 +155,15 @@ FACTOR_GRADING = 4.0
 #: FACTOR_GRADING's slack.
 SLOPE_STEPS = np.array([1e-6, 1e-8])
 
-#: A root refined on the assembled matrix whose LU error exceeds this many times the chain's
-#: is refined again on the chain.
-FACTOR_SWITCH = 4.0
+#: A root refined on the assembled matrix whose LU error exceeds this many times the chain's,
+#: and FACTOR_SWITCH_FLOOR, is refined again on the chain. Both are wide: the bounds are
+#: estimates that move with the last bits of f (a worker process's memory alignment changes
+#: numpy's summation order), and a decision taken near its threshold would make the same
+#: arm's roots differ by their two factorisations' disagreement between processes (the
+#: serial and the cluster sweeps of tests/validation/test_distributed.py, 3.6e-15 apart at a
+#: factor of 4 and no floor); where it is taken the ratio was 80 (three_link_industrial).
+FACTOR_SWITCH = 30.0
+FACTOR_SWITCH_FLOOR = 3e-14
 
 #: Seed of the perturbations (the statement is a function of the arm alone).
 FACTOR_SEED = 20261221
@@ -1232,9 +1238,9 @@ def _bounded(
     """The roots, their refinement's accuracy and the measured accuracy, the latter at least
     the factorisation's error (:func:`_factorisation_error`): of the link-by-link
     factorisation (the count's), and where the roots were refined on the assembled matrix,
-    of its LU. A root whose LU error exceeds FACTOR_SWITCH times the chain's is refined again
-    on the chain (and probed there), and that root kept where the count confirms it and it
-    states a better accuracy: on the bundled three-link arm (inextensible, mode 9) the LU put
+    of its LU. A root whose LU error exceeds FACTOR_SWITCH times the chain's (and
+    FACTOR_SWITCH_FLOOR) is refined again on the chain (and probed there), and that root
+    kept where the count confirms it and it states a better accuracy: on the bundled three-link arm (inextensible, mode 9) the LU put
     9.9e-14 into the root (stated 2.9e-13), the chain 2e-16 (stated 4.5e-15)."""
     m = mask.copy()
     m[:, :, 1] = True
@@ -1243,7 +1249,7 @@ def _bounded(
     if not counter.dense:
         return roots, rel, np.maximum(measured, chain_err)
     lu_err = _factorisation_error(plan, ps, post, roots, m, gap, dense=True)
-    again = np.flatnonzero(lu_err > FACTOR_SWITCH * chain_err)
+    again = np.flatnonzero((lu_err > FACTOR_SWITCH * chain_err) & (lu_err > FACTOR_SWITCH_FLOOR))
     if again.size:
         chain = Counter(plan, ps, dense=False)
         r2, a2 = _refine(
