@@ -155,13 +155,14 @@ FACTOR_GRADING = 4.0
 #: FACTOR_GRADING's slack.
 SLOPE_STEPS = np.array([1e-6, 1e-8])
 
-#: A root refined on the assembled matrix whose LU error exceeds this many times the chain's,
-#: and FACTOR_SWITCH_FLOOR, is refined again on the chain. Both are wide: the bounds are
-#: estimates that move with the last bits of f (a worker process's memory alignment changes
-#: numpy's summation order), and a decision taken near its threshold would make the same
-#: arm's roots differ by their two factorisations' disagreement between processes (the
-#: serial and the cluster sweeps of tests/validation/test_distributed.py, 3.6e-15 apart at a
-#: factor of 4 and no floor); where it is taken the ratio was 80 (three_link_industrial).
+#: A root refined on the assembled matrix whose stated accuracy (its refinement's, its probes')
+#: exceeds this many times the chain's bound, and FACTOR_SWITCH_FLOOR, is refined again on the
+#: chain. Both are wide: the bounds are estimates that move with the last bits of f (a worker
+#: process's memory alignment changes numpy's summation order), and a decision taken near its
+#: threshold would make the same arm's roots differ by their two factorisations' disagreement
+#: between processes (the serial and the cluster sweeps of tests/validation/test_distributed.py
+#: were 3.6e-15 apart at a factor of 4 and no floor); where it is taken the ratio was 100
+#: (three_link_industrial, inextensible, mode 9).
 FACTOR_SWITCH = 30.0
 FACTOR_SWITCH_FLOOR = 3e-14
 
@@ -1063,10 +1064,10 @@ def _probe(counter, plan, post, roots, j_lo, mask, below, above) -> np.ndarray:
     return measured(roots.size, probe)
 
 
-def _perturbed_inputs(ps: Postures, members: MemberEval, post, rng, on, dense: bool):
-    """The factorisation's inputs at m frequencies, the rows ``on`` (m,) each perturbed by
-    its own (1 + eps u), u uniform in (-1, 1) from ``rng``: the members, and for ``dense``
-    the postures' operators, else a chain of m postures (one a row)."""
+def _perturbed_inputs(ps: Postures, members: MemberEval, post, rng, on):
+    """The link-by-link factorisation's inputs at m frequencies, the rows ``on`` (m,) each
+    perturbed by its own (1 + eps u), u uniform in (-1, 1) from ``rng``: the members and a
+    chain of m postures (one a row: joint cosines and sines, bodies, springs)."""
     eps = np.finfo(float).eps
 
     def scaled(a, axis=0):
@@ -1082,13 +1083,6 @@ def _perturbed_inputs(ps: Postures, members: MemberEval, post, rng, on, dense: b
         f_bending_rel=scaled(members.f_bending_rel),
         kappa=scaled(members.kappa),
     )
-    if dense:
-        return mem, replace(
-            ps,
-            g_hat=scaled(ps.g_hat[post]),
-            springs_hat=scaled(ps.springs_hat[post]),
-            bodies_hat=scaled(ps.bodies_hat[post]),
-        )
     ch = ps.chain
     cos = ch.cos if ch.cos.ndim == 2 else ch.cos[:, None]
     sin = ch.sin if ch.sin.ndim == 2 else ch.sin[:, None]
@@ -1107,18 +1101,13 @@ def _perturbed_inputs(ps: Postures, members: MemberEval, post, rng, on, dense: b
     )
 
 
-def _f_values(plan, ps, omega, post, mask, rng, on, dense: bool):
-    """Sign and log |f| (f of :func:`dense_determinant` or of the chain's :func:`factor`)
-    at ``omega`` (m,) of postures ``post``, the inputs of the rows ``on`` perturbed
-    (:func:`_perturbed_inputs`); each (m,)."""
+def _f_values(plan, ps, omega, post, mask, rng, on):
+    """Sign and log |f| of the chain's :func:`factor` at ``omega`` (m,) of postures ``post``,
+    the inputs of the rows ``on`` perturbed (:func:`_perturbed_inputs`); each (m,)."""
     members = evaluate_members(plan.table, omega)
-    mem, rows = _perturbed_inputs(ps, members, post, rng, on, dense)
-    idx = np.arange(omega.size)
+    mem, rows = _perturbed_inputs(ps, members, post, rng, on)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        if dense:
-            ev = dense_determinant(rows, mem, omega, idx, mask)
-            return ev.sign, ev.logabs
-        out = factor(rows, omega, mem, mask, posture=idx)
+        out = factor(rows, omega, mem, mask, posture=np.arange(omega.size))
     return out.sign, out.logabs
 
 
@@ -1129,27 +1118,24 @@ def _factorisation_error(
     roots: np.ndarray,
     mask: np.ndarray,
     gap: np.ndarray,
-    *,
-    dense: bool,
 ) -> np.ndarray:
-    """The relative error that rounding in the evaluation and factorisation of f can put into
-    each root, by perturbation: shape (r,).
+    """The relative error that rounding in the evaluation and the link-by-link factorisation
+    of f can put into each root, by perturbation: shape (r,).
 
     Formulation: docs/FORMULATION.md (R.7).
 
-    The factorisation (link by link, :func:`analytic.dynamic_stiffness.chain.factor`, or,
-    ``dense``, LU of the assembled bordered matrix, :func:`dense_determinant`) is backward
-    stable stage by stage: the computed f is the exact f of inputs each off by a few ulps. So
-    f is evaluated at the root with every input (member matrices, bodies, springs, the
-    joints' cosines and sines) perturbed by (1 + eps u), u uniform in (-1, 1), FACTOR_SAMPLES
-    times, and each perturbation moves f's zero by delta = (f_u - f) / f' (f' from the
-    central difference over SLOPE_STEPS). The error stated is FACTOR_GRADING times the root
-    mean square of delta (inf where no step brackets the root alone). It covers what the
-    probes around the root cannot see: an error of f smooth in omega, and a band of rounding
-    that the count's sparse probes miss or that the bracket cuts off (on a 50 um hair
-    between two steel tubes the count was noise over 2.5e-11 of mode 23, the bracket from
-    it ended below the true root, and the root 9.7e-12 off was stated 2.9e-13; this says
-    1.6e-10). On the bundled arms it is 1e-15 to 5e-14 link by link.
+    The factorisation (:func:`analytic.dynamic_stiffness.chain.factor`, which also gives the
+    count) is backward stable stage by stage: the computed f is the exact f of inputs each
+    off by a few ulps. So f is evaluated at the root with every input (member matrices,
+    bodies, springs, the joints' cosines and sines) perturbed by (1 + eps u), u uniform in
+    (-1, 1), FACTOR_SAMPLES times, and each perturbation moves f's zero by
+    delta = (f_u - f) / f' (f' from the central difference over SLOPE_STEPS). The error
+    stated is FACTOR_GRADING times the root mean square of delta (inf where no step brackets
+    the root alone). It covers what the probes around the root cannot see: an error of f
+    smooth in omega, and a band of rounding that the count's sparse probes miss or that the
+    bracket cuts off (on a 50 um hair between two steel tubes the count was noise over
+    2.5e-11 of mode 23, the bracket from it ended below the true root, and the root 9.7e-12
+    off was stated 2.9e-13). On the bundled arms it is 1e-15 to 5e-14.
 
     Parameters
     ----------
@@ -1159,8 +1145,6 @@ def _factorisation_error(
         The blocks bordered in f.
     gap : ndarray, shape (r,)
         Relative distance to the nearest other root.
-    dense : bool
-        Perturb the assembled matrix's LU instead of the link-by-link factorisation.
     """
     r = roots.size
     shift = np.full(r, np.inf)
@@ -1175,7 +1159,7 @@ def _factorisation_error(
     )
     width = rel.size
     perturb = np.arange(width) >= plain
-    per = width * frequency_bytes(plan.table.n, ps.g_hat.shape[-1], dense)
+    per = width * frequency_bytes(plan.table.n, ps.g_hat.shape[-1], False)
     chunk = max(1, int(CHUNK_BYTES // per))
     jumps = plan.breakpoints
     for a in range(0, r, chunk):
@@ -1190,7 +1174,6 @@ def _factorisation_error(
             np.repeat(mask[part], width, axis=0),
             rng,
             np.tile(perturb, q),
-            dense,
         )
         sg, la = sg.reshape(q, width), la.reshape(q, width)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
@@ -1204,14 +1187,16 @@ def _factorisation_error(
                 & (np.searchsorted(jumps, w_lo) == np.searchsorted(jumps, w_hi))
             )
             slope = ((hi - lo) / (2.0 * steps[None, :]))[np.arange(q), np.argmax(ok, axis=1)]
-            delta = (f[:, plain:] - f[:, :1]) / slope[:, None]
+            # (at a root where a pivot is exactly singular f has no number: it is 0 there)
+            f0 = np.where(np.isfinite(f[:, :1]), f[:, :1], 0.0)
+            delta = (f[:, plain:] - f0) / slope[:, None]
             # (a perturbed sample may land a pivot exactly on a member's pole: no number)
             finite = np.isfinite(delta)
             used = finite.sum(axis=1)
             rms = np.sqrt(
                 np.sum(np.where(finite, delta * delta, 0.0), axis=1) / np.maximum(used, 1)
             )
-        valid = ok.any(axis=1) & np.isfinite(f[:, 0]) & (2 * used >= FACTOR_SAMPLES)
+        valid = ok.any(axis=1) & (2 * used >= FACTOR_SAMPLES)
         shift[part] = np.where(valid & np.isfinite(rms), rms, np.inf)
     return FACTOR_GRADING * shift
 
@@ -1236,20 +1221,24 @@ def _bounded(
     rtol,
 ):
     """The roots, their refinement's accuracy and the measured accuracy, the latter at least
-    the factorisation's error (:func:`_factorisation_error`): of the link-by-link
-    factorisation (the count's), and where the roots were refined on the assembled matrix,
-    of its LU. A root whose LU error exceeds FACTOR_SWITCH times the chain's (and
-    FACTOR_SWITCH_FLOOR) is refined again on the chain (and probed there), and that root
-    kept where the count confirms it and it states a better accuracy: on the bundled three-link arm (inextensible, mode 9) the LU put
-    9.9e-14 into the root (stated 2.9e-13), the chain 2e-16 (stated 4.5e-15)."""
+    the link-by-link factorisation's error (:func:`_factorisation_error`).
+
+    Roots refined on the assembled matrix (``counter.dense``) are probed on the chain: its
+    secants around such a root measure how far the LU's zero lies from the chain's, which
+    the chain's bound covers. Where the refinement's or the probes' accuracy exceeds
+    FACTOR_SWITCH times the chain's bound (and FACTOR_SWITCH_FLOOR), the root is refined
+    again on the chain and probed there, and that root kept where the count confirms it and
+    it states the better accuracy: on the bundled three-link arm (inextensible, mode 9) the
+    LU's root was 9.9e-14 off (stated 2.9e-13), the chain's is 2e-16 off (stated 4.5e-15).
+    """
     m = mask.copy()
     m[:, :, 1] = True
     gap = _gaps(post, roots)
-    chain_err = _factorisation_error(plan, ps, post, roots, m, gap, dense=False)
+    chain_err = _factorisation_error(plan, ps, post, roots, m, gap)
     if not counter.dense:
         return roots, rel, np.maximum(measured, chain_err)
-    lu_err = _factorisation_error(plan, ps, post, roots, m, gap, dense=True)
-    again = np.flatnonzero((lu_err > FACTOR_SWITCH * chain_err) & (lu_err > FACTOR_SWITCH_FLOOR))
+    own = np.maximum(rel, measured)
+    again = np.flatnonzero((own > FACTOR_SWITCH * chain_err) & (own > FACTOR_SWITCH_FLOOR))
     if again.size:
         chain = Counter(plan, ps, dense=False)
         r2, a2 = _refine(
@@ -1263,21 +1252,20 @@ def _bounded(
             mask[again],
             rtol,
         )
+        counter.batches += chain.batches
+        counter.frequencies += chain.frequencies
         ok = ~_misplaced(counter, post[again], lo[again], hi[again], j_lo[again], r2, a2)
         sel, r2, a2 = again[ok], r2[ok], a2[ok]
         p2 = _probe(counter, plan, post[sel], r2, j_lo[sel], mask[sel], below[sel], above[sel])
-        c2 = _factorisation_error(plan, ps, post[sel], r2, m[sel], gap[sel], dense=False)
+        c2 = _factorisation_error(plan, ps, post[sel], r2, m[sel], gap[sel])
         # kept where the chain's root states better than the assembled matrix's
-        old = np.maximum.reduce([rel[sel], measured[sel], chain_err[sel], lu_err[sel]])
-        better = np.maximum.reduce([a2, p2, c2]) < old
+        better = np.maximum.reduce([a2, p2, c2]) < np.maximum(own[sel], chain_err[sel])
         sel = sel[better]
         if sel.size:
             roots, rel, measured = roots.copy(), rel.copy(), measured.copy()
             roots[sel], rel[sel], measured[sel] = r2[better], a2[better], p2[better]
-            chain_err[sel], lu_err[sel] = c2[better], 0.0
-        counter.batches += chain.batches
-        counter.frequencies += chain.frequencies
-    return roots, rel, np.maximum(measured, np.maximum(chain_err, lu_err))
+            chain_err[sel] = c2[better]
+    return roots, rel, np.maximum(measured, chain_err)
 
 
 def _gaps(post: np.ndarray, roots: np.ndarray) -> np.ndarray:
