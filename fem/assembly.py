@@ -54,6 +54,7 @@ its second node), so that K is banded.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import itertools
 import math
@@ -243,6 +244,10 @@ class FemModel:
         frames``: ``frames`` (3n, N) gives every link's frame motion rho_i, ``rigid_fields``
         (A, 3n) its rigid field at the nodes (u = a, v = b + beta x, psi = beta), and
         ``selection`` (A, N) adds the relative DOFs.
+    fixed : PostureFree or None
+        The part of the model that does not depend on the joint angles (the matrices above
+        but ``frames`` are its own), shared by every posture of the arm; what the solver
+        derives from it alone (the factorisations of K and M_local) it keeps with it.
 
     Notes
     -----
@@ -268,6 +273,7 @@ class FemModel:
     selection: sp.csr_matrix
     rigid_fields: sp.csr_matrix
     frames: sp.csr_matrix
+    fixed: PostureFree | None = None
 
     @property
     def n_dof(self) -> int:
@@ -634,6 +640,136 @@ def assemble(
     counts = check_elements(elements, manipulator.n_links)
     if axial not in AXIAL_FIELDS:
         raise ValueError(f"axial must be one of {', '.join(AXIAL_FIELDS)}; got {axial!r}")
+    joints = tuple(joint.stiffness for joint in manipulator.joints)
+    key = (manipulator.links, joints, counts, theory, axial)
+    small = _triplet_count(theory, axial, counts) <= PATTERN_CACHE_MAX
+    fixed = _posture_free(*key) if small else _posture_free_part(*key, shared=False)
+    extensible = theory != "inextensible"
+    node_slots = np.array([0, 1, 2] if extensible else [1, 2])
+    frame_counts: list[np.ndarray] = []  # F: entries of each frame row
+    frame_cols: list[np.ndarray] = []
+    frame_values: list[np.ndarray] = []
+    meshes: list[LinkMesh] = []
+    # rho of the next link's frame before its own twist: (3, z) over the DOFs in `chain`
+    carried = np.zeros((3, 0))
+    chain: list[int] = []
+    for i, link in enumerate(fixed.links):
+        if fixed.twists[i] >= 0:
+            carried = np.hstack([carried, [[0.0], [0.0], [1.0]]])
+            chain.append(int(fixed.twists[i]))
+        frame = carried
+        frame_dofs = np.array(chain, dtype=int)
+        meshes.append(dataclasses.replace(link, frame_dofs=frame_dofs, frame=frame))
+        nonzero = frame != 0.0
+        frame_counts.append(nonzero.sum(axis=1))
+        frame_cols.append(np.broadcast_to(frame_dofs, frame.shape)[nonzero])
+        frame_values.append(frame[nonzero])
+
+        # The next frame: Q(theta) (a + u(L), b + beta L + v(L), beta + psi(L)).
+        c, s = math.cos(_next_angle(manipulator, i)), math.sin(_next_angle(manipulator, i))
+        q = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+        transport = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, link.length], [0.0, 0.0, 1.0]])
+        tip = link.tip_dofs[node_slots]
+        carried = np.hstack([q @ transport @ frame, q[:, node_slots]])
+        chain = [*chain, *tip.tolist()]
+
+    n_frames = 3 * manipulator.n_links
+    return FemModel(
+        manipulator=manipulator,
+        theory=theory,
+        elements=counts,
+        axial=axial,
+        stiffness=fixed.stiffness,
+        axial_stiffness=fixed.axial_stiffness,
+        links=tuple(meshes),
+        spring_dofs=fixed.spring_dofs,
+        spring_stiffness=fixed.spring_stiffness,
+        pin_dofs=fixed.pin_dofs,
+        local_mass=fixed.local_mass,
+        selection=fixed.selection,
+        rigid_fields=fixed.rigid_fields,
+        frames=_csr_rows(
+            np.concatenate(frame_values),
+            np.concatenate(frame_cols),
+            np.concatenate(frame_counts),
+            (n_frames, fixed.stiffness.shape[0]),
+        ),
+        fixed=fixed,
+    )
+
+
+def _triplet_count(theory: str, axial: str, counts: tuple[int, ...]) -> int:
+    """Triplets of the stiffness of a mesh of ``counts`` elements a link (an upper bound of
+    each matrix's), which sets whether its posture-free part is cached."""
+    used = int(used_dofs(theory, axial).sum())
+    return used * used * int(sum(counts))
+
+
+@dataclass(frozen=True, eq=False)
+class PostureFree:
+    """The part of a model that does not depend on the joint angles: the matrices in
+    coordinates relative to each link's frame, and the meshes without their frames.
+
+    Attributes
+    ----------
+    stiffness, axial_stiffness, local_mass, selection, rigid_fields : scipy.sparse.csr_matrix
+        As :class:`FemModel`'s (read-only arrays).
+    links : tuple of LinkMesh
+        The meshes, their ``frame_dofs`` and ``frame`` empty.
+    twists : ndarray of int, shape (n_links,)
+        The twist DOF of each joint, -1 for a rigid one.
+    spring_dofs, spring_stiffness, pin_dofs : ndarray
+        As :class:`FemModel`'s.
+    shared : bool
+        Whether it is kept in the cache (a model of at most :data:`PATTERN_CACHE_MAX`
+        triplets) and shared by the models of every posture; what the solver derives from it
+        alone may then be kept too (:mod:`fem.spectrum`).
+    """
+
+    stiffness: sp.csr_matrix
+    axial_stiffness: sp.csr_matrix
+    local_mass: sp.csr_matrix
+    selection: sp.csr_matrix
+    rigid_fields: sp.csr_matrix
+    links: tuple[LinkMesh, ...]
+    twists: np.ndarray
+    spring_dofs: np.ndarray
+    spring_stiffness: np.ndarray
+    pin_dofs: np.ndarray
+    shared: bool = False
+
+
+#: Up to this many posture-free parts (:func:`_posture_free`) are kept, each of a model of at
+#: most PATTERN_CACHE_MAX triplets (some 3000 DOFs, about 1 MB).
+POSTURE_FREE_CACHE_SIZE = 32
+
+
+@pure_cache(maxsize=POSTURE_FREE_CACHE_SIZE)
+def _posture_free(
+    links: tuple[Link, ...],
+    joints: tuple[float | None, ...],
+    counts: tuple[int, ...],
+    theory: str,
+    axial: str,
+) -> PostureFree:
+    """:func:`_posture_free_part`, a pure function of frozen inputs, cached
+    (:func:`fem.caching.pure_cache`): every posture of an arm (a posture map, a solve
+    repeated) shares it."""
+    return _posture_free_part(links, joints, counts, theory, axial, shared=True)
+
+
+def _posture_free_part(
+    links: tuple[Link, ...],
+    joints: tuple[float | None, ...],
+    counts: tuple[int, ...],
+    theory: str,
+    axial: str,
+    *,
+    shared: bool,
+) -> PostureFree:
+    """K, K_axial, M_local, the selection and the rigid fields of W, and the meshes of a chain
+    of ``links`` with joints of stiffness ``joints`` (None rigid, 0 a pin): everything of the
+    model but the frames, which alone depend on the joint angles; its arrays are read-only."""
     used = used_dofs(theory, axial)
     extensible = theory != "inextensible"
     node_slots = np.array([0, 1, 2] if extensible else [1, 2])
@@ -645,31 +781,23 @@ def assemble(
     field_counts: list[np.ndarray] = []  # G: entries of each absolute DOF's row
     field_cols: list[np.ndarray] = []
     field_values: list[np.ndarray] = []
-    frame_counts: list[np.ndarray] = []  # F: entries of each frame row
-    frame_cols: list[np.ndarray] = []
-    frame_values: list[np.ndarray] = []
     meshes: list[LinkMesh] = []
+    twists: list[int] = []
     spring_dofs: list[int] = []
     spring_k: list[float] = []
     pin_dofs: list[int] = []
     counter = 0  # relative DOFs so far
     absolute = 0  # absolute local DOFs so far
-    # rho of the next link's frame before its own twist: (3, z) over the DOFs in `chain`
-    carried = np.zeros((3, 0))
-    chain: list[int] = []
-    for i, (link, joint) in enumerate(zip(manipulator.links, manipulator.joints, strict=True)):
+    for i, (link, stiffness) in enumerate(zip(links, joints, strict=True)):
         ne = counts[i]
-        if not joint.is_rigid:
-            if joint.stiffness > 0.0:
+        twists.append(-1 if stiffness is None else counter)
+        if stiffness is not None:
+            if stiffness > 0.0:
                 spring_dofs.append(counter)
-                spring_k.append(float(joint.stiffness))
+                spring_k.append(float(stiffness))
             else:
                 pin_dofs.append(counter)
-            carried = np.hstack([carried, [[0.0], [0.0], [1.0]]])
-            chain.append(counter)
             counter += 1
-        frame = carried
-        frame_dofs = np.array(chain, dtype=int)
 
         # Relative DOFs, element by element: its bubbles, then its second node.
         per_element = len(bubbles) + len(node_slots)
@@ -698,19 +826,22 @@ def assemble(
         m_trip.add_shared(abs_dofs, m_link)
         body = np.diag([link.tip_mass, link.tip_mass, link.tip_inertia])
         m_trip.add_block(abs_nodes[-1], abs_nodes[-1], body)
-        mesh = LinkMesh(
-            length=link.length,
-            n_elements=ne,
-            h=h,
-            phi=float(shear_parameter(link, np.array(h), theory)),
-            dofs=dofs,
-            frame_dofs=frame_dofs,
-            frame=frame,
-            tip_dofs=nodes[-1],
-            k_def=k_link[np.ix_(DEFORMATION_DOFS, DEFORMATION_DOFS)],
-            k_def_axial=k_axial[np.ix_(DEFORMATION_DOFS, DEFORMATION_DOFS)],
+        for a in (dofs, nodes):
+            a.flags.writeable = False
+        meshes.append(
+            LinkMesh(
+                length=link.length,
+                n_elements=ne,
+                h=h,
+                phi=float(shear_parameter(link, np.array(h), theory)),
+                dofs=dofs,
+                frame_dofs=np.zeros(0, dtype=int),
+                frame=np.zeros((3, 0)),
+                tip_dofs=nodes[-1],
+                k_def=k_link[np.ix_(DEFORMATION_DOFS, DEFORMATION_DOFS)],
+                k_def_axial=k_axial[np.ix_(DEFORMATION_DOFS, DEFORMATION_DOFS)],
+            )
         )
-        meshes.append(mesh)
         # W's rows of this link's absolute DOFs, in order: the relative DOF each one adds
         # (none at the first node), and the rigid field u = a, v = b + beta x, psi = beta of
         # every node (rows u, v, psi with 1, 2, 1 entries; a bubble's row has none).
@@ -726,35 +857,15 @@ def assemble(
         values = np.ones((ne + 1, 4))
         values[:, 2] = h * np.arange(ne + 1)
         field_values.append(values.ravel())
-        nonzero = frame != 0.0
-        frame_counts.append(nonzero.sum(axis=1))
-        frame_cols.append(np.broadcast_to(frame_dofs, frame.shape)[nonzero])
-        frame_values.append(frame[nonzero])
-
-        # The next frame: Q(theta) (a + u(L), b + beta L + v(L), beta + psi(L)).
-        c, s = math.cos(_next_angle(manipulator, i)), math.sin(_next_angle(manipulator, i))
-        q = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-        transport = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, link.length], [0.0, 0.0, 1.0]])
-        tip = nodes[-1][node_slots]
-        carried = np.hstack([q @ transport @ frame, q[:, node_slots]])
-        chain = [*chain, *tip.tolist()]
 
     for dof, k in zip(spring_dofs, spring_k, strict=True):
         k_trip.add_block(np.array([dof]), np.array([dof]), np.array([[k]]))
-    n_frames = 3 * manipulator.n_links
+    n_frames = 3 * len(links)
     relative = np.concatenate(relative_of)
     has = relative >= 0
-    return FemModel(
-        manipulator=manipulator,
-        theory=theory,
-        elements=counts,
-        axial=axial,
+    out = PostureFree(
         stiffness=k_trip.matrix(counter),
         axial_stiffness=kax_trip.matrix(counter),
-        links=tuple(meshes),
-        spring_dofs=np.array(spring_dofs, dtype=int),
-        spring_stiffness=np.array(spring_k, dtype=float),
-        pin_dofs=np.array(pin_dofs, dtype=int),
         local_mass=m_trip.matrix(absolute),
         selection=_csr_rows(
             np.ones(int(has.sum())), relative[has], has.astype(int), (absolute, counter)
@@ -765,13 +876,21 @@ def assemble(
             np.concatenate(field_counts),
             (absolute, n_frames),
         ),
-        frames=_csr_rows(
-            np.concatenate(frame_values),
-            np.concatenate(frame_cols),
-            np.concatenate(frame_counts),
-            (n_frames, counter),
-        ),
+        links=tuple(meshes),
+        twists=np.array(twists, dtype=int),
+        spring_dofs=np.array(spring_dofs, dtype=int),
+        spring_stiffness=np.array(spring_k, dtype=float),
+        pin_dofs=np.array(pin_dofs, dtype=int),
+        shared=shared,
     )
+    for matrix in (out.stiffness, out.axial_stiffness, out.local_mass, out.selection):
+        for a in (matrix.data, matrix.indices, matrix.indptr):
+            a.flags.writeable = False
+    for a in (out.rigid_fields.data, out.rigid_fields.indices, out.rigid_fields.indptr):
+        a.flags.writeable = False
+    for a in (out.twists, out.spring_dofs, out.spring_stiffness, out.pin_dofs):
+        a.flags.writeable = False
+    return out
 
 
 @pure_cache(maxsize=256)

@@ -46,8 +46,9 @@ at the old pre-solve's 16 elements a link (N = 19203) grew to 9.2 GB, where exud
 ``GetSystemMassMatrix`` could not allocate its 2.9 GB result and pybind11 reported that as a
 TypeError ("Unable to convert function return value to a Python type"). :func:`linearise`
 therefore has exudyn linearise *pieces* of the model: runs of at most SEGMENT_ELEMENTS
-consecutive elements of one link, and the items of each joint (ties, springs, bodies; a cable
-that a joint's rotation marker reads is copied in with no mass and no stiffness). Every exudyn
+consecutive elements of one link, and the items of the joints, JOINT_BATCH joints a piece
+(ties, springs, bodies; a cable that a joint's rotation marker reads is copied in with no
+mass and no stiffness). Every exudyn
 item contributes to M, K and C through its own coordinates only, so the pieces, scattered
 into sparse matrices by node, add up to the linearisation of the whole system
 (tests/fem/test_exudyn_model.py checks this against ``ComputeLinearizedSystem``), in memory
@@ -70,10 +71,12 @@ were off by up to 990 % (the first 8 frequencies of a steel strip carrying a bod
 1e10 times stiffer). The reduced stiffness K_z is block diagonal and positive definite except
 for an exactly zero row and column per pin; those rigid-body modes are returned exactly
 (0 Hz, one per pin: the mechanism's mobility) and the elastic ones solve K_z x = lambda S x
-with S the mass matrix condensed on the pins' psi (a rank-n_pins update), by shift-invert
-Lanczos at sigma = 0 (``scipy.sparse.linalg.eigsh``, the factorisation of K_z being one of
-independent link blocks; in K's inner product where rounding left S indefinite) or, for
-small models, a dense solve of the inverted pencil. The eigenvalues are the Rayleigh
+with S the mass matrix condensed on the pins' psi (a rank-n_pins update), by Lanczos on the
+inverted pencil in standard form, Z^T S Z y = mu y with Z^T K_EE Z = I from K_EE's banded
+Cholesky factor (``scipy.sparse.linalg.eigsh`` in the Euclidean inner product; the factor is
+one of independent link blocks; where K_EE's band is wide, shift-invert Lanczos at sigma = 0
+with SuperLU, in K's inner product where rounding left S indefinite) or, for small models, a
+dense solve of the inverted pencil. The eigenvalues are the Rayleigh
 quotients of the Lanczos vectors, and a Davidson step refines vectors whose backward error
 is above 1e-12 (a very soft mode below stiff ones leaves eps lambda_k / lambda_1 in them).
 
@@ -131,7 +134,7 @@ import functools
 import math
 import time
 import warnings
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
 import exudyn as exu
@@ -154,6 +157,7 @@ from exudyn.itemInterface import (
 )
 
 from fem.caching import pure_cache
+from fem.spectrum import ScaledCholesky
 from flexmodes.errors import AccuracyWarning, OptionError, SolverError
 from flexmodes.formulas import largest_bending_wavenumber
 from flexmodes.model import STATIONS_PER_LINK, Manipulator, check_theory, stations
@@ -225,6 +229,10 @@ BACKWARD_ERROR_REFUSE = 1.5e-8
 #: matrices for 64 quadratic elements (387 coordinates) take 1.2 MB each, and building the
 #: items costs more than linearising them from there on (measured 55 us and 22 us an element).
 SEGMENT_ELEMENTS = 64
+#: The items of up to this many joints (ties, springs, bodies: at most 19 coordinates a
+#: joint with its ghost cables) are linearised as one piece: one exudyn system instead of a
+#: system a joint, whose set-up (0.3 ms) cost more than linearising the joint.
+JOINT_BATCH = 16
 
 #: Element names by theory, as reported in ``details``.
 ELEMENT_TYPES: dict[str, str] = {
@@ -242,6 +250,10 @@ _CONSTRAINT_TOL = 256.0
 #: Reduced problems up to this size are solved dense (eigh of the inverted pencil, about 10 ms
 #: at 300); larger ones by shift-invert Lanczos.
 _DENSE_SIZE = 60
+#: K_EE's banded Cholesky factor serves the Lanczos solve up to this bandwidth (a link's
+#: coordinates in turn: 7 for Euler-Bernoulli, 8 for Timoshenko); a wider band (never seen)
+#: is factorised by SuperLU.
+_BAND_LIMIT = 64
 #: A Davidson correction of unit M-norm adds a direction to the basis if more than this of
 #: its squared norm is outside the modes' span (below it, rounding would only add noise).
 _NEW_DIRECTION = 1e-10
@@ -503,7 +515,8 @@ class ExudynModel:
         (beam nodes and joint-body nodes): a rigid translation moves exactly these.
     station_u, station_v : scipy.sparse.csr_matrix, shape (n * STATIONS_PER_LINK, n_coordinates)
         Local axial (U) and transverse (V) displacement at the common stations, interpolated
-        with each element's own shape functions, as linear maps of the coordinates.
+        with each element's own shape functions, as linear maps of the coordinates (made on
+        first use).
     tip_index : ndarray of int, shape (2,)
         ODE2 indices of the global x and y displacement of the free end of the last link.
     """
@@ -520,9 +533,22 @@ class ExudynModel:
     link_node_x: tuple[np.ndarray, ...]
     joint_bodies: np.ndarray
     translation_indices: np.ndarray
-    station_u: sp.csr_matrix
-    station_v: sp.csr_matrix
     tip_index: np.ndarray
+
+    @functools.cached_property
+    def _station_matrices(self) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+        # made on first use: a second mesh of an error estimate needs no shapes
+        return _station_maps(self.manipulator, self.theory, self.link_nodes, self.n_coordinates)
+
+    @property
+    def station_u(self) -> sp.csr_matrix:
+        """The map to U at the stations (see the class attributes)."""
+        return self._station_matrices[0]
+
+    @property
+    def station_v(self) -> sp.csr_matrix:
+        """The map to V at the stations (see the class attributes)."""
+        return self._station_matrices[1]
 
     @functools.cached_property
     def _assembled(self) -> _Piece:
@@ -907,7 +933,6 @@ def _build(
     ode2 = items.node_coordinates
     n_coordinates = items.n_coordinates
     link_index = tuple(np.array([ode2[n] for n in nodes], dtype=int) for nodes in b.link_nodes)
-    su, sv = _station_maps(manipulator, theory, link_index, n_coordinates)
     last = link_index[-1][-1]
     bodies = np.array(
         [[ode2[node], link, end] for node, link, end in b.joint_bodies], dtype=int
@@ -925,8 +950,6 @@ def _build(
         link_node_x=tuple(b.link_x),
         joint_bodies=bodies,
         translation_indices=np.array([[ode2[n], ode2[n] + 1] for n in b.moving_nodes]),
-        station_u=su,
-        station_v=sv,
         tip_index=np.array([last, last + 1], dtype=int),
     )
 
@@ -1065,11 +1088,14 @@ def simulation_settings() -> exu.SimulationSettings:
 
 def _pieces(items: Items, *, joints: bool = True) -> list[tuple[tuple[str, int], list[int]]]:
     """The objects exudyn linearises together: runs of at most SEGMENT_ELEMENTS elements of
-    one link, and (``joints``) the items of each joint; each with its group."""
+    one link, and (``joints``) the items of up to JOINT_BATCH joints; each with its group (a
+    batch of joints: that of its last joint)."""
     by_group: dict[tuple[str, int], list[int]] = {}
     for number, group in enumerate(items.groups):
         by_group.setdefault(group, []).append(number)
     out = []
+    batch: list[int] = []  # the objects of up to JOINT_BATCH joints, linearised together
+    batched = 0
     for group, objects in by_group.items():
         if group[0] == "link":
             out += [
@@ -1077,7 +1103,13 @@ def _pieces(items: Items, *, joints: bool = True) -> list[tuple[tuple[str, int],
                 for k in range(0, len(objects), SEGMENT_ELEMENTS)
             ]
         elif group[0] == "joint" and joints:
-            out.append((group, objects))
+            batch += objects
+            batched += 1
+            if batched == JOINT_BATCH:
+                out.append((group, batch))
+                batch, batched = [], 0
+    if batch:
+        out.append((("joint", -1), batch))
     return out
 
 
@@ -1471,15 +1503,29 @@ def _check_constraints(
         )
 
 
+def _banded_factor(k_ee: sp.spmatrix) -> ScaledCholesky | None:
+    """K_EE's banded Cholesky factor (:class:`fem.spectrum.ScaledCholesky`), or None where its
+    band is wider than :data:`_BAND_LIMIT` or the factorisation fails (then SuperLU serves)."""
+    coo = sp.coo_matrix(k_ee)
+    if coo.nnz and int(np.abs(coo.row - coo.col).max()) > _BAND_LIMIT:
+        return None
+    try:
+        return ScaledCholesky.of(k_ee)
+    except np.linalg.LinAlgError:
+        return None
+
+
 def _elastic_eigen(
     k_ee: sp.csc_matrix,
     m_ee: _MassProduct,
     w: np.ndarray,
     count: int,
-    lu: spla.SuperLU,
+    factor: ScaledCholesky | None,
+    lu: spla.SuperLU | None,
 ) -> tuple[np.ndarray, np.ndarray, str]:
     """The ``count`` lowest pairs of K x = lambda S x, S = M - W W^T (M condensed on the
-    pins), K symmetric positive definite (factorised: ``lu``); x S-orthonormal."""
+    pins), K symmetric positive definite (factorised: ``factor``, its banded Cholesky factor,
+    or else ``lu``); x S-orthonormal."""
     n = k_ee.shape[0]
     if n <= _DENSE_SIZE or count >= n - 1:
         s_dense = m_ee(np.eye(n)) - w @ w.T
@@ -1489,7 +1535,6 @@ def _elastic_eigen(
         mu, x = scipy.linalg.eigh(s_dense, k_ee.toarray(), subset_by_index=[n - count, n - 1])
         mu, x = mu[::-1], x[:, ::-1]
         return 1.0 / mu, x / np.sqrt(mu), "scipy.linalg.eigh of the inverted pencil (dense)"
-    inverse = spla.LinearOperator((n, n), matvec=lu.solve, dtype=float)
     if w.shape[1]:
 
         def condensed_product(v: np.ndarray) -> np.ndarray:
@@ -1497,9 +1542,13 @@ def _elastic_eigen(
 
     else:  # no pins: S is M_EE itself (the product called directly, no operator wrapper)
         condensed_product = m_ee
-    condensed = spla.LinearOperator((n, n), matvec=condensed_product, dtype=float)
     start = np.random.default_rng(_LANCZOS_SEED).standard_normal(n)
     ncv = min(n, max(2 * count + 1, 20))
+    if factor is not None:
+        return _standard_lanczos(factor, condensed_product, count, start, ncv)
+    assert lu is not None
+    inverse = spla.LinearOperator((n, n), matvec=lu.solve, dtype=float)
+    condensed = spla.LinearOperator((n, n), matvec=condensed_product, dtype=float)
 
     def lanczos(inner: str) -> tuple[np.ndarray, np.ndarray]:
         """Shift-invert at 0 in S's inner product ("mass"), or the inverted pencil
@@ -1545,6 +1594,46 @@ def _elastic_eigen(
     return values, x, "scipy.sparse.linalg.eigsh (inverted pencil in K's inner product)"
 
 
+def _standard_lanczos(
+    factor: ScaledCholesky,
+    condensed_product: Callable[[np.ndarray], np.ndarray],
+    count: int,
+    start: np.ndarray,
+    ncv: int,
+) -> tuple[np.ndarray, np.ndarray, str]:
+    """The ``count`` lowest pairs of K x = lambda S x from the largest mu of the standard
+    symmetric form Z^T S Z y = mu y, Z^T K Z = I (Z = D U^-1 from ``factor``), x = Z y, with
+    Lanczos in the Euclidean inner product: one product with S and two banded triangular
+    solves a step, where the shift-invert mode in S's inner product takes two or three
+    products with S more a step (ARPACK's reorthogonalisation in that inner product) and
+    loses orthogonality where rounding leaves S indefinite. Rounding touches only the
+    smallest mu there (the highest frequencies), not the wanted ones."""
+    n = len(start)
+
+    def whitened(y: np.ndarray) -> np.ndarray:
+        return factor.whiten(condensed_product(factor.whiten(y)), transpose=True)
+
+    op = spla.LinearOperator((n, n), matvec=whitened, dtype=float)
+    while True:
+        try:
+            mu, y = spla.eigsh(op, k=count, which="LA", v0=start, ncv=ncv)
+            break
+        except (spla.ArpackError, RuntimeError) as exc:
+            # ARPACK's advice for its error 3 (no shifts could be applied): a larger basis
+            if ncv >= n or ncv >= 4 * count + 40:
+                raise SolverError(SOLVER, f"the Lanczos solve failed: {exc}") from None
+            ncv = min(n, 2 * ncv)
+    order = np.argsort(-mu)
+    mu, x = mu[order], factor.whiten(y[:, order])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        values = np.where(mu > 0, 1.0 / mu, -np.inf)
+    return (
+        values,
+        x / np.sqrt(np.abs(mu)),
+        "scipy.sparse.linalg.eigsh (inverted pencil in standard form, K's banded Cholesky factor)",
+    )
+
+
 def _refined(
     k_z: sp.csc_matrix,
     mass_times,
@@ -1553,7 +1642,7 @@ def _refined(
     loose: np.ndarray,
     n_rigid: int,
     elastic: np.ndarray,
-    lu: spla.SuperLU,
+    solve_k: Callable[[np.ndarray], np.ndarray],
 ) -> np.ndarray:
     """The elastic modes z[:, n_rigid:] after one Davidson step on the modes ``loose``.
 
@@ -1567,7 +1656,7 @@ def _refined(
     count = z.shape[1] - n_rigid
     r = k_z @ z[:, loose] - mass_times(z[:, loose]) * values[loose]
     t = np.zeros_like(r)
-    t[elastic] = lu.solve(np.ascontiguousarray(r[elastic]))
+    t[elastic] = solve_k(np.ascontiguousarray(r[elastic]))
     t /= np.sqrt(np.maximum(np.einsum("ij,ij->j", t, mass_times(t)), np.finfo(float).tiny))
     for _ in range(2):  # twice: classical Gram-Schmidt in the M inner product
         t -= z @ (z.T @ mass_times(t))
@@ -1643,14 +1732,22 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
         z[pins, :n_rigid] = rigid[:, :n_rigid]
     count = modes - n_rigid
     method = "rigid-body modes of the pins only"
-    lu: spla.SuperLU | None = None
+    solve_k: Callable[[np.ndarray], np.ndarray] | None = None
     if count:
         k_ee = sp.csc_matrix(k_z[elastic][:, elastic])
         elastic_mass = _MassProduct.of(b[:, elastic], mass)
         # K_z's elastic block: independent link blocks and springs, symmetric positive
-        # definite, so the diagonal pivots of a symmetric ordering are safe (LDL^T-like)
-        lu = spla.splu(k_ee, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0)
-        lam, x, method = _elastic_eigen(k_ee, elastic_mass, w, count, lu)
+        # definite and banded (each link's coordinates in turn): its banded Cholesky factor
+        # treats each link as a lone block; where the band is wide, SuperLU with the diagonal
+        # pivots of a symmetric ordering (safe for such a matrix, LDL^T-like)
+        factor = _banded_factor(k_ee)
+        lu = None
+        if factor is None:
+            lu = spla.splu(k_ee, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0)
+            solve_k = lu.solve
+        else:
+            solve_k = factor.solve
+        lam, x, method = _elastic_eigen(k_ee, elastic_mass, w, count, factor, lu)
         bad = np.flatnonzero(~(lam > 0.0))
         if len(bad):
             # K_EE and S are positive definite, so only rounding makes an eigenvalue negative
@@ -1700,8 +1797,8 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
 
     residuals = backward_errors()
     loose = n_rigid + np.flatnonzero(residuals[n_rigid:] > 0.01 * BACKWARD_ERROR_WARN)
-    if len(loose) and lu is not None:
-        z = _refined(k_z, mass_times, z, values, loose, n_rigid, elastic, lu)
+    if len(loose) and solve_k is not None:
+        z = _refined(k_z, mass_times, z, values, loose, n_rigid, elastic, solve_k)
         kz, mz = np.asarray(k_z @ z), mass_times(z)
         values[n_rigid:] = np.einsum("ij,ij->j", z, kz)[n_rigid:]
         method += ", refined by one Davidson step"

@@ -30,15 +30,17 @@ refused.
 
 from __future__ import annotations
 
+from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple, TypeVar
 
 import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from fem.assembly import FemModel
+from fem.assembly import FemModel, PostureFree
 from flexmodes.errors import OptionError, SolverError
 
 #: Models of at most this many DOFs are solved densely: below it the dense path (an SVD) is
@@ -48,6 +50,8 @@ from flexmodes.errors import OptionError, SolverError
 DENSE_MAX_DOF = 100
 
 EIGEN_PATHS: tuple[str, ...] = ("auto", "dense", "sparse")
+
+T = TypeVar("T")
 
 #: Largest machine precision times omega_k^2 / omega_1^2 (omega_1 the lowest elastic mode)
 #: for which mode k is returned. Inverting about 0 resolves 1 / omega_k^2 in Lanczos' own
@@ -438,9 +442,9 @@ def _pairs(model: FemModel, m: int, *, path: str, maxiter: int | None, condition
     root = None
     if m_e:
         try:
-            factor = ScaledCholesky.of(part.k_ee)
+            factor = _stiffness_factor(model, part.k_ee)
             if condition:
-                estimate = factor.condition()
+                estimate = _stiffness_condition(model, factor)
             if path == "dense":
                 x_e = _dense(part, factor, m_e)
             else:
@@ -511,8 +515,7 @@ def _dense(part: _Partition, factor: ScaledCholesky, m_e: int) -> np.ndarray:
     the rounding of the small mu.
     """
     z = factor.whitening()
-    local = part.model.local_mass
-    r_factor = ScaledCholesky.of(local)
+    r_factor = _local_mass_factor(part.model)
     # M_local = D^-1 U^T U D^-1, so R = U D^-1
     w = part.model.absolute(part.lift(z)) / r_factor.scale[:, None]
     u = r_factor.factor.shape[0] - 1
@@ -540,12 +543,74 @@ def _mass_root(model: FemModel) -> sp.csr_matrix:
     at large ones. It is the factored form still (M is never summed entry by entry, see
     :class:`FemModel`), the one the dense path uses (:func:`_dense`).
     """
-    local = ScaledCholesky.of(model.local_mass)
-    u = local.factor.shape[0] - 1
-    # LAPACK's upper band storage: row k holds the superdiagonal u - k
-    upper = sp.dia_matrix((local.factor, np.arange(u, -1, -1)), shape=model.local_mass.shape)
     motion = model.selection + model.rigid_fields @ model.frames  # W, not kept on the model
-    return (upper @ sp.diags(1.0 / local.scale) @ motion).tocsr()
+    return (_local_mass_root(model) @ motion).tocsr()
+
+
+def _local_mass_root(model: FemModel) -> sp.csr_matrix:
+    """R = U D^-1 with M_local = R^T R (:func:`_mass_root`), shape (A, A), banded upper
+    triangular; posture-free, kept with the model's posture-free part (:func:`_derived`)."""
+    return _derived(model, "local mass root", lambda: _upper_root(_local_mass_factor(model)))
+
+
+def _upper_root(local: ScaledCholesky) -> sp.csr_matrix:
+    u = local.factor.shape[0] - 1
+    n = len(local.scale)
+    # LAPACK's upper band storage: row k holds the superdiagonal u - k
+    upper = sp.dia_matrix((local.factor, np.arange(u, -1, -1)), shape=(n, n))
+    return (upper @ sp.diags(1.0 / local.scale)).tocsr()
+
+
+def _local_mass_factor(model: FemModel) -> ScaledCholesky:
+    """:class:`ScaledCholesky` of M_local (posture-free, :func:`_derived`)."""
+    return _derived(model, "local mass factor", lambda: ScaledCholesky.of(model.local_mass))
+
+
+def _stiffness_factor(model: FemModel, k_ee: sp.csr_matrix) -> ScaledCholesky:
+    """:class:`ScaledCholesky` of K_ee (posture-free, :func:`_derived`)."""
+    return _derived(model, "stiffness factor", lambda: ScaledCholesky.of(k_ee))
+
+
+def _stiffness_condition(model: FemModel, factor: ScaledCholesky) -> float:
+    """:meth:`ScaledCholesky.condition` of K_ee's factor (posture-free, :func:`_derived`)."""
+    return _derived(model, "stiffness condition", factor.condition)
+
+
+#: Posture-free parts whose derived factorisations are kept (:func:`_derived`); each holds
+#: a few banded factors of a model of at most fem.assembly.PATTERN_CACHE_MAX triplets.
+DERIVED_CACHE_SIZE = 32
+
+_DERIVED: OrderedDict[int, tuple[PostureFree, dict[str, Any]]] = OrderedDict()
+
+
+def _derived(model: FemModel, name: str, make: Callable[[], T]) -> T:
+    """What ``make`` computes from the posture-free part of ``model`` alone (K_ee's and
+    M_local's factorisations and K_ee's condition estimate), computed once for every posture
+    of an arm: kept with :attr:`FemModel.fixed` when fem.assembly caches that part (a model
+    small enough to share it), for the :data:`DERIVED_CACHE_SIZE` most recent ones; computed
+    afresh otherwise. The factors' arrays are made read-only."""
+    fixed = model.fixed
+    if fixed is None or not fixed.shared:
+        return make()
+    key = id(fixed)
+    entry = _DERIVED.get(key)
+    if entry is None or entry[0] is not fixed:
+        entry = (fixed, {})
+        _DERIVED[key] = entry
+        while len(_DERIVED) > DERIVED_CACHE_SIZE:
+            _DERIVED.popitem(last=False)
+    _DERIVED.move_to_end(key)
+    store = entry[1]
+    if name not in store:
+        value = make()
+        if isinstance(value, ScaledCholesky):
+            for a in (value.scale, value.factor):
+                a.flags.writeable = False
+        elif isinstance(value, sp.csr_matrix):
+            for a in (value.data, value.indices, value.indptr):
+                a.flags.writeable = False
+        store[name] = value
+    return store[name]
 
 
 def _sparse(

@@ -7,6 +7,12 @@
   W^T M_local W: the same eigenvalues to round-off.
 - The Ritz step's clusters (fem.spectrum._clusters) are the connected components.
 - A repeated solve, its comparison mesh answered from the cache, is the first one bit for bit.
+- The posture-free part of a model (fem.assembly._posture_free: K, M_local, the meshes) and
+  what fem.spectrum derives from it (the factors of K_ee and M_local, K_ee's condition) are
+  shared by every posture of an arm and equal, bit for bit, what is computed afresh.
+- exudyn: the Lanczos solve in standard form on K_EE's banded Cholesky factor gives the
+  eigenvalues of the shift-invert solve with SuperLU (the path of a wide band), and the joints
+  linearised together those linearised one by one.
 """
 
 from __future__ import annotations
@@ -109,3 +115,104 @@ def test_exudyn_second_mesh_cache_equals_a_fresh_solve(three_link):
     cached = exudyn_model._second_eigenvalues(arm, "euler-bernoulli", (4, 4, 4), 5)
     fresh = exudyn_model._second_eigenvalues.uncached(arm, "euler-bernoulli", (4, 4, 4), 5)
     assert np.array_equal(cached, fresh) and not cached.flags.writeable
+
+
+#: exudyn's two Lanczos paths (standard form on the banded factor, shift-invert in S's inner
+#: product with SuperLU) against each other: both give Rayleigh quotients of converged vectors;
+#: measured 2e-11 relative at most on the three-link arm (Euler-Bernoulli, 10 modes: the
+#: shift-invert vectors carry eps lambda_k / lambda_1 of error).
+LANCZOS_PATHS = 1e-9
+
+
+def _model_arrays(model):
+    """Every array of an assembled fem model, by name."""
+    out = {}
+    for name in ("stiffness", "axial_stiffness", "local_mass", "selection", "rigid_fields"):
+        matrix = getattr(model, name)
+        out.update({f"{name}.{a}": getattr(matrix, a) for a in ("data", "indices", "indptr")})
+    out["frames"] = model.frames.toarray()
+    for i, link in enumerate(model.links):
+        for a in ("dofs", "frame_dofs", "frame", "tip_dofs", "k_def", "k_def_axial"):
+            out[f"links[{i}].{a}"] = getattr(link, a)
+    for a in ("spring_dofs", "spring_stiffness", "pin_dofs"):
+        out[a] = getattr(model, a)
+    return out
+
+
+@pytest.mark.parametrize("theory", ["timoshenko", "euler-bernoulli", "inextensible"])
+def test_posture_free_part_is_shared_and_equals_a_fresh_assembly(three_link, theory):
+    springy = three_link.with_joint_stiffness(2, 0.0).with_joint_stiffness(3, 5e3)
+    for arm in (three_link, springy):
+        first = fem.assemble(arm.with_angles([10.0, 20.0]), theory=theory, elements=(3, 5, 4))
+        model = fem.assemble(arm.with_angles([-70.0, 0.0]), theory=theory, elements=(3, 5, 4))
+        assert model.fixed is first.fixed and model.fixed.shared
+        assert not model.stiffness.data.flags.writeable
+        assembly._posture_free.cache_clear()
+        fresh = fem.assemble(arm.with_angles([-70.0, 0.0]), theory=theory, elements=(3, 5, 4))
+        assert fresh.fixed is not model.fixed
+        ours, theirs = _model_arrays(model), _model_arrays(fresh)
+        for name, value in ours.items():
+            assert np.array_equal(value, theirs[name]), name
+
+
+def test_a_large_model_is_not_kept(three_link, monkeypatch):
+    monkeypatch.setattr(assembly, "PATTERN_CACHE_MAX", 10)
+    a = fem.assemble(three_link, theory="timoshenko", elements=3)
+    b = fem.assemble(three_link, theory="timoshenko", elements=3)
+    assert a.fixed is not b.fixed and not a.fixed.shared
+    # nothing is derived and kept from it either
+    part = spectrum._partition(a)
+    assert spectrum._stiffness_factor(a, part.k_ee) is not spectrum._stiffness_factor(a, part.k_ee)
+
+
+def test_derived_factors_equal_fresh_ones(three_link):
+    models = [
+        fem.assemble(three_link.with_angles(angles), theory="timoshenko", elements=12)
+        for angles in ([45.0, 90.0], [0.0, -30.0])
+    ]
+    part = spectrum._partition(models[0])
+    kept = spectrum._stiffness_factor(models[0], part.k_ee)
+    assert spectrum._stiffness_factor(models[1], part.k_ee) is kept
+    fresh = spectrum.ScaledCholesky.of(part.k_ee)
+    assert np.array_equal(kept.factor, fresh.factor) and np.array_equal(kept.scale, fresh.scale)
+    assert not kept.factor.flags.writeable
+    local = spectrum._local_mass_factor(models[1])
+    assert np.array_equal(local.factor, spectrum.ScaledCholesky.of(models[1].local_mass).factor)
+    condition = spectrum._stiffness_condition(models[0], kept)
+    assert spectrum._stiffness_condition(models[1], kept) == condition
+    assert 0.5 < condition / fresh.condition() < 2.0  # onenormest: an estimate within 2x
+    for model in models:  # the product with M its root gives is the factored one's
+        root = spectrum._mass_root(model)
+        x = np.random.default_rng(5).standard_normal((model.n_dof, 3))
+        expected = model.mass_action(x)
+        assert np.abs(root.T @ (root @ x) - expected).max() <= 1e-13 * np.abs(expected).max()
+
+
+@pytest.mark.parametrize("theory", ["timoshenko", "euler-bernoulli"])
+def test_exudyn_standard_form_lanczos_equals_the_superlu_path(three_link, theory, monkeypatch):
+    pinned = three_link.with_joint_stiffness(2, 0.0).with_joint_stiffness(3, 5e3)
+    for arm in (three_link, pinned):
+        model = exudyn_model.build(arm, theory=theory, elements=10)
+        lin = exudyn_model.linearise(model)
+        banded = exudyn_model.eigen(model, lin, modes=8)
+        with monkeypatch.context() as m:
+            m.setattr(exudyn_model, "_BAND_LIMIT", -1)
+            superlu = exudyn_model.eigen(model, lin, modes=8)
+        assert "standard form" in banded.method and "shift-invert" in superlu.method
+        lam, ref = banded.eigenvalues, superlu.eigenvalues
+        assert np.array_equal(lam == 0.0, ref == 0.0)
+        elastic = ref > 0.0
+        assert np.abs(lam[elastic] / ref[elastic] - 1.0).max() < LANCZOS_PATHS
+        assert banded.residuals.max() < 1e-14
+
+
+def test_exudyn_joints_batched_equal_joints_one_by_one(three_link, monkeypatch):
+    pinned = three_link.with_joint_stiffness(2, 0.0).with_joint_stiffness(3, 5e3)
+    model = exudyn_model.build(pinned, theory="euler-bernoulli", elements=3)
+    batched = exudyn_model.linearise(model)
+    monkeypatch.setattr(exudyn_model, "JOINT_BATCH", 1)
+    single = exudyn_model.linearise(model)
+    # every item adds to its own coordinates only, so no entry sums two pieces: bit for bit
+    for name in ("mass", "stiffness", "constraints", "joint_stiffness"):
+        a, b = getattr(batched, name), getattr(single, name)
+        assert a.shape == b.shape and (a != b).nnz == 0, name
