@@ -48,11 +48,15 @@ TypeError ("Unable to convert function return value to a Python type"). :func:`l
 therefore has exudyn linearise *pieces* of the model: runs of at most SEGMENT_ELEMENTS
 consecutive elements of one link, and the items of the joints, JOINT_BATCH joints a piece
 (ties, springs, bodies; a cable that a joint's rotation marker reads is copied in with no
-mass and no stiffness). Every exudyn
-item contributes to M, K and C through its own coordinates only, so the pieces, scattered
-into sparse matrices by node, add up to the linearisation of the whole system
-(tests/fem/test_exudyn_model.py checks this against ``ComputeLinearizedSystem``), in memory
-linear in the model's size; the stiffness of each link is kept apart.
+mass and no stiffness). The elements of a run are alike (one section, orientation and
+length), so exudyn linearises the first of them in a system of its own and its matrices are
+scattered onto every element of the run (:func:`_alike_elements`; adding the items to an
+exudyn system costs more than linearising them). Every exudyn item contributes to M, K and C
+through its own coordinates only, so the pieces, scattered into sparse matrices by node, add
+up to the linearisation of the whole system (tests/fem/test_exudyn_model.py checks this
+against ``ComputeLinearizedSystem``: K to the rounding of the nodes' positions, which makes
+each element's matrices differ from the first's by eps x / h), in memory linear in the
+model's size; the stiffness of each link is kept apart.
 
 Eigen solution
 --------------
@@ -1113,6 +1117,52 @@ def _pieces(items: Items, *, joints: bool = True) -> list[tuple[tuple[str, int],
     return out
 
 
+def _alike_elements(
+    items: Items, objects: Sequence[int], settings: exu.SimulationSettings
+) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]:
+    """The triplets ("mass" or "stiffness", rows, cols, values) of a run of ``objects``, beam
+    elements of one link, from exudyn's linearisation of the first of them alone, scattered
+    onto each element's coordinates.
+
+    A link's elements are alike: one section, one orientation, one length (each element's
+    length is the distance of its stored end nodes, equal to rounding), so at the reference
+    they share their mass and stiffness matrices, as :func:`_axial_link_stiffness` uses
+    (tests/fem/test_exudyn_model.py checks the pieces against exudyn's linearisation of the
+    whole model). Building an exudyn system of one element instead of the run's is what makes
+    the linearisation cheap: adding the items costs more than linearising them.
+    """
+    first = items.objects[int(objects[0])]
+    if any(type(items.objects[int(o)]) is not type(first) for o in objects):
+        raise SolverError(SOLVER, "a link's elements are not of one type")  # pragma: no cover
+    piece = _instantiate(items, objects[:1])
+    mbs = piece.mbs
+    count = _NODE_COORDINATES[type(items.nodes[int(first.nodeNumbers[0])])]
+    # each element's coordinates, its nodes' in order: (E, slots)
+    element_nodes = np.array([items.objects[int(o)].nodeNumbers for o in objects], dtype=int)
+    slots = (items.node_coordinates[element_nodes][:, :, None] + np.arange(count)).reshape(
+        len(objects), -1
+    )
+    size = int(mbs.systemData.ODE2Size())
+    slot_of = np.empty(size, dtype=int)  # the first element's slot of each local coordinate
+    for k, node in enumerate(first.nodeNumbers):
+        start = int(mbs.GetNodeODE2Index(piece.nodes[int(node)]))
+        slot_of[start : start + count] = k * count + np.arange(count)
+    out = mbs.ComputeLinearizedSystem(settings, projectIntoConstraintNullspace=False)
+    triplets = []
+    for key, matrix in (("mass", np.asarray(out[0])), ("stiffness", np.asarray(out[1]))):
+        r, c = np.nonzero(matrix)
+        shape = (len(objects), len(r))
+        triplets.append(
+            (
+                key,
+                slots[:, slot_of[r]].ravel(),
+                slots[:, slot_of[c]].ravel(),
+                np.broadcast_to(matrix[r, c], shape).ravel(),
+            )
+        )
+    return triplets
+
+
 def _linearise_items(items: Items, *, joints: bool = True) -> LinearisedSystem:
     """Sparse M, K (per link and of the joints) and C^T of ``items`` from its pieces (with
     ``joints`` False, of the links' elements only)."""
@@ -1124,6 +1174,10 @@ def _linearise_items(items: Items, *, joints: bool = True) -> LinearisedSystem:
         triplets.setdefault(key, []).append((rows, cols, values))
 
     for group, objects in _pieces(items, joints=joints):
+        if group[0] == "link":
+            for key, rows, cols, values in _alike_elements(items, objects, settings):
+                keep(group if key == "stiffness" else key, rows, cols, values)
+            continue
         piece = _instantiate(items, objects)
         mbs = piece.mbs
         size = int(mbs.systemData.ODE2Size())

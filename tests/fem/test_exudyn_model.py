@@ -280,7 +280,9 @@ def test_relative_coordinates_are_an_exact_sparse_basis(theory):
 def test_pieces_add_up_to_exudyns_linearisation_of_the_whole(theory):
     """M, K and C from the pieces (runs of elements, joints) against exudyn's dense
     ComputeLinearizedSystem of the assembled model, with springs, a pin, bodies and a link
-    longer than one piece; and the coordinates and equations numbered as exudyn does."""
+    longer than one piece; and the coordinates and equations numbered as exudyn does. The
+    elements of a link are linearised as one (em._alike_elements): K to the rounding of the
+    nodes' positions."""
     arm = _three_link().with_joint_stiffness(2, 1e5).with_joint_stiffness(3, 0.0)
     elements = (em.SEGMENT_ELEMENTS + 3, 2, 5)
     model = em.build(arm, theory=theory, elements=elements)
@@ -290,8 +292,16 @@ def test_pieces_add_up_to_exudyns_linearisation_of_the_whole(theory):
         projectIntoConstraintNullspace=False,
         returnConstraintJacobian=True,
     )
-    for mine, whole in ((lin.mass, m), (lin.stiffness, k), (lin.constraints, np.asarray(c).T)):
+    for mine, whole in ((lin.mass, m), (lin.constraints, np.asarray(c).T)):
         assert abs(mine.toarray() - whole).max() <= 1e-14 * abs(whole).max()
+    # K's link blocks come from one element of each link (em._alike_elements): they differ
+    # from each element's own by the rounding of its stored nodes' positions, eps x / h at a
+    # distance x from the origin (measured 45 and 75 eps of the largest entry at x / h = 201)
+    x_over_h = max(
+        arm.total_length * n / link.length for link, n in zip(arm.links, elements, strict=True)
+    )
+    tolerance = np.finfo(float).eps * x_over_h
+    assert abs(lin.stiffness.toarray() - k).max() <= tolerance * abs(k).max()
     data = model.mbs.systemData
     for node in range(data.NumberOfNodes()):
         if data.GetNodeLTGODE2(node):
