@@ -413,26 +413,34 @@ class FemModel:
         """
         vectors = np.asarray(vectors, float)
         n, m = vectors.shape
-        flat_index: list[np.ndarray] = []
         flat_value: list[np.ndarray] = []
         for mesh in self.links:
             s = mesh.k_def @ deformation(mesh.relative_dofs(vectors), mesh.h)
             f = deformation_transpose(s, mesh.h)  # local nodal forces, (E, 10, m)
-            flat_index.append(mesh.dofs.ravel())
             flat_value.append(f.reshape(-1, m))
-        flat_index.append(self.spring_dofs)
         flat_value.append(self.spring_stiffness[:, None] * vectors[self.spring_dofs])
-        index = np.concatenate(flat_index)
         value = np.concatenate(flat_value)
-        # The scatter-add of the element forces as the product with the 0/1 matrix S whose
-        # column j has its one 1 in the row index[j] (compiled, all m columns in one pass, in
-        # the order of the entries); slots that are not DOFs (-1) go to a spare row n, dropped.
-        k = len(index)
-        index = np.where(index >= 0, index, n).astype(_INDEX)
-        gather = sp.csr_matrix(
-            (np.ones(k), index, np.arange(k + 1, dtype=np.int64)), shape=(k, n + 1)
-        )
-        return np.asarray(gather.T @ value)[:n]
+        if self.fixed is not None:
+            scatter = self.fixed.scatter
+        else:
+            scatter = _scatter(_force_slots(self.links, self.spring_dofs), n)
+        return np.asarray(scatter @ value)[:n]
+
+
+def _force_slots(links: Sequence[LinkMesh], spring_dofs: np.ndarray) -> np.ndarray:
+    """The DOF of each element force slot, link by link, then of each spring (-1: none)."""
+    return np.concatenate([*(mesh.dofs.ravel() for mesh in links), spring_dofs])
+
+
+def _scatter(index: np.ndarray, n: int) -> sp.csr_matrix:
+    """The scatter-add of forces at slots ``index`` onto n DOFs, as the 0/1 matrix S^T whose
+    row i has a 1 in every column j with index[j] = i (compiled, all columns of the forces in
+    one pass, in the order of the entries); slots that are not DOFs (-1) go to a spare row n,
+    dropped. Shape (n + 1, len(index))."""
+    k = len(index)
+    rows = np.where(index >= 0, index, n).astype(_INDEX)
+    gather = sp.csr_matrix((np.ones(k), rows, np.arange(k + 1, dtype=np.int64)), shape=(k, n + 1))
+    return gather.T
 
 
 #: Index type of the triplets: scipy.sparse keeps 32-bit indices below 2^31 entries, and
@@ -737,6 +745,12 @@ class PostureFree:
     spring_stiffness: np.ndarray
     pin_dofs: np.ndarray
     shared: bool = False
+
+    @functools.cached_property
+    def scatter(self) -> sp.spmatrix:
+        """The scatter-add of :meth:`FemModel.stiffness_action`'s element and spring forces
+        onto the DOFs (:func:`_scatter`), made once."""
+        return _scatter(_force_slots(self.links, self.spring_dofs), self.stiffness.shape[0])
 
 
 #: Up to this many posture-free parts (:func:`_posture_free`) are kept, each of a model of at

@@ -431,7 +431,7 @@ def solve(
             model, sol, errors = _solve_and_estimate(manipulator, theory, int(modes), finer)
             refined = True
         u, v = local_displacements(model, sol.vectors, stations(manipulator).x)
-        fraction = axial_energy_fraction(model, sol.vectors)
+        fraction = _energy_fraction(model, sol, errors)
     except np.linalg.LinAlgError as exc:
         raise SolverError("fem", f"a factorisation failed ({exc}); try another mesh") from None
     except MemoryError:
@@ -488,12 +488,31 @@ class _Errors:
     """The per-mode error indicators of one solve."""
 
     def __init__(
-        self, frequency: np.ndarray, rounding: np.ndarray, law: np.ndarray, coarse: bool
+        self,
+        frequency: np.ndarray,
+        rounding: np.ndarray,
+        law: np.ndarray,
+        coarse: bool,
+        energies: tuple[np.ndarray, np.ndarray],
     ) -> None:
         self.frequency = frequency  # (m,) the estimate reported
         self.rounding = rounding  # (m,) the part attributed to rounding
         self.law = law  # (m,) the error law's part (the discretisation error)
         self.coarse = coarse  # whether the coarse mesh was solved (rounding regime)
+        self.energies = energies  # (n, m) twice each link's strain energy: total, axial
+
+
+def _energy_fraction(model: FemModel, sol: EigenSolution, errors: _Errors) -> np.ndarray:
+    """:func:`axial_energy_fraction` of the modes of ``sol`` from the links' energies the
+    error estimate evaluated (:meth:`FemModel.link_energies`) and the springs' (the diagonal
+    of :meth:`FemModel.energy_matrices`, without a second pass over the elements)."""
+    total, axial = errors.energies
+    twist = sol.vectors[model.spring_dofs]
+    springs = model.spring_stiffness @ (twist * twist)
+    whole = total.sum(axis=0) + springs
+    with np.errstate(invalid="ignore", divide="ignore"):
+        share = np.where(whole > 0, axial.sum(axis=0) / np.where(whole > 0, whole, 1.0), np.nan)
+    return np.clip(share, 0.0, 1.0)
 
 
 def _solve_and_estimate(
@@ -515,8 +534,10 @@ def _estimate(model: FemModel, sol: EigenSolution) -> _Errors:
     frequency = np.zeros(m)
     rounding = np.zeros(m)
     law = np.zeros(m)
+    energies = (np.zeros((len(model.links), m)), np.zeros((len(model.links), m)))
     if m > r:
         total, axial = model.link_energies(sol.vectors[:, r:])
+        energies[0][:, r:], energies[1][:, r:] = total, axial
         terms[:, r:] = link_error_terms(
             model.manipulator,
             theory=model.theory,
@@ -548,7 +569,9 @@ def _estimate(model: FemModel, sol: EigenSolution) -> _Errors:
             unexplained[r:have] = np.abs(change - predicted)
         rounding[r:] = np.fmax(rounding[r:], unexplained[r:])
         frequency[r:] = np.where(np.isnan(unexplained[r:]), np.nan, frequency[r:] + unexplained[r:])
-    return _Errors(frequency=frequency, rounding=rounding, law=law, coarse=coarse)
+    return _Errors(
+        frequency=frequency, rounding=rounding, law=law, coarse=coarse, energies=energies
+    )
 
 
 #: Up to this many comparison meshes are kept (a few floats each).

@@ -188,6 +188,34 @@ def test_derived_factors_equal_fresh_ones(three_link):
         assert np.abs(root.T @ (root @ x) - expected).max() <= 1e-13 * np.abs(expected).max()
 
 
+#: The axial share from the links' energies and the springs' against the diagonal of the
+#: energy matrices: the same sums in another order (measured 7e-18).
+SHARE_ROUND_OFF = 1e-14
+
+
+@pytest.mark.parametrize("theory", ["timoshenko", "euler-bernoulli", "inextensible"])
+def test_solves_axial_share_is_axial_energy_fraction(three_link, theory):
+    springy = three_link.with_joint_stiffness(2, 0.0).with_joint_stiffness(3, 5e3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = fem.solve(springy, theory=theory, modes=8, elements=7)
+    model = fem.assemble(springy, theory=theory, elements=7)
+    expected = fem.axial_energy_fraction(model, fem.eigen(model, modes=8).vectors)
+    expected[0] = np.nan  # the pin's rigid-body mode, as solve reports it
+    assert np.array_equal(np.isnan(result.axial_energy_fraction), np.isnan(expected))
+    assert np.nanmax(np.abs(result.axial_energy_fraction - expected)) < SHARE_ROUND_OFF
+
+
+def test_stiffness_action_with_the_kept_scatter_is_k(three_link):
+    springy = three_link.with_joint_stiffness(2, 0.0).with_joint_stiffness(3, 5e3)
+    model = fem.assemble(springy, theory="timoshenko", elements=(3, 5, 4))
+    x = np.random.default_rng(11).standard_normal((model.n_dof, 3))
+    expected = model.stiffness @ x
+    assert model.fixed.scatter is model.fixed.scatter  # made once
+    found = model.stiffness_action(x)
+    assert np.abs(found - expected).max() <= 1e-13 * np.abs(expected).max()
+
+
 @pytest.mark.parametrize("theory", ["timoshenko", "euler-bernoulli"])
 def test_exudyn_standard_form_lanczos_equals_the_superlu_path(three_link, theory, monkeypatch):
     pinned = three_link.with_joint_stiffness(2, 0.0).with_joint_stiffness(3, 5e3)
