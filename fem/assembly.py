@@ -754,8 +754,9 @@ class PostureFree:
 
 
 #: Up to this many posture-free parts (:func:`_posture_free`) are kept, each of a model of at
-#: most PATTERN_CACHE_MAX triplets (some 3000 DOFs, about 1 MB).
-POSTURE_FREE_CACHE_SIZE = 32
+#: most PATTERN_CACHE_MAX triplets (some 3500-4000 DOFs: 0.8 MB, and as much again for what
+#: fem.spectrum derives from it, at the limit; 0.1 MB for the three-link arm at 22 el/link).
+POSTURE_FREE_CACHE_SIZE = 16
 
 
 @pure_cache(maxsize=POSTURE_FREE_CACHE_SIZE)

@@ -40,7 +40,7 @@ import scipy.linalg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from fem.assembly import FemModel, PostureFree
+from fem.assembly import POSTURE_FREE_CACHE_SIZE, FemModel, PostureFree
 from flexmodes.errors import OptionError, SolverError
 
 #: Models of at most this many DOFs are solved densely: below it the dense path (an SVD) is
@@ -576,9 +576,10 @@ def _stiffness_condition(model: FemModel, factor: ScaledCholesky) -> float:
     return _derived(model, "stiffness condition", factor.condition)
 
 
-#: Posture-free parts whose derived factorisations are kept (:func:`_derived`); each holds
-#: a few banded factors of a model of at most fem.assembly.PATTERN_CACHE_MAX triplets.
-DERIVED_CACHE_SIZE = 32
+#: Posture-free parts whose derived factorisations are kept (:func:`_derived`), as many as
+#: fem.assembly keeps: each holds two banded factors and R of a model of at most
+#: fem.assembly.PATTERN_CACHE_MAX triplets (0.75 MB at the limit).
+DERIVED_CACHE_SIZE = POSTURE_FREE_CACHE_SIZE
 
 _DERIVED: OrderedDict[int, tuple[PostureFree, dict[str, Any]]] = OrderedDict()
 
