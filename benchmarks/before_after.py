@@ -3,15 +3,22 @@
 The targets: ``fem.solve`` of the three-link arm (cases/three_link_industrial.toml at
 theta = (45, 90) deg, Timoshenko, 10 modes) at 22 elements a link in at most 5 ms;
 ``fem.exudyn_model.solve`` at 29 elements a link twice as fast as the older tree, both
-theories; fem's cost exponent at most 1.1 above 1e4 DOFs. Times are medians after warm-up
-calls, on one BLAS thread.
+theories, on repeated calls and on a new posture each call; fem's cost exponent at most 1.1
+above 1e4 DOFs. Times are medians after warm-up calls, on one BLAS thread.
 
 Two kinds of call are timed. *Repeated*: the same request again and again, what the targets
 name ("median warm"); fem and exudyn then answer their error estimate's comparison mesh from
 a cache (a pure function of the request: :func:`fem.modal._coarse_eigenvalues`,
 ``fem.exudyn_model._second_eigenvalues``). *Distinct*: every call a posture of its own
-(theta_2 = 45 deg plus a thousandth of a degree a call), so that no cache answers: the cost of
-a new arm, as in a posture map.
+(theta_2 = 45 deg plus a thousandth of a degree a call), so that no cache keyed on the request
+answers: the cost of a new posture, as in a posture map (what does not depend on the posture,
+fem's matrices in relative coordinates and their factorisations, ``fem.assembly._posture_free``,
+is shared by the postures of one arm, as in a posture map).
+
+Wall and CPU time. The children report both for each solve (``time.perf_counter`` and
+``time.process_time``). On a machine shared with other work the wall time includes the time
+the process waited for a core, so the targets are judged on the CPU medians (one BLAS thread:
+the CPU time of the solve itself); the wall medians are reported beside them, with the load.
 
 Before and after. Each source tree (this one, and with ``before`` a ``git archive`` of an
 older commit) runs in a child process of its own: ``python -c`` with the tree first on
@@ -84,7 +91,8 @@ class BeforeAfterConfig:
 
 
 #: The child: serves one JSON request a line ({"solver", "theory", "modes", "elements",
-#: "angles"}) with one line {"s": wall seconds of the solve, "f": frequencies in Hz}.
+#: "angles"}) with one line {"s": wall seconds of the solve, "cpu": its CPU seconds (the
+#: process's, one BLAS thread), "f": frequencies in Hz}.
 _CHILD = r"""
 import json, sys, time, warnings
 tree = sys.argv[1]
@@ -99,10 +107,10 @@ for line in sys.stdin:
     req = json.loads(line)
     solve = fem.solve if req["solver"] == "fem" else exudyn_model.solve
     case = arm.with_angles(req["angles"])
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     res = solve(case, theory=req["theory"], modes=req["modes"], elements=req["elements"])
-    s = time.perf_counter() - t0
-    print(json.dumps({"s": s, "f": res.frequencies_hz.tolist()}), flush=True)
+    s, cpu = time.perf_counter() - t0, time.process_time() - c0
+    print(json.dumps({"s": s, "cpu": cpu, "f": res.frequencies_hz.tolist()}), flush=True)
 """
 
 
@@ -134,7 +142,7 @@ class _Child:
         return json.loads(line)
 
     def solve(self, request: dict[str, Any]) -> dict[str, Any]:
-        """One timed solve: ``{"s": seconds, "f": frequencies}``."""
+        """One timed solve: ``{"s": wall seconds, "cpu": CPU seconds, "f": frequencies}``."""
         assert self.process.stdin is not None
         self.process.stdin.write(json.dumps(request) + "\n")
         self.process.stdin.flush()
@@ -172,17 +180,22 @@ def _interleaved(
 ) -> dict[str, Any]:
     """Rounds of one call of each child, ``make(call)`` the request of a call."""
     samples: dict[str, list[float]] = {name: [] for name in children}
+    cpu: dict[str, list[float]] = {name: [] for name in children}
     frequencies: dict[str, list[float]] = {}
     for k in range(warmup + rounds):
         for name, child in children.items():
             out = child.solve(make(k if distinct else None))
             if k >= warmup:
                 samples[name].append(out["s"])
+                cpu[name].append(out.get("cpu", out["s"]))
             frequencies[name] = out["f"]
     timings = {name: Timing.of(s) for name, s in samples.items()}
+    cpu_timings = {name: Timing.of(s) for name, s in cpu.items()}
     result: dict[str, Any] = {name: t.to_dict() for name, t in timings.items()}
+    result.update({f"{name}_cpu": t.to_dict() for name, t in cpu_timings.items()})
     if "before" in timings:
         result["speed_up"] = ratio(timings["before"], timings["after"]).to_dict()
+        result["speed_up_cpu"] = ratio(cpu_timings["before"], cpu_timings["after"]).to_dict()
         f_b, f_a = frequencies["before"], frequencies["after"]
         result["max_relative_difference"] = max(
             abs(a / b - 1.0) if b else abs(a) for a, b in zip(f_a, f_b, strict=True)
@@ -202,6 +215,7 @@ def measure(config: BeforeAfterConfig) -> dict[str, Any]:
     if config.before:
         trees = {"before": Path(config.before).resolve(), "after": ROOT}
     children: dict[str, _Child] = {}
+    load_before = os.getloadavg()[0]
     try:
         for name, tree in trees.items():
             children[name] = _Child(tree)
@@ -247,10 +261,15 @@ def measure(config: BeforeAfterConfig) -> dict[str, Any]:
             )
             rows.append({"dofs_target": dofs, "elements": n, **timed})
         out["exponent"] = {"rows": rows, "fit_from": config.exponent_fit_from}
+        out["load"] = [load_before, os.getloadavg()[0]]
+        fitted = [r for r in rows if r["dofs_target"] >= config.exponent_fit_from]
+        x = [r["dofs_target"] for r in fitted]
         for name in trees:
-            x = [r["dofs_target"] for r in rows if r["dofs_target"] >= config.exponent_fit_from]
-            t = [r[name]["median_s"] for r in rows if r["dofs_target"] >= config.exponent_fit_from]
-            out["exponent"][name] = fit_exponent(x, t) if len(x) >= 2 else None
+            # the CPU medians (the target's), and the wall medians beside them
+            cpu = [_cpu(r, name)["median_s"] for r in fitted]
+            wall = [r[name]["median_s"] for r in fitted]
+            out["exponent"][name] = fit_exponent(x, cpu) if len(x) >= 2 else None
+            out["exponent"][f"{name}_wall"] = fit_exponent(x, wall) if len(x) >= 2 else None
     finally:
         for child in children.values():
             child.close()
@@ -261,51 +280,57 @@ def _ms(seconds: float) -> str:
     return f"{1e3 * seconds:.3g} ms"
 
 
+def _cpu(r: dict[str, Any], tree: str) -> dict[str, Any]:
+    """CPU timing of ``tree`` in a result row (its wall timing in results made before the
+    children reported CPU time)."""
+    return r.get(f"{tree}_cpu", r[tree])
+
+
+def _up(r: dict[str, Any]) -> float:
+    """Median round-by-round speed-up of CPU time (wall where none was recorded)."""
+    return float(r.get("speed_up_cpu", r["speed_up"])["median"])
+
+
 def summary_rows(ba: dict[str, Any]) -> list[tuple[str, str, str, str]]:
-    """(quantity, measured, target, met?) rows for the suite's headline table."""
+    """(quantity, measured, target, met?) rows for the suite's headline table; targets are
+    judged on CPU medians (module docstring), the wall medians shown beside them."""
     rows = []
     compared = ba.get("before_commit")
     f = ba["fem"]
     for kind in ("repeated", "distinct"):
         r = f[kind]
-        measured = _ms(r["after"]["median_s"])
+        cpu = _cpu(r, "after")["median_s"]
+        measured = f"{_ms(cpu)} CPU, {_ms(r['after']['median_s'])} wall"
         if compared:
-            measured += (
-                f" (before {_ms(r['before']['median_s'])}, {r['speed_up']['median']:.2f}x faster)"
-            )
+            measured += f" (before {_ms(_cpu(r, 'before')['median_s'])} CPU, {_up(r):.2f}x faster)"
         target_ms = ba["targets"]["fem_ms"]
         rows.append(
             (
                 f"fem, {f['elements']} el/link, three-link arm, 10 modes, {kind} calls",
                 measured,
                 f"<= {target_ms:g} ms" if kind == "repeated" else "(to report)",
-                (
-                    ("yes" if r["after"]["median_s"] <= target_ms * 1e-3 else "NO")
-                    if kind == "repeated"
-                    else "-"
-                ),
+                ("yes" if cpu <= target_ms * 1e-3 else "NO") if kind == "repeated" else "-",
             )
         )
     for theory, e in ba["exudyn"].items():
         for kind in ("repeated", "distinct"):
             r = e[kind]
-            after = _ms(r["after"]["median_s"])
+            after = _ms(_cpu(r, "after")["median_s"])
             if compared:
-                up = r["speed_up"]["median"]
-                measured = f"{up:.2f}x ({_ms(r['before']['median_s'])} -> {after})"
-                met = (
-                    ("yes" if up >= ba["targets"]["exudyn_speed_up"] else "NO")
-                    if (kind == "repeated")
-                    else "-"
+                up = _up(r)
+                measured = (
+                    f"{up:.2f}x (CPU: {_ms(_cpu(r, 'before')['median_s'])} -> {after}; "
+                    f"wall {r['speed_up']['median']:.2f}x)"
                 )
+                met = "yes" if up >= ba["targets"]["exudyn_speed_up"] else "NO"
             else:
-                measured, met = f"{after} (no before tree)", "-"
+                measured, met = f"{after} CPU (no before tree)", "-"
             rows.append(
                 (
                     f"exudyn, {e['elements']} el/link, {theory}, {kind} calls: times faster "
                     f"than {compared or 'before'}",
                     measured,
-                    f">= {ba['targets']['exudyn_speed_up']:g}x" if kind == "repeated" else "-",
+                    f">= {ba['targets']['exudyn_speed_up']:g}x",
                     met,
                 )
             )
@@ -329,15 +354,18 @@ def table(ba: dict[str, Any]) -> str:
     """A Markdown table of every timing: medians [min - max] of each tree, the speed-up."""
     trees = [t for t in ("before", "after") if t in ba["fem"]["repeated"]]
     lines = [
-        "| workload | calls | " + " | ".join(trees) + " | times faster | max rel. diff |",
-        "| --- | --- | " + " | ".join("---" for _ in trees) + " | --- | --- |",
+        "| workload | calls | "
+        + " | ".join(f"{t} CPU | {t} wall" for t in trees)
+        + " | times faster (CPU, wall) | max rel. diff |",
+        "| --- | --- | " + " | ".join("--- | ---" for _ in trees) + " | --- | --- |",
     ]
 
+    def cell(t: dict[str, Any]) -> str:
+        return f"{_ms(t['median_s'])} [{_ms(t['min_s'])} - {_ms(t['max_s'])}]"
+
     def row(label: str, kind: str, r: dict[str, Any]) -> str:
-        cells = [
-            f"{_ms(r[t]['median_s'])} [{_ms(r[t]['min_s'])} - {_ms(r[t]['max_s'])}]" for t in trees
-        ]
-        up = f"{r['speed_up']['median']:.2f}" if "speed_up" in r else "-"
+        cells = [f"{cell(_cpu(r, t))} | {cell(r[t])}" for t in trees]
+        up = f"{_up(r):.2f}, {r['speed_up']['median']:.2f}" if "speed_up" in r else "-"
         diff = f"{r['max_relative_difference']:.1e}" if "max_relative_difference" in r else "-"
         return f"| {label} | {kind} | " + " | ".join(cells) + f" | {up} | {diff} |"
 
@@ -363,7 +391,17 @@ def markdown(ba: dict[str, Any]) -> list[str]:
     )
     ex = ba["exponent"]
     fits = ", ".join(
-        f"{name} {ex[name]:.3g}" for name in ("before", "after") if ex.get(name) is not None
+        f"{name} {ex[name]:.3g} (wall {ex[name + '_wall']:.3g})"
+        if ex.get(name + "_wall") is not None
+        else f"{name} {ex[name]:.3g}"
+        for name in ("before", "after")
+        if ex.get(name) is not None
+    )
+    load = ba.get("load")
+    loads = (
+        f" Load average (1 min) before and after the section: {load[0]:.2f}, {load[1]:.2f}."
+        if load
+        else ""
     )
     return [
         "## fem and exudyn: fixed costs, before and after",
@@ -372,11 +410,13 @@ def markdown(ba: dict[str, Any]) -> list[str]:
         f"of {ba['rounds']} rounds after {ba['warmup']} untimed ones. Repeated calls solve the "
         "same arm each time (the comparison meshes of the error estimates then come from "
         "their caches); distinct calls move theta_2 by a thousandth of a degree each time, "
-        "so that no cache answers. Times faster: before / after, round by round.",
+        "so that no cache keyed on the request answers. Times faster: before / after, round "
+        "by round. Medians [min - max] of CPU and wall time; the targets are judged on the CPU "
+        f"medians (wall time on a shared machine includes waiting for a core).{loads}",
         "",
         table(ba),
         "",
-        f"fem's exponent of wall time in DOFs from {ex['fit_from']:.0e}: {fits or '-'}.",
+        f"fem's exponent of CPU time in DOFs from {ex['fit_from']:.0e}: {fits or '-'}.",
     ]
 
 

@@ -29,13 +29,14 @@ def test_rows_of_this_tree_alone(tiny_run):
     results, out = tiny_run
     ba = results["before_after"]
     rows = before_after.summary_rows(ba)
-    assert [r[2] for r in rows] == ["<= 5 ms", "(to report)", ">= 2x", "-", "<= 1.1"]
+    assert [r[2] for r in rows] == ["<= 5 ms", "(to report)", ">= 2x", ">= 2x", "<= 1.1"]
     assert rows[0][3] in ("yes", "NO") and rows[-1][3] in ("yes", "NO")
     assert "(no before tree)" in rows[2][1]
     assert ba["exponent"]["after"] is not None and "before" not in ba["exponent"]
     for kind in ("repeated", "distinct"):
-        t = ba["fem"][kind]["after"]
-        assert 0.0 < t["min_s"] <= t["median_s"] <= t["max_s"]
+        for timing in ("after", "after_cpu"):
+            t = ba["fem"][kind][timing]
+            assert 0.0 < t["min_s"] <= t["median_s"] <= t["max_s"]
     assert "| fem, 4 el/link, timoshenko | repeated |" in (out / "report.md").read_text()
 
 
@@ -46,6 +47,7 @@ def test_the_same_tree_on_both_sides_agrees_bit_for_bit():
     for r in (ba["fem"]["distinct"], ba["exudyn"]["euler-bernoulli"]["repeated"]):
         assert r["max_relative_difference"] == 0.0
         assert r["speed_up"]["rounds"] == 1 and r["speed_up"]["median"] > 0.0
+        assert r["speed_up_cpu"]["rounds"] == 1 and r["speed_up_cpu"]["median"] > 0.0
     assert ba["exponent"]["before"] is not None
     rows = before_after.summary_rows(ba)
     assert "x (" in rows[2][1] and rows[2][3] in ("yes", "NO")
