@@ -30,6 +30,7 @@ refused.
 
 from __future__ import annotations
 
+import threading
 from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -582,6 +583,7 @@ def _stiffness_condition(model: FemModel, factor: ScaledCholesky) -> float:
 DERIVED_CACHE_SIZE = POSTURE_FREE_CACHE_SIZE
 
 _DERIVED: OrderedDict[int, tuple[PostureFree, dict[str, Any]]] = OrderedDict()
+_DERIVED_LOCK = threading.Lock()
 
 
 def _derived(model: FemModel, name: str, make: Callable[[], T]) -> T:
@@ -593,25 +595,27 @@ def _derived(model: FemModel, name: str, make: Callable[[], T]) -> T:
     fixed = model.fixed
     if fixed is None or not fixed.shared:
         return make()
-    key = id(fixed)
-    entry = _DERIVED.get(key)
-    if entry is None or entry[0] is not fixed:
-        entry = (fixed, {})
-        _DERIVED[key] = entry
-        while len(_DERIVED) > DERIVED_CACHE_SIZE:
-            _DERIVED.popitem(last=False)
-    _DERIVED.move_to_end(key)
-    store = entry[1]
-    if name not in store:
-        value = make()
-        if isinstance(value, ScaledCholesky):
-            for a in (value.scale, value.factor):
-                a.flags.writeable = False
-        elif isinstance(value, sp.csr_matrix):
-            for a in (value.data, value.indices, value.indptr):
-                a.flags.writeable = False
-        store[name] = value
-    return store[name]
+    key = id(fixed)  # the entry holds ``fixed`` itself, so the id is not reused meanwhile
+    with _DERIVED_LOCK:  # threads of one process (a dask worker's) share the store
+        entry = _DERIVED.get(key)
+        if entry is None or entry[0] is not fixed:
+            entry = (fixed, {})
+            _DERIVED[key] = entry
+            while len(_DERIVED) > DERIVED_CACHE_SIZE:
+                _DERIVED.popitem(last=False)
+        _DERIVED.move_to_end(key)
+        store = entry[1]
+        if name in store:
+            return store[name]
+    value = make()
+    if isinstance(value, ScaledCholesky):
+        for a in (value.scale, value.factor):
+            a.flags.writeable = False
+    elif isinstance(value, sp.csr_matrix):
+        for a in (value.data, value.indices, value.indptr):
+            a.flags.writeable = False
+    with _DERIVED_LOCK:
+        return store.setdefault(name, value)
 
 
 def _sparse(
