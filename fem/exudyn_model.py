@@ -1514,7 +1514,9 @@ class Modes:
 def _reduced_stiffness(lin: LinearisedSystem, relative: RelativeCoordinates) -> sp.csc_matrix:
     """K_z = sum_i S_i^T K_i S_i + B^T K_joints B, symmetric."""
     b = relative.basis
-    k_z = relative.on_elastic(lin.link_stiffness) + b.T @ lin.joint_stiffness @ b
+    k_z = relative.on_elastic(lin.link_stiffness)
+    if lin.joint_stiffness.nnz:  # no spring: rigid joints and pins only
+        k_z = k_z + b.T @ lin.joint_stiffness @ b
     return sp.csc_matrix(0.5 * (k_z + k_z.T))
 
 
@@ -1758,6 +1760,12 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
     SolverError
         If an elastic eigenvalue is not positive, or ARPACK fails.
     """
+    return _eigen(model, lin, modes=modes, estimates=True)
+
+
+def _eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int, estimates: bool) -> Modes:
+    """:func:`eigen`; without ``estimates`` the rounding, noise and cancellation of the modes
+    are left at 0 (a second mesh of an error estimate, whose eigenvalues alone are used)."""
     relative = relative_coordinates(model)
     _check_constraints(model, lin, relative)
     k_z = _reduced_stiffness(lin, relative)
@@ -1768,7 +1776,11 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
     elastic = np.setdiff1d(np.arange(size), pins)
     n_rigid = min(len(pins), modes)
     # rigid-body modes: the pins' psi, M-orthonormalised (Cholesky of M_PP)
-    m_pz = np.asarray((b.T @ (mass @ b[:, pins])).todense()).T  # rows P of M_z
+    m_pz = (
+        np.asarray((b.T @ (mass @ b[:, pins])).todense()).T  # rows P of M_z
+        if len(pins)
+        else np.zeros((0, size))
+    )
     m_pp = 0.5 * (m_pz[:, pins] + m_pz[:, pins].T)
     chol = scipy.linalg.cholesky(m_pp, lower=True) if len(pins) else np.zeros((0, 0))
     m_pe = m_pz[:, elastic]
@@ -1787,9 +1799,11 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
     count = modes - n_rigid
     method = "rigid-body modes of the pins only"
     solve_k: Callable[[np.ndarray], np.ndarray] | None = None
+    mass_times = _MassProduct.of(b, mass)
     if count:
-        k_ee = sp.csc_matrix(k_z[elastic][:, elastic])
-        elastic_mass = _MassProduct.of(b[:, elastic], mass)
+        # without pins the elastic coordinates are all of them
+        k_ee = sp.csc_matrix(k_z[elastic][:, elastic]) if len(pins) else k_z
+        elastic_mass = _MassProduct.of(b[:, elastic], mass) if len(pins) else mass_times
         # K_z's elastic block: independent link blocks and springs, symmetric positive
         # definite and banded (each link's coordinates in turn): its banded Cholesky factor
         # treats each link as a lone block; where the band is wide, SuperLU with the diagonal
@@ -1817,7 +1831,6 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
         z[elastic, n_rigid:] = x
         if len(pins):
             z[pins, n_rigid:] = -scipy.linalg.solve_triangular(chol.T, w.T @ x, lower=False)
-    mass_times = _MassProduct.of(b, mass)
     kz, mz = np.asarray(k_z @ z), mass_times(z)
     if count:
         # Rayleigh quotients of the Lanczos vectors: the Ritz values of the inverted operator
@@ -1858,14 +1871,15 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
         method += ", refined by one Davidson step"
         residuals = backward_errors()
     eps = np.finfo(float).eps
-    absz = np.abs(z)
-    rounding = eps * np.einsum("ij,ij->j", absz, np.asarray(abs(k_z) @ absz))
-    noise = eps * np.sqrt(np.einsum("ij,ij->j", z**2, np.asarray(k_z.multiply(k_z) @ z**2)))
+    rounding, noise, cancellation = np.zeros(modes), np.zeros(modes), np.zeros(modes)
+    if estimates:
+        absz = np.abs(z)
+        rounding = eps * np.einsum("ij,ij->j", absz, np.asarray(abs(k_z) @ absz))
+        noise = eps * np.sqrt(np.einsum("ij,ij->j", z**2, np.asarray(k_z.multiply(k_z) @ z**2)))
     # the mass condensed on the pins is M_EE - W W^T: a mode whose unit mass is that small
     # difference of its two terms (a light link's own motion that moves far heavier ones as a
     # pin's rotation does) has S rounded by eps times them
-    cancellation = np.zeros(modes)
-    if len(pins) and count:
+    if estimates and len(pins) and count:
         ze = z[elastic, n_rigid:]
         cancellation[n_rigid:] = eps * np.einsum("ij,ij->j", ze, elastic_mass(ze))
     return Modes(
@@ -2356,7 +2370,8 @@ def _second_eigenvalues(
     from a cache (a pure function of its frozen inputs: a solve repeated, or the same arm in
     several studies, pays for the second mesh once)."""
     model = build(manipulator, theory=theory, elements=elements)
-    lam = np.array(eigen(model, linearise(model), modes=modes).eigenvalues, dtype=float)
+    found = _eigen(model, linearise(model), modes=modes, estimates=False)
+    lam = np.array(found.eigenvalues, dtype=float)
     lam.flags.writeable = False
     return lam
 
