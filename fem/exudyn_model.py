@@ -164,7 +164,7 @@ from fem.caching import pure_cache
 from fem.spectrum import ScaledCholesky
 from flexmodes.errors import AccuracyWarning, OptionError, SolverError
 from flexmodes.formulas import largest_bending_wavenumber
-from flexmodes.model import STATIONS_PER_LINK, Manipulator, check_theory, stations
+from flexmodes.model import STATIONS_PER_LINK, Manipulator, check_modes, check_theory, stations
 from flexmodes.results import Accuracy, ModalResult, make_result
 
 SOLVER = "exudyn"
@@ -521,8 +521,6 @@ class ExudynModel:
         Local axial (U) and transverse (V) displacement at the common stations, interpolated
         with each element's own shape functions, as linear maps of the coordinates (made on
         first use).
-    tip_index : ndarray of int, shape (2,)
-        ODE2 indices of the global x and y displacement of the free end of the last link.
     """
 
     manipulator: Manipulator
@@ -537,7 +535,6 @@ class ExudynModel:
     link_node_x: tuple[np.ndarray, ...]
     joint_bodies: np.ndarray
     translation_indices: np.ndarray
-    tip_index: np.ndarray
 
     @functools.cached_property
     def _station_matrices(self) -> tuple[sp.csr_matrix, sp.csr_matrix]:
@@ -937,7 +934,6 @@ def _build(
     ode2 = items.node_coordinates
     n_coordinates = items.n_coordinates
     link_index = tuple(np.array([ode2[n] for n in nodes], dtype=int) for nodes in b.link_nodes)
-    last = link_index[-1][-1]
     bodies = np.array(
         [[ode2[node], link, end] for node, link, end in b.joint_bodies], dtype=int
     ).reshape(-1, 3)
@@ -954,7 +950,6 @@ def _build(
         link_node_x=tuple(b.link_x),
         joint_bodies=bodies,
         translation_indices=np.array([[ode2[n], ode2[n] + 1] for n in b.moving_nodes]),
-        tip_index=np.array([last, last + 1], dtype=int),
     )
 
 
@@ -2039,11 +2034,6 @@ def _mesh_text(counts: Sequence[int]) -> str:
     return f"elements {', '.join(str(n) for n in counts)} on links 1-{len(counts)}"
 
 
-def _check_modes(modes: object) -> None:
-    if isinstance(modes, bool) or not isinstance(modes, int | np.integer) or modes < 1:
-        raise OptionError("modes", repr(modes), "an integer >= 1")
-
-
 def _check_fits(
     manipulator: Manipulator, theory: str, modes: int, counts: Sequence[int] | None = None
 ) -> None:
@@ -2091,7 +2081,7 @@ def default_mesh(manipulator: Manipulator, *, theory: str = "timoshenko", modes:
     SolverError, ValueError
         As :func:`solve`.
     """
-    _check_modes(modes)
+    check_modes(modes)
     _check_theory(theory)
     _check_fits(manipulator, theory, modes)
     start = time.perf_counter()
@@ -2226,7 +2216,7 @@ def memory_estimate(
     SolverError, ValueError
         As :func:`solve` for the theory, ``modes`` and ``elements`` themselves.
     """
-    _check_modes(modes)
+    check_modes(modes)
     _check_theory(theory)
     default = predicted_mesh(manipulator, theory=theory, modes=modes)
     counts = default if elements is None else _link_elements(elements, manipulator.n_links)
@@ -2284,7 +2274,7 @@ def time_estimate(
     0.67 s
     53 s
     """
-    _check_modes(modes)
+    check_modes(modes)
     _check_theory(theory)
     default = predicted_mesh(manipulator, theory=theory, modes=modes)
     counts = default if elements is None else _link_elements(elements, manipulator.n_links)
@@ -2664,7 +2654,7 @@ def solve(
         status 2 on the command line) for a bad ``modes`` or ``elements``, or more modes than
         the model (at ``elements``, or at MAX_ELEMENTS a link) has.
     """
-    _check_modes(modes)
+    check_modes(modes)
     _check_theory(theory)
     start = time.perf_counter()
     mesh_details: dict[str, object]
