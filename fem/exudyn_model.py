@@ -229,9 +229,11 @@ CANCELLATION_WARN = 1e-8
 BACKWARD_ERROR_WARN = 1e-10
 BACKWARD_ERROR_REFUSE = 1.5e-8
 
-#: Elements of one link that exudyn linearises at a time (:func:`linearise`): its dense
-#: matrices for 64 quadratic elements (387 coordinates) take 1.2 MB each, and building the
-#: items costs more than linearising them from there on (measured 55 us and 22 us an element).
+#: Elements of one link that make one run of :func:`linearise`. exudyn linearises the first
+#: element of each run alone (:func:`_alike_elements`), so a run's length no longer sets the
+#: memory, as it did when a run was linearised whole (64 quadratic elements, 387
+#: coordinates: 1.2 MB a dense matrix; building the items cost 55 us an element, linearising
+#: them 22 us).
 SEGMENT_ELEMENTS = 64
 #: The items of up to this many joints (ties, springs, bodies: at most 19 coordinates a
 #: joint with its ghost cables) are linearised as one piece: one exudyn system instead of a
