@@ -161,7 +161,7 @@ from exudyn.itemInterface import (
 )
 
 from fem.caching import pure_cache
-from fem.spectrum import ScaledCholesky
+from fem.spectrum import ScaledCholesky, onenorm_estimate
 from flexmodes.errors import AccuracyWarning, OptionError, SolverError
 from flexmodes.formulas import largest_bending_wavenumber
 from flexmodes.model import STATIONS_PER_LINK, Manipulator, check_modes, check_theory, stations
@@ -1842,17 +1842,9 @@ def _eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int, estimates: 
         scale = 1.0 / np.sqrt(np.einsum("ij,ij->j", z, mz))
         z, kz, mz = z * scale, kz * scale, mz * scale
     # consistent norms: vector 1-norms and the induced matrix 1-norm (M_z's estimated,
-    # Higham and Tisseur's estimator, which does not form it)
+    # Hager's and Higham's estimator, which does not form it and is the same on every call)
     norm_k = spla.norm(k_z, 1)
-    mass_operator = spla.LinearOperator(
-        (size, size),
-        matvec=mass_times,
-        rmatvec=mass_times,
-        matmat=mass_times,
-        rmatmat=mass_times,
-        dtype=float,
-    )
-    norm_m = spla.onenormest(mass_operator) if size > 1 else float(np.abs(mz).sum())
+    norm_m = onenorm_estimate(mass_times, size) if size > 1 else float(np.abs(mz).sum())
 
     def backward_errors() -> np.ndarray:
         residual = np.abs(kz - mz * values).sum(axis=0)

@@ -40,6 +40,15 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.linalg.blas import dtbsv
+from scipy.sparse._sparsetools import (
+    csc_matvec,
+    csr_matmat,
+    csr_matmat_maxnnz,
+    csr_matvec,
+    csr_plus_csr,
+    csr_tocsc,
+)
 
 from fem.assembly import POSTURE_FREE_CACHE_SIZE, FemModel, PostureFree
 from flexmodes.errors import OptionError, SolverError
@@ -296,18 +305,14 @@ class ScaledCholesky:
         return self.scale[:, None] * inverse
 
     def condition(self) -> float:
-        """Estimate of the 1-norm condition number of D A D (``onenormest`` of its inverse)."""
+        """Estimate of the 1-norm condition number of D A D (:func:`onenorm_estimate` of its
+        inverse, the same on every call)."""
         n = len(self.scale)
 
         def inverse(b: np.ndarray) -> np.ndarray:
             return scipy.linalg.cho_solve_banded((self.factor, False), b, check_finite=False)
 
-        if n <= 4:
-            return float(np.linalg.cond(inverse(np.eye(n)), 1))
-        op = spla.LinearOperator(
-            (n, n), matvec=inverse, rmatvec=inverse, matmat=inverse, rmatmat=inverse, dtype=float
-        )
-        return float(self.norm * spla.onenormest(op))
+        return float(self.norm * onenorm_estimate(inverse, n))
 
 
 def eigen(
@@ -481,29 +486,128 @@ def _pairs(model: FemModel, m: int, *, path: str, maxiter: int | None, condition
 
 def _mass_norm(model: FemModel, root: sp.csr_matrix | None = None) -> float:
     """||M||_1: from M = root^T root assembled when ``root`` (R W, :func:`_mass_root`) is
-    given, else estimated from products with M (``onenormest``; M is symmetric)."""
+    given, else estimated from products with M (:func:`onenorm_estimate`; M is symmetric)."""
     n = model.n_dof
     if root is not None and n <= EXACT_NORM_MAX_DOF:
-        mass = root.T @ root
-        return float(abs(mass).sum(axis=0).max())
+        mass = _csr_product(_csr_transpose(root), root)
+        return float(np.bincount(mass.indices, weights=np.abs(mass.data), minlength=n).max())
+    if root is None:
+        return onenorm_estimate(model.mass_action, n)
+    root_t = root.T
+    return onenorm_estimate(lambda x: root_t @ (root @ x), n)
 
-    def product(x: np.ndarray) -> np.ndarray:
-        if root is None:
-            return model.mass_action(x)
-        return root_t @ (root @ x)
 
-    root_t = None if root is None else root.T
+def onenorm_estimate(product: Callable[[np.ndarray], np.ndarray], n: int) -> float:
+    """An estimate of ||A||_1 of a symmetric n x n matrix A from products with it, the same
+    on every call: Hager's and Higham's estimator with one vector (LAPACK's dlacn2, which the
+    condition routines of LAPACK use).
+
+    scipy's ``onenormest`` with its default two vectors draws the second from NumPy's
+    global random state: its estimates differ from run to run and a solve would consume (and
+    depend on) the caller's random numbers. The estimate is a lower bound of ||A||_1, in
+    practice within a factor 3 of it and mostly equal (Higham, Accuracy and Stability of
+    Numerical Algorithms, 2nd ed., Section 15.3); at most 4 dense columns it is computed
+    exactly.
+
+    Parameters
+    ----------
+    product : callable
+        ``x -> A @ x`` for x of shape (n,) and (n, k).
+    n : int
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from fem.spectrum import onenorm_estimate
+    >>> a = np.array([[2.0, -1.0, 0.0], [-1.0, 2.0, -1.0], [0.0, -1.0, 2.0]])
+    >>> onenorm_estimate(lambda x: a @ x, 3)  # max column sum |2| + |-1| + |-1|
+    4.0
+    """
     if n <= 4:
-        return float(np.abs(model.mass_action(np.eye(n))).sum(axis=0).max())
-    op = spla.LinearOperator(
-        (n, n),
-        matvec=product,
-        rmatvec=product,
-        matmat=product,
-        rmatmat=product,
-        dtype=float,
+        return float(np.abs(product(np.eye(n))).sum(axis=0).max(initial=0.0))
+    x = np.full(n, 1.0 / n)
+    estimate = 0.0
+    sign = np.zeros(n)
+    last = -1
+    for k in range(DLACN2_ITERATIONS):
+        y = product(x)
+        new = float(np.abs(y).sum())
+        new_sign = np.where(y >= 0.0, 1.0, -1.0)
+        if k and (new <= estimate or np.array_equal(new_sign, sign)):
+            estimate = max(estimate, new)
+            break
+        estimate, sign = new, new_sign
+        z = product(sign)  # A^T = A
+        j = int(np.argmax(np.abs(z)))
+        if k and j == last:
+            break
+        last = j
+        x = np.zeros(n)
+        x[j] = 1.0
+    # dlacn2's safeguard against matrices on which the iteration is deceived: an
+    # alternating vector of slowly growing entries
+    alternating = (-1.0) ** np.arange(n) * (1.0 + np.arange(n) / (n - 1))
+    return max(estimate, 2.0 * float(np.abs(product(alternating)).sum()) / (3.0 * n))
+
+
+#: Iterations of :func:`onenorm_estimate` (LAPACK's dlacn2 takes at most 5).
+DLACN2_ITERATIONS = 5
+
+
+def _csr_product(a: sp.csr_matrix, b: sp.csr_matrix) -> sp.csr_matrix:
+    """``a @ b`` of two CSR matrices with 32-bit indices: scipy.sparse's own compiled
+    product (``csr_matmat``), bit for bit, without its Python-side conversions and checks,
+    which cost ten times the product at these sizes (tests/fem/test_fixed_costs.py)."""
+    rows, cols = a.shape[0], b.shape[1]
+    nnz = csr_matmat_maxnnz(rows, cols, a.indptr, a.indices, b.indptr, b.indices)
+    indptr = np.empty(rows + 1, dtype=a.indptr.dtype)
+    indices = np.empty(nnz, dtype=a.indptr.dtype)
+    data = np.empty(nnz)
+    csr_matmat(
+        rows, cols, a.indptr, a.indices, a.data, b.indptr, b.indices, b.data, indptr, indices, data
     )
-    return float(spla.onenormest(op))
+    return sp.csr_matrix((data, indices, indptr), shape=(rows, cols), copy=False)
+
+
+def _csr_sum(a: sp.csr_matrix, b: sp.csr_matrix) -> sp.csr_matrix:
+    """``a + b`` of two CSR matrices of one shape (``csr_plus_csr``, as :func:`_csr_product`);
+    explicit zeros kept (scipy prunes only the unused tail of the arrays)."""
+    rows, cols = a.shape
+    size = a.nnz + b.nnz
+    indptr = np.empty(rows + 1, dtype=a.indptr.dtype)
+    indices = np.empty(size, dtype=a.indptr.dtype)
+    data = np.empty(size)
+    csr_plus_csr(
+        rows, cols, a.indptr, a.indices, a.data, b.indptr, b.indices, b.data, indptr, indices, data
+    )
+    used = int(indptr[-1])
+    return sp.csr_matrix((data[:used], indices[:used], indptr), shape=(rows, cols), copy=False)
+
+
+def _csr_transpose(a: sp.csr_matrix) -> sp.csr_matrix:
+    """``a.T`` as a CSR matrix (``csr_tocsc``, as :func:`_csr_product`)."""
+    rows, cols = a.shape
+    indptr = np.empty(cols + 1, dtype=a.indptr.dtype)
+    indices = np.empty(a.nnz, dtype=a.indptr.dtype)
+    data = np.empty(a.nnz)
+    csr_tocsc(rows, cols, a.indptr, a.indices, a.data, indptr, indices, data)
+    return sp.csr_matrix((data, indices, indptr), shape=(cols, rows), copy=False)
+
+
+def _compiled(*matrices: sp.csr_matrix) -> bool:
+    """Whether :func:`_csr_product` and its kin take these matrices: CSR, canonical, with
+    indices of one 32-bit type."""
+    return all(
+        getattr(a, "format", None) == "csr"
+        and a.has_canonical_format
+        and a.indptr.dtype == np.int32
+        and a.indices.dtype == np.int32
+        for a in matrices
+    )
 
 
 def _dense(part: _Partition, factor: ScaledCholesky, m_e: int) -> np.ndarray:
@@ -544,8 +648,12 @@ def _mass_root(model: FemModel) -> sp.csr_matrix:
     at large ones. It is the factored form still (M is never summed entry by entry, see
     :class:`FemModel`), the one the dense path uses (:func:`_dense`).
     """
-    motion = model.selection + model.rigid_fields @ model.frames  # W, not kept on the model
-    return (_local_mass_root(model) @ motion).tocsr()
+    local = _local_mass_root(model)
+    parts = (model.selection, model.rigid_fields, model.frames, local)
+    if not _compiled(*parts):
+        motion = model.selection + model.rigid_fields @ model.frames  # W, not kept on the model
+        return (local @ motion).tocsr()
+    return _csr_product(local, _csr_sum(model.selection, _csr_product(*parts[1:3])))
 
 
 def _local_mass_root(model: FemModel) -> sp.csr_matrix:
@@ -618,6 +726,60 @@ def _derived(model: FemModel, name: str, make: Callable[[], T]) -> T:
         return store.setdefault(name, value)
 
 
+class _WhitenedMass(spla.LinearOperator):
+    """Z^T S Z for ARPACK, Z = D U^-1 (:meth:`ScaledCholesky.whiten`), in as few Python calls
+    a product as it takes: the Lanczos steps of a small model cost their calls, not their
+    arithmetic (34 steps of 46 us on the three-link arm at 22 el/link, 13 us of them
+    arithmetic).
+
+    The products are those of :meth:`ScaledCholesky.whiten` and of scipy.sparse's matrix
+    times vector, bit for bit: LAPACK's dtbtrs is BLAS dtbsv for one right-hand side, here
+    called directly, and scipy.sparse's product of a CSR (CSC) matrix with a vector is its
+    compiled ``csr_matvec`` (``csc_matvec``), here called on the matrix's own arrays into a
+    buffer (tests/fem/test_fixed_costs.py checks both against the public calls).
+
+    Without pins S = M = (R W)^T (R W), M_local = R^T R: two sparse products a step (the
+    dense path's factored form, :func:`_dense`) where the factored W^T M_local W takes six.
+    With pins, S is :meth:`_Partition.schur_mass`.
+    """
+
+    def __init__(
+        self, part: _Partition, factor: ScaledCholesky, root: sp.csr_matrix | None
+    ) -> None:
+        n_e = len(part.free)
+        super().__init__(dtype=np.dtype(float), shape=(n_e, n_e))
+        self._part = part
+        self._band = factor.factor.shape[0] - 1
+        self._factor = factor.factor
+        self._scale = factor.scale
+        self._root = root
+        if root is not None:
+            self._buffer = np.empty(root.shape[0])
+            self._out = np.empty(n_e)
+
+    def matvec(self, x: np.ndarray) -> np.ndarray:
+        """Z^T S Z x, x of shape (n_e,) (ARPACK's vectors; no checks of shape or type)."""
+        u, ab, scale = self._band, self._factor, self._scale
+        z = dtbsv(u, ab, x)
+        z *= scale
+        root = self._root
+        if root is None:
+            s = np.ascontiguousarray(self._part.schur_mass(z))
+        else:
+            rows, cols = root.shape
+            buffer, s = self._buffer, self._out
+            buffer.fill(0.0)
+            csr_matvec(rows, cols, root.indptr, root.indices, root.data, z, buffer)
+            s.fill(0.0)
+            # (R W)^T b: the CSC product of the transpose, on the same arrays
+            csc_matvec(cols, rows, root.indptr, root.indices, root.data, buffer, s)
+        s = s * scale
+        return dtbsv(u, ab, s, trans=1, overwrite_x=1)
+
+    def _matvec(self, x: np.ndarray) -> np.ndarray:
+        return self.matvec(np.ascontiguousarray(x, dtype=float).ravel())
+
+
 def _sparse(
     part: _Partition,
     factor: ScaledCholesky,
@@ -635,21 +797,7 @@ def _sparse(
     heavy one: S-Gram matrices 4 % off the identity, modes missed).
     """
     n_e = len(part.free)
-    if root is not None:
-        # Without pins S = M = W^T M_local W = (R W)^T (R W), M_local = R^T R: two sparse
-        # products a step (the dense path's factored form, :func:`_dense`) where the
-        # factored W^T M_local W takes six, whose fixed costs dominate at these sizes.
-        root_t = root.T
-
-        def apply(y: np.ndarray) -> np.ndarray:
-            return factor.whiten(root_t @ (root @ factor.whiten(y)), transpose=True)
-
-    else:
-
-        def apply(y: np.ndarray) -> np.ndarray:
-            return factor.whiten(part.schur_mass(factor.whiten(y)), transpose=True)
-
-    op = spla.LinearOperator((n_e, n_e), matvec=apply, dtype=float)
+    op = _WhitenedMass(part, factor, root)
     # A seeded start vector makes the solve reproducible run to run.
     v0 = np.random.default_rng(0).standard_normal(n_e)
     ncv = None  # ARPACK's default, max(2 m + 1, 20)

@@ -10,6 +10,8 @@
 - The posture-free part of a model (fem.assembly._posture_free: K, M_local, the meshes) and
   what fem.spectrum derives from it (the factors of K_ee and M_local, K_ee's condition) are
   shared by every posture of an arm and equal, bit for bit, what is computed afresh.
+- The compiled short cuts of the sparse path (fem.spectrum._WhitenedMass, _csr_product, _csr_sum,
+  _csr_transpose) give what scipy's public calls give, bit for bit.
 - exudyn: the Lanczos solve in standard form on K_EE's banded Cholesky factor gives the
   eigenvalues of the shift-invert solve with SuperLU (the path of a wide band), and the joints
   linearised together those linearised one by one.
@@ -180,7 +182,7 @@ def test_derived_factors_equal_fresh_ones(three_link):
     assert np.array_equal(local.factor, spectrum.ScaledCholesky.of(models[1].local_mass).factor)
     condition = spectrum._stiffness_condition(models[0], kept)
     assert spectrum._stiffness_condition(models[1], kept) == condition
-    assert 0.5 < condition / fresh.condition() < 2.0  # onenormest: an estimate within 2x
+    assert condition == fresh.condition()  # the estimate draws nothing: the same afresh
     for model in models:  # the product with M its root gives is the factored one's
         root = spectrum._mass_root(model)
         x = np.random.default_rng(5).standard_normal((model.n_dof, 3))
@@ -244,3 +246,43 @@ def test_exudyn_joints_batched_equal_joints_one_by_one(three_link, monkeypatch):
     for name in ("mass", "stiffness", "constraints", "joint_stiffness"):
         a, b = getattr(batched, name), getattr(single, name)
         assert a.shape == b.shape and (a != b).nnz == 0, name
+
+
+@pytest.mark.parametrize("pinned", [False, True])
+def test_whitened_operator_is_the_public_calls_bit_for_bit(three_link, pinned):
+    arm = three_link.with_joint_stiffness(2, 0.0) if pinned else three_link
+    model = fem.assemble(arm, theory="timoshenko", elements=9)
+    part = spectrum._partition(model)
+    factor = spectrum.ScaledCholesky.of(part.k_ee)
+    root = None if pinned else spectrum._mass_root(model)
+    op = spectrum._WhitenedMass(part, factor, root)
+    rng = np.random.default_rng(11)
+    for _ in range(3):  # the buffers are reused call after call
+        y = rng.standard_normal(len(part.free))
+        z = factor.whiten(y)
+        s = part.schur_mass(z) if pinned else root.T @ (root @ z)
+        expected = factor.whiten(s, transpose=True)
+        assert np.array_equal(op.matvec(y), expected)
+        assert np.array_equal(op @ y, expected)  # scipy's own checked route
+
+
+def test_compiled_sparse_products_are_scipys_bit_for_bit(three_link):
+    model = fem.assemble(three_link.with_angles([20.0, -40.0]), theory="timoshenko", elements=7)
+    local = spectrum._local_mass_root(model)
+    assert spectrum._compiled(model.selection, model.rigid_fields, model.frames, local)
+    product = spectrum._csr_product(model.rigid_fields, model.frames)
+    total = spectrum._csr_sum(model.selection, product)
+    root = spectrum._csr_product(local, total)
+    transpose = spectrum._csr_transpose(root)
+    expected = [
+        model.rigid_fields @ model.frames,
+        model.selection + model.rigid_fields @ model.frames,
+        (local @ (model.selection + model.rigid_fields @ model.frames)).tocsr(),
+        root.T.tocsr(),
+    ]
+    for ours, theirs in zip((product, total, root, transpose), expected, strict=True):
+        assert ours.shape == theirs.shape
+        for a in ("indptr", "indices", "data"):
+            assert np.array_equal(getattr(ours, a), getattr(theirs, a)), a
+    assert np.array_equal(spectrum._mass_root(model).data, expected[2].data)
+    assert not spectrum._compiled(model.selection.tocsc())
