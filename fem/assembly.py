@@ -204,11 +204,13 @@ class LinkMesh:
 
 
 def _gather(vectors: np.ndarray, dofs: np.ndarray) -> np.ndarray:
-    """``vectors[dofs]``, shape (*dofs.shape, m), with zeros where a slot is -1 (not a DOF)."""
-    valid = dofs >= 0
-    out = vectors[np.where(valid, dofs, 0)]
-    out[~valid] = 0.0
-    return out
+    """``vectors[dofs]``, shape (*dofs.shape, m), with zeros where a slot is -1 (not a DOF):
+    one fancy index into the vectors with a row of zeros appended, which index -1 reads
+    (a masked fill afterwards cost twice the gather)."""
+    padded = np.empty((len(vectors) + 1, *vectors.shape[1:]))
+    padded[:-1] = vectors
+    padded[-1] = 0.0
+    return padded[dofs]
 
 
 @dataclass(frozen=True, eq=False)
