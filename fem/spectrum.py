@@ -363,14 +363,18 @@ def eigen(
     if path not in EIGEN_PATHS:
         raise ValueError(f"path must be one of {', '.join(EIGEN_PATHS)}; got {path!r}")
     pairs = _pairs(model, m, path=path, maxiter=maxiter, condition=True)
-    lam, vectors, n = pairs.eigenvalues, pairs.vectors, model.n_dof
+    lam, vectors = pairs.eigenvalues, pairs.vectors
     kv = model.stiffness_action(vectors)
     root = pairs.mass_root
-    mv = model.mass_action(vectors) if root is None else root.T @ (root @ vectors)
+    if root is None:
+        root_t = None
+        mv = model.mass_action(vectors)
+    else:
+        root_t = _csr_transpose(root)  # for M phi and ||M||_1 both
+        mv = root_t @ (root @ vectors)
     res = kv - lam[None, :] * mv
-    k = model.stiffness
-    k_norm = float(np.bincount(k.indices, weights=np.abs(k.data), minlength=n).max(initial=0.0))
-    m_norm = _mass_norm(model, pairs.mass_root)
+    k_norm = _derived(model, "stiffness norm", lambda: _norm_1(model.stiffness))
+    m_norm = _mass_norm(model, root, root_t)
     backward = np.abs(res).sum(axis=0) / (
         (k_norm + np.abs(lam) * m_norm) * np.abs(vectors).sum(axis=0)
     )
@@ -484,16 +488,25 @@ def _pairs(model: FemModel, m: int, *, path: str, maxiter: int | None, condition
     )
 
 
-def _mass_norm(model: FemModel, root: sp.csr_matrix | None = None) -> float:
+def _norm_1(matrix: sp.csr_matrix) -> float:
+    """||A||_1 of a CSR matrix: its largest absolute column sum, exactly."""
+    sums = np.bincount(matrix.indices, weights=np.abs(matrix.data), minlength=matrix.shape[1])
+    return float(sums.max(initial=0.0))
+
+
+def _mass_norm(
+    model: FemModel, root: sp.csr_matrix | None = None, root_t: sp.csr_matrix | None = None
+) -> float:
     """||M||_1: from M = root^T root assembled when ``root`` (R W, :func:`_mass_root`) is
-    given, else estimated from products with M (:func:`onenorm_estimate`; M is symmetric)."""
+    given (``root_t`` its transpose, CSR, when made already), else estimated from products
+    with M (:func:`onenorm_estimate`; M is symmetric)."""
     n = model.n_dof
-    if root is not None and n <= EXACT_NORM_MAX_DOF:
-        mass = _csr_product(_csr_transpose(root), root)
-        return float(np.bincount(mass.indices, weights=np.abs(mass.data), minlength=n).max())
     if root is None:
         return onenorm_estimate(model.mass_action, n)
-    root_t = root.T
+    if root_t is None:
+        root_t = _csr_transpose(root)
+    if n <= EXACT_NORM_MAX_DOF:
+        return _norm_1(_csr_product(root_t, root))
     return onenorm_estimate(lambda x: root_t @ (root @ x), n)
 
 
@@ -696,7 +709,7 @@ _DERIVED_LOCK = threading.Lock()
 
 def _derived(model: FemModel, name: str, make: Callable[[], T]) -> T:
     """What ``make`` computes from the posture-free part of ``model`` alone (K_ee's and
-    M_local's factorisations and K_ee's condition estimate), computed once for every posture
+    M_local's factorisations, K_ee's condition estimate, ||K||_1), computed once for every posture
     of an arm: kept with :attr:`FemModel.fixed` when fem.assembly caches that part (a model
     small enough to share it), for the :data:`DERIVED_CACHE_SIZE` most recent ones; computed
     afresh otherwise. The factors' arrays are made read-only."""
