@@ -24,7 +24,7 @@ CASES = Path(__file__).resolve().parents[2] / "cases"
 
 #: Hager's and Higham's estimate is within a factor 3 of ||A||_1 in practice (Higham,
 #: Accuracy and Stability of Numerical Algorithms, 2nd ed., Section 15.3); on the seeded
-#: matrices below it was measured within 1.3 (most of them exact).
+#: symmetric matrices below it was measured within 2.04 of it, 78 of the 120 exactly.
 ESTIMATE_FACTOR = 3.0
 
 
