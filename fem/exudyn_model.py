@@ -46,12 +46,17 @@ at the old pre-solve's 16 elements a link (N = 19203) grew to 9.2 GB, where exud
 ``GetSystemMassMatrix`` could not allocate its 2.9 GB result and pybind11 reported that as a
 TypeError ("Unable to convert function return value to a Python type"). :func:`linearise`
 therefore has exudyn linearise *pieces* of the model: runs of at most SEGMENT_ELEMENTS
-consecutive elements of one link, and the items of each joint (ties, springs, bodies; a cable
-that a joint's rotation marker reads is copied in with no mass and no stiffness). Every exudyn
-item contributes to M, K and C through its own coordinates only, so the pieces, scattered
-into sparse matrices by node, add up to the linearisation of the whole system
-(tests/fem/test_exudyn_model.py checks this against ``ComputeLinearizedSystem``), in memory
-linear in the model's size; the stiffness of each link is kept apart.
+consecutive elements of one link, and the items of the joints, JOINT_BATCH joints a piece
+(ties, springs, bodies; a cable that a joint's rotation marker reads is copied in with no
+mass and no stiffness). The elements of a run are alike (one section, orientation and
+length), so exudyn linearises the first of them in a system of its own and its matrices are
+scattered onto every element of the run (:func:`_alike_elements`; adding the items to an
+exudyn system costs more than linearising them). Every exudyn item contributes to M, K and C
+through its own coordinates only, so the pieces, scattered into sparse matrices by node, add
+up to the linearisation of the whole system (tests/fem/test_exudyn_model.py checks this
+against ``ComputeLinearizedSystem``: K to the rounding of the nodes' positions, which makes
+each element's matrices differ from the first's by eps x / h), in memory linear in the
+model's size; the stiffness of each link is kept apart.
 
 Eigen solution
 --------------
@@ -70,10 +75,12 @@ were off by up to 990 % (the first 8 frequencies of a steel strip carrying a bod
 1e10 times stiffer). The reduced stiffness K_z is block diagonal and positive definite except
 for an exactly zero row and column per pin; those rigid-body modes are returned exactly
 (0 Hz, one per pin: the mechanism's mobility) and the elastic ones solve K_z x = lambda S x
-with S the mass matrix condensed on the pins' psi (a rank-n_pins update), by shift-invert
-Lanczos at sigma = 0 (``scipy.sparse.linalg.eigsh``, the factorisation of K_z being one of
-independent link blocks; in K's inner product where rounding left S indefinite) or, for
-small models, a dense solve of the inverted pencil. The eigenvalues are the Rayleigh
+with S the mass matrix condensed on the pins' psi (a rank-n_pins update), by Lanczos on the
+inverted pencil in standard form, Z^T S Z y = mu y with Z^T K_EE Z = I from K_EE's banded
+Cholesky factor (``scipy.sparse.linalg.eigsh`` in the Euclidean inner product; the factor is
+one of independent link blocks; where K_EE's band is wide, shift-invert Lanczos at sigma = 0
+with SuperLU, in K's inner product where rounding left S indefinite) or, for small models, a
+dense solve of the inverted pencil. The eigenvalues are the Rayleigh
 quotients of the Lanczos vectors, and a Davidson step refines vectors whose backward error
 is above 1e-12 (a very soft mode below stiff ones leaves eps lambda_k / lambda_1 in them).
 
@@ -131,7 +138,7 @@ import functools
 import math
 import time
 import warnings
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
 import exudyn as exu
@@ -154,6 +161,7 @@ from exudyn.itemInterface import (
 )
 
 from fem.caching import pure_cache
+from fem.spectrum import ScaledCholesky, onenorm_estimate
 from flexmodes.errors import AccuracyWarning, OptionError, SolverError
 from flexmodes.formulas import largest_bending_wavenumber
 from flexmodes.model import STATIONS_PER_LINK, Manipulator, check_modes, check_theory, stations
@@ -221,10 +229,16 @@ CANCELLATION_WARN = 1e-8
 BACKWARD_ERROR_WARN = 1e-10
 BACKWARD_ERROR_REFUSE = 1.5e-8
 
-#: Elements of one link that exudyn linearises at a time (:func:`linearise`): its dense
-#: matrices for 64 quadratic elements (387 coordinates) take 1.2 MB each, and building the
-#: items costs more than linearising them from there on (measured 55 us and 22 us an element).
+#: Elements of one link that make one run of :func:`linearise`. exudyn linearises the first
+#: element of each run alone (:func:`_alike_elements`), so a run's length no longer sets the
+#: memory, as it did when a run was linearised whole (64 quadratic elements, 387
+#: coordinates: 1.2 MB a dense matrix; building the items cost 55 us an element, linearising
+#: them 22 us).
 SEGMENT_ELEMENTS = 64
+#: The items of up to this many joints (ties, springs, bodies: at most 19 coordinates a
+#: joint with its ghost cables) are linearised as one piece: one exudyn system instead of a
+#: system a joint, whose set-up (0.3 ms) cost more than linearising the joint.
+JOINT_BATCH = 16
 
 #: Element names by theory, as reported in ``details``.
 ELEMENT_TYPES: dict[str, str] = {
@@ -242,6 +256,10 @@ _CONSTRAINT_TOL = 256.0
 #: Reduced problems up to this size are solved dense (eigh of the inverted pencil, about 10 ms
 #: at 300); larger ones by shift-invert Lanczos.
 _DENSE_SIZE = 60
+#: K_EE's banded Cholesky factor serves the Lanczos solve up to this bandwidth (a link's
+#: coordinates in turn: 7 for Euler-Bernoulli, 8 for Timoshenko); a wider band (never seen)
+#: is factorised by SuperLU.
+_BAND_LIMIT = 64
 #: A Davidson correction of unit M-norm adds a direction to the basis if more than this of
 #: its squared norm is outside the modes' span (below it, rounding would only add noise).
 _NEW_DIRECTION = 1e-10
@@ -503,7 +521,8 @@ class ExudynModel:
         (beam nodes and joint-body nodes): a rigid translation moves exactly these.
     station_u, station_v : scipy.sparse.csr_matrix, shape (n * STATIONS_PER_LINK, n_coordinates)
         Local axial (U) and transverse (V) displacement at the common stations, interpolated
-        with each element's own shape functions, as linear maps of the coordinates.
+        with each element's own shape functions, as linear maps of the coordinates (made on
+        first use).
     """
 
     manipulator: Manipulator
@@ -518,8 +537,21 @@ class ExudynModel:
     link_node_x: tuple[np.ndarray, ...]
     joint_bodies: np.ndarray
     translation_indices: np.ndarray
-    station_u: sp.csr_matrix
-    station_v: sp.csr_matrix
+
+    @functools.cached_property
+    def _station_matrices(self) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+        # made on first use: a second mesh of an error estimate needs no shapes
+        return _station_maps(self.manipulator, self.theory, self.link_nodes, self.n_coordinates)
+
+    @property
+    def station_u(self) -> sp.csr_matrix:
+        """The map to U at the stations (see the class attributes)."""
+        return self._station_matrices[0]
+
+    @property
+    def station_v(self) -> sp.csr_matrix:
+        """The map to V at the stations (see the class attributes)."""
+        return self._station_matrices[1]
 
     @functools.cached_property
     def _assembled(self) -> _Piece:
@@ -904,7 +936,6 @@ def _build(
     ode2 = items.node_coordinates
     n_coordinates = items.n_coordinates
     link_index = tuple(np.array([ode2[n] for n in nodes], dtype=int) for nodes in b.link_nodes)
-    su, sv = _station_maps(manipulator, theory, link_index, n_coordinates)
     bodies = np.array(
         [[ode2[node], link, end] for node, link, end in b.joint_bodies], dtype=int
     ).reshape(-1, 3)
@@ -921,8 +952,6 @@ def _build(
         link_node_x=tuple(b.link_x),
         joint_bodies=bodies,
         translation_indices=np.array([[ode2[n], ode2[n] + 1] for n in b.moving_nodes]),
-        station_u=su,
-        station_v=sv,
     )
 
 
@@ -1060,11 +1089,14 @@ def simulation_settings() -> exu.SimulationSettings:
 
 def _pieces(items: Items, *, joints: bool = True) -> list[tuple[tuple[str, int], list[int]]]:
     """The objects exudyn linearises together: runs of at most SEGMENT_ELEMENTS elements of
-    one link, and (``joints``) the items of each joint; each with its group."""
+    one link, and (``joints``) the items of up to JOINT_BATCH joints; each with its group (a
+    batch of joints: that of its last joint)."""
     by_group: dict[tuple[str, int], list[int]] = {}
     for number, group in enumerate(items.groups):
         by_group.setdefault(group, []).append(number)
     out = []
+    batch: list[int] = []  # the objects of up to JOINT_BATCH joints, linearised together
+    batched = 0
     for group, objects in by_group.items():
         if group[0] == "link":
             out += [
@@ -1072,8 +1104,60 @@ def _pieces(items: Items, *, joints: bool = True) -> list[tuple[tuple[str, int],
                 for k in range(0, len(objects), SEGMENT_ELEMENTS)
             ]
         elif group[0] == "joint" and joints:
-            out.append((group, objects))
+            batch += objects
+            batched += 1
+            if batched == JOINT_BATCH:
+                out.append((group, batch))
+                batch, batched = [], 0
+    if batch:
+        out.append((("joint", -1), batch))
     return out
+
+
+def _alike_elements(
+    items: Items, objects: Sequence[int], settings: exu.SimulationSettings
+) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]:
+    """The triplets ("mass" or "stiffness", rows, cols, values) of a run of ``objects``, beam
+    elements of one link, from exudyn's linearisation of the first of them alone, scattered
+    onto each element's coordinates.
+
+    A link's elements are alike: one section, one orientation, one length (each element's
+    length is the distance of its stored end nodes, equal to rounding), so at the reference
+    they share their mass and stiffness matrices, as :func:`_axial_link_stiffness` uses
+    (tests/fem/test_exudyn_model.py checks the pieces against exudyn's linearisation of the
+    whole model). Building an exudyn system of one element instead of the run's is what makes
+    the linearisation cheap: adding the items costs more than linearising them.
+    """
+    first = items.objects[int(objects[0])]
+    if any(type(items.objects[int(o)]) is not type(first) for o in objects):
+        raise SolverError(SOLVER, "a link's elements are not of one type")  # pragma: no cover
+    piece = _instantiate(items, objects[:1])
+    mbs = piece.mbs
+    count = _NODE_COORDINATES[type(items.nodes[int(first.nodeNumbers[0])])]
+    # each element's coordinates, its nodes' in order: (E, slots)
+    element_nodes = np.array([items.objects[int(o)].nodeNumbers for o in objects], dtype=int)
+    slots = (items.node_coordinates[element_nodes][:, :, None] + np.arange(count)).reshape(
+        len(objects), -1
+    )
+    size = int(mbs.systemData.ODE2Size())
+    slot_of = np.empty(size, dtype=int)  # the first element's slot of each local coordinate
+    for k, node in enumerate(first.nodeNumbers):
+        start = int(mbs.GetNodeODE2Index(piece.nodes[int(node)]))
+        slot_of[start : start + count] = k * count + np.arange(count)
+    out = mbs.ComputeLinearizedSystem(settings, projectIntoConstraintNullspace=False)
+    triplets = []
+    for key, matrix in (("mass", np.asarray(out[0])), ("stiffness", np.asarray(out[1]))):
+        r, c = np.nonzero(matrix)
+        shape = (len(objects), len(r))
+        triplets.append(
+            (
+                key,
+                slots[:, slot_of[r]].ravel(),
+                slots[:, slot_of[c]].ravel(),
+                np.broadcast_to(matrix[r, c], shape).ravel(),
+            )
+        )
+    return triplets
 
 
 def _linearise_items(items: Items, *, joints: bool = True) -> LinearisedSystem:
@@ -1087,6 +1171,10 @@ def _linearise_items(items: Items, *, joints: bool = True) -> LinearisedSystem:
         triplets.setdefault(key, []).append((rows, cols, values))
 
     for group, objects in _pieces(items, joints=joints):
+        if group[0] == "link":
+            for key, rows, cols, values in _alike_elements(items, objects, settings):
+                keep(group if key == "stiffness" else key, rows, cols, values)
+            continue
         piece = _instantiate(items, objects)
         mbs = piece.mbs
         size = int(mbs.systemData.ODE2Size())
@@ -1423,7 +1511,9 @@ class Modes:
 def _reduced_stiffness(lin: LinearisedSystem, relative: RelativeCoordinates) -> sp.csc_matrix:
     """K_z = sum_i S_i^T K_i S_i + B^T K_joints B, symmetric."""
     b = relative.basis
-    k_z = relative.on_elastic(lin.link_stiffness) + b.T @ lin.joint_stiffness @ b
+    k_z = relative.on_elastic(lin.link_stiffness)
+    if lin.joint_stiffness.nnz:  # no spring: rigid joints and pins only
+        k_z = k_z + b.T @ lin.joint_stiffness @ b
     return sp.csc_matrix(0.5 * (k_z + k_z.T))
 
 
@@ -1466,15 +1556,29 @@ def _check_constraints(
         )
 
 
+def _banded_factor(k_ee: sp.spmatrix) -> ScaledCholesky | None:
+    """K_EE's banded Cholesky factor (:class:`fem.spectrum.ScaledCholesky`), or None where its
+    band is wider than :data:`_BAND_LIMIT` or the factorisation fails (then SuperLU serves)."""
+    coo = sp.coo_matrix(k_ee)
+    if coo.nnz and int(np.abs(coo.row - coo.col).max()) > _BAND_LIMIT:
+        return None
+    try:
+        return ScaledCholesky.of(k_ee)
+    except np.linalg.LinAlgError:
+        return None
+
+
 def _elastic_eigen(
     k_ee: sp.csc_matrix,
     m_ee: _MassProduct,
     w: np.ndarray,
     count: int,
-    lu: spla.SuperLU,
+    factor: ScaledCholesky | None,
+    lu: spla.SuperLU | None,
 ) -> tuple[np.ndarray, np.ndarray, str]:
     """The ``count`` lowest pairs of K x = lambda S x, S = M - W W^T (M condensed on the
-    pins), K symmetric positive definite (factorised: ``lu``); x S-orthonormal."""
+    pins), K symmetric positive definite (factorised: ``factor``, its banded Cholesky factor,
+    or else ``lu``); x S-orthonormal."""
     n = k_ee.shape[0]
     if n <= _DENSE_SIZE or count >= n - 1:
         s_dense = m_ee(np.eye(n)) - w @ w.T
@@ -1484,7 +1588,6 @@ def _elastic_eigen(
         mu, x = scipy.linalg.eigh(s_dense, k_ee.toarray(), subset_by_index=[n - count, n - 1])
         mu, x = mu[::-1], x[:, ::-1]
         return 1.0 / mu, x / np.sqrt(mu), "scipy.linalg.eigh of the inverted pencil (dense)"
-    inverse = spla.LinearOperator((n, n), matvec=lu.solve, dtype=float)
     if w.shape[1]:
 
         def condensed_product(v: np.ndarray) -> np.ndarray:
@@ -1492,9 +1595,13 @@ def _elastic_eigen(
 
     else:  # no pins: S is M_EE itself (the product called directly, no operator wrapper)
         condensed_product = m_ee
-    condensed = spla.LinearOperator((n, n), matvec=condensed_product, dtype=float)
     start = np.random.default_rng(_LANCZOS_SEED).standard_normal(n)
     ncv = min(n, max(2 * count + 1, 20))
+    if factor is not None:
+        return _standard_lanczos(factor, condensed_product, count, start, ncv)
+    assert lu is not None
+    inverse = spla.LinearOperator((n, n), matvec=lu.solve, dtype=float)
+    condensed = spla.LinearOperator((n, n), matvec=condensed_product, dtype=float)
 
     def lanczos(inner: str) -> tuple[np.ndarray, np.ndarray]:
         """Shift-invert at 0 in S's inner product ("mass"), or the inverted pencil
@@ -1540,6 +1647,46 @@ def _elastic_eigen(
     return values, x, "scipy.sparse.linalg.eigsh (inverted pencil in K's inner product)"
 
 
+def _standard_lanczos(
+    factor: ScaledCholesky,
+    condensed_product: Callable[[np.ndarray], np.ndarray],
+    count: int,
+    start: np.ndarray,
+    ncv: int,
+) -> tuple[np.ndarray, np.ndarray, str]:
+    """The ``count`` lowest pairs of K x = lambda S x from the largest mu of the standard
+    symmetric form Z^T S Z y = mu y, Z^T K Z = I (Z = D U^-1 from ``factor``), x = Z y, with
+    Lanczos in the Euclidean inner product: one product with S and two banded triangular
+    solves a step, where the shift-invert mode in S's inner product takes two or three
+    products with S more a step (ARPACK's reorthogonalisation in that inner product) and
+    loses orthogonality where rounding leaves S indefinite. Rounding touches only the
+    smallest mu there (the highest frequencies), not the wanted ones."""
+    n = len(start)
+
+    def whitened(y: np.ndarray) -> np.ndarray:
+        return factor.whiten(condensed_product(factor.whiten(y)), transpose=True)
+
+    op = spla.LinearOperator((n, n), matvec=whitened, dtype=float)
+    while True:
+        try:
+            mu, y = spla.eigsh(op, k=count, which="LA", v0=start, ncv=ncv)
+            break
+        except (spla.ArpackError, RuntimeError) as exc:
+            # ARPACK's advice for its error 3 (no shifts could be applied): a larger basis
+            if ncv >= n or ncv >= 4 * count + 40:
+                raise SolverError(SOLVER, f"the Lanczos solve failed: {exc}") from None
+            ncv = min(n, 2 * ncv)
+    order = np.argsort(-mu)
+    mu, x = mu[order], factor.whiten(y[:, order])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        values = np.where(mu > 0, 1.0 / mu, -np.inf)
+    return (
+        values,
+        x / np.sqrt(np.abs(mu)),
+        "scipy.sparse.linalg.eigsh (inverted pencil in standard form, K's banded Cholesky factor)",
+    )
+
+
 def _refined(
     k_z: sp.csc_matrix,
     mass_times,
@@ -1548,7 +1695,7 @@ def _refined(
     loose: np.ndarray,
     n_rigid: int,
     elastic: np.ndarray,
-    lu: spla.SuperLU,
+    solve_k: Callable[[np.ndarray], np.ndarray],
 ) -> np.ndarray:
     """The elastic modes z[:, n_rigid:] after one Davidson step on the modes ``loose``.
 
@@ -1562,7 +1709,7 @@ def _refined(
     count = z.shape[1] - n_rigid
     r = k_z @ z[:, loose] - mass_times(z[:, loose]) * values[loose]
     t = np.zeros_like(r)
-    t[elastic] = lu.solve(np.ascontiguousarray(r[elastic]))
+    t[elastic] = solve_k(np.ascontiguousarray(r[elastic]))
     t /= np.sqrt(np.maximum(np.einsum("ij,ij->j", t, mass_times(t)), np.finfo(float).tiny))
     for _ in range(2):  # twice: classical Gram-Schmidt in the M inner product
         t -= z @ (z.T @ mass_times(t))
@@ -1610,6 +1757,12 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
     SolverError
         If an elastic eigenvalue is not positive, or ARPACK fails.
     """
+    return _eigen(model, lin, modes=modes, estimates=True)
+
+
+def _eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int, estimates: bool) -> Modes:
+    """:func:`eigen`; without ``estimates`` the rounding, noise and cancellation of the modes
+    are left at 0 (a second mesh of an error estimate, whose eigenvalues alone are used)."""
     relative = relative_coordinates(model)
     _check_constraints(model, lin, relative)
     k_z = _reduced_stiffness(lin, relative)
@@ -1620,7 +1773,11 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
     elastic = np.setdiff1d(np.arange(size), pins)
     n_rigid = min(len(pins), modes)
     # rigid-body modes: the pins' psi, M-orthonormalised (Cholesky of M_PP)
-    m_pz = np.asarray((b.T @ (mass @ b[:, pins])).todense()).T  # rows P of M_z
+    m_pz = (
+        np.asarray((b.T @ (mass @ b[:, pins])).todense()).T  # rows P of M_z
+        if len(pins)
+        else np.zeros((0, size))
+    )
     m_pp = 0.5 * (m_pz[:, pins] + m_pz[:, pins].T)
     chol = scipy.linalg.cholesky(m_pp, lower=True) if len(pins) else np.zeros((0, 0))
     m_pe = m_pz[:, elastic]
@@ -1638,14 +1795,24 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
         z[pins, :n_rigid] = rigid[:, :n_rigid]
     count = modes - n_rigid
     method = "rigid-body modes of the pins only"
-    lu: spla.SuperLU | None = None
+    solve_k: Callable[[np.ndarray], np.ndarray] | None = None
+    mass_times = _MassProduct.of(b, mass)
     if count:
-        k_ee = sp.csc_matrix(k_z[elastic][:, elastic])
-        elastic_mass = _MassProduct.of(b[:, elastic], mass)
+        # without pins the elastic coordinates are all of them
+        k_ee = sp.csc_matrix(k_z[elastic][:, elastic]) if len(pins) else k_z
+        elastic_mass = _MassProduct.of(b[:, elastic], mass) if len(pins) else mass_times
         # K_z's elastic block: independent link blocks and springs, symmetric positive
-        # definite, so the diagonal pivots of a symmetric ordering are safe (LDL^T-like)
-        lu = spla.splu(k_ee, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0)
-        lam, x, method = _elastic_eigen(k_ee, elastic_mass, w, count, lu)
+        # definite and banded (each link's coordinates in turn): its banded Cholesky factor
+        # treats each link as a lone block; where the band is wide, SuperLU with the diagonal
+        # pivots of a symmetric ordering (safe for such a matrix, LDL^T-like)
+        factor = _banded_factor(k_ee)
+        lu = None
+        if factor is None:
+            lu = spla.splu(k_ee, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0)
+            solve_k = lu.solve
+        else:
+            solve_k = factor.solve
+        lam, x, method = _elastic_eigen(k_ee, elastic_mass, w, count, factor, lu)
         bad = np.flatnonzero(~(lam > 0.0))
         if len(bad):
             # K_EE and S are positive definite, so only rounding makes an eigenvalue negative
@@ -1661,7 +1828,6 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
         z[elastic, n_rigid:] = x
         if len(pins):
             z[pins, n_rigid:] = -scipy.linalg.solve_triangular(chol.T, w.T @ x, lower=False)
-    mass_times = _MassProduct.of(b, mass)
     kz, mz = np.asarray(k_z @ z), mass_times(z)
     if count:
         # Rayleigh quotients of the Lanczos vectors: the Ritz values of the inverted operator
@@ -1676,17 +1842,9 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
         scale = 1.0 / np.sqrt(np.einsum("ij,ij->j", z, mz))
         z, kz, mz = z * scale, kz * scale, mz * scale
     # consistent norms: vector 1-norms and the induced matrix 1-norm (M_z's estimated,
-    # Higham and Tisseur's estimator, which does not form it)
+    # Hager's and Higham's estimator, which does not form it and is the same on every call)
     norm_k = spla.norm(k_z, 1)
-    mass_operator = spla.LinearOperator(
-        (size, size),
-        matvec=mass_times,
-        rmatvec=mass_times,
-        matmat=mass_times,
-        rmatmat=mass_times,
-        dtype=float,
-    )
-    norm_m = spla.onenormest(mass_operator) if size > 1 else float(np.abs(mz).sum())
+    norm_m = onenorm_estimate(mass_times, size) if size > 1 else float(np.abs(mz).sum())
 
     def backward_errors() -> np.ndarray:
         residual = np.abs(kz - mz * values).sum(axis=0)
@@ -1695,21 +1853,22 @@ def eigen(model: ExudynModel, lin: LinearisedSystem, *, modes: int) -> Modes:
 
     residuals = backward_errors()
     loose = n_rigid + np.flatnonzero(residuals[n_rigid:] > 0.01 * BACKWARD_ERROR_WARN)
-    if len(loose) and lu is not None:
-        z = _refined(k_z, mass_times, z, values, loose, n_rigid, elastic, lu)
+    if len(loose) and solve_k is not None:
+        z = _refined(k_z, mass_times, z, values, loose, n_rigid, elastic, solve_k)
         kz, mz = np.asarray(k_z @ z), mass_times(z)
         values[n_rigid:] = np.einsum("ij,ij->j", z, kz)[n_rigid:]
         method += ", refined by one Davidson step"
         residuals = backward_errors()
     eps = np.finfo(float).eps
-    absz = np.abs(z)
-    rounding = eps * np.einsum("ij,ij->j", absz, np.asarray(abs(k_z) @ absz))
-    noise = eps * np.sqrt(np.einsum("ij,ij->j", z**2, np.asarray(k_z.multiply(k_z) @ z**2)))
+    rounding, noise, cancellation = np.zeros(modes), np.zeros(modes), np.zeros(modes)
+    if estimates:
+        absz = np.abs(z)
+        rounding = eps * np.einsum("ij,ij->j", absz, np.asarray(abs(k_z) @ absz))
+        noise = eps * np.sqrt(np.einsum("ij,ij->j", z**2, np.asarray(k_z.multiply(k_z) @ z**2)))
     # the mass condensed on the pins is M_EE - W W^T: a mode whose unit mass is that small
     # difference of its two terms (a light link's own motion that moves far heavier ones as a
     # pin's rotation does) has S rounded by eps times them
-    cancellation = np.zeros(modes)
-    if len(pins) and count:
+    if estimates and len(pins) and count:
         ze = z[elastic, n_rigid:]
         cancellation[n_rigid:] = eps * np.einsum("ij,ij->j", ze, elastic_mass(ze))
     return Modes(
@@ -2195,7 +2354,8 @@ def _second_eigenvalues(
     from a cache (a pure function of its frozen inputs: a solve repeated, or the same arm in
     several studies, pays for the second mesh once)."""
     model = build(manipulator, theory=theory, elements=elements)
-    lam = np.array(eigen(model, linearise(model), modes=modes).eigenvalues, dtype=float)
+    found = _eigen(model, linearise(model), modes=modes, estimates=False)
+    lam = np.array(found.eigenvalues, dtype=float)
     lam.flags.writeable = False
     return lam
 
