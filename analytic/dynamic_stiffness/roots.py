@@ -166,7 +166,7 @@ SLOPE_STEPS = np.array([1e-6, 1e-8])
 FACTOR_SWITCH = 30.0
 FACTOR_SWITCH_FLOOR = 3e-14
 
-#: Seed of the perturbations (the statement is a function of the arm alone).
+#: Seed of the perturbations: the same request states the same accuracy on every run.
 FACTOR_SEED = 20261221
 
 
