@@ -1,12 +1,13 @@
 """Modules the exact solver imports on first use, and the wall time spent importing them.
 
 ``scipy.linalg`` (for LAPACK's Bunch-Kaufman ``dsytrf``) is needed only at trial frequencies
-close to a member's pole, which most solves of small arms never meet (the bundled two- and
-three-link arms at 10 modes: none), while importing it costs more than numpy's own import:
-about half the CPU time of a whole ``flexmodes solve`` of the two-link arm (0.55 s before,
-0.28 s without it; benchmarks/startup.py). It is imported by :func:`lapack` on first use,
-and :data:`IMPORT_TIME` lets a solve's clock leave that time out, so that ``elapsed_s``
-measures the solve only (docs/CASE_FORMAT.md).
+at or close to a member's pole, where the link-by-link factorisation keeps the member's block
+in bordered form. The root search visits such frequencies routinely (every bundled case
+meets one in its first count), and importing scipy.linalg costs about 185 ms on the 2-core
+reference machine, more than numpy's own import (benchmarks/startup.py measures the whole
+``flexmodes solve``). It is imported by :func:`lapack` on first use, so a process that never
+meets a pole does not pay it, and :data:`IMPORT_TIME` lets a solve's clock leave that time
+out, so that ``elapsed_s`` measures the solve only (docs/CASE_FORMAT.md).
 
 In the one call that imports it, scipy's own OpenBLAS is not under the one-thread limit that
 call entered before it was loaded (every later call is). Measured on the 2-core machine,
