@@ -512,15 +512,15 @@ def _mass_norm(
 
 def onenorm_estimate(product: Callable[[np.ndarray], np.ndarray], n: int) -> float:
     """An estimate of ||A||_1 of a symmetric n x n matrix A from products with it, the same
-    on every call: Hager's and Higham's estimator with one vector (LAPACK's dlacn2, which the
-    condition routines of LAPACK use).
+    on every call: scipy's ``onenormest`` (Higham and Tisseur's block estimator) with one
+    vector.
 
-    scipy's ``onenormest`` with its default two vectors draws the second from NumPy's
-    global random state: its estimates differ from run to run and a solve would consume (and
-    depend on) the caller's random numbers. The estimate is a lower bound of ||A||_1, in
-    practice within a factor 3 of it and mostly equal (Higham, Accuracy and Stability of
-    Numerical Algorithms, 2nd ed., Section 15.3); at most 4 dense columns it is computed
-    exactly.
+    With its default two vectors ``onenormest`` draws the second from NumPy's global random
+    state: its estimates then differ from run to run and a solve would consume (and depend
+    on) the caller's random numbers; with one vector it draws none. The estimate is a lower
+    bound of ||A||_1, in practice within a factor 3 of it and mostly equal (Higham, Accuracy
+    and Stability of Numerical Algorithms, 2nd ed., Section 15.3); at most 4 dense columns it
+    is computed exactly.
 
     Parameters
     ----------
@@ -542,33 +542,11 @@ def onenorm_estimate(product: Callable[[np.ndarray], np.ndarray], n: int) -> flo
     """
     if n <= 4:
         return float(np.abs(product(np.eye(n))).sum(axis=0).max(initial=0.0))
-    x = np.full(n, 1.0 / n)
-    estimate = 0.0
-    sign = np.zeros(n)
-    last = -1
-    for k in range(DLACN2_ITERATIONS):
-        y = product(x)
-        new = float(np.abs(y).sum())
-        new_sign = np.where(y >= 0.0, 1.0, -1.0)
-        if k and (new <= estimate or np.array_equal(new_sign, sign)):
-            estimate = max(estimate, new)
-            break
-        estimate, sign = new, new_sign
-        z = product(sign)  # A^T = A
-        j = int(np.argmax(np.abs(z)))
-        if k and j == last:
-            break
-        last = j
-        x = np.zeros(n)
-        x[j] = 1.0
-    # dlacn2's safeguard against matrices on which the iteration is deceived: an
-    # alternating vector of slowly growing entries
-    alternating = (-1.0) ** np.arange(n) * (1.0 + np.arange(n) / (n - 1))
-    return max(estimate, 2.0 * float(np.abs(product(alternating)).sum()) / (3.0 * n))
-
-
-#: Iterations of :func:`onenorm_estimate` (LAPACK's dlacn2 takes at most 5).
-DLACN2_ITERATIONS = 5
+    # A^T = A: the same product serves both
+    op = spla.LinearOperator(
+        (n, n), matvec=product, rmatvec=product, matmat=product, rmatmat=product, dtype=float
+    )
+    return float(spla.onenormest(op, t=1))
 
 
 def _csr_product(a: sp.csr_matrix, b: sp.csr_matrix) -> sp.csr_matrix:
