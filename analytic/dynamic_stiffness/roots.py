@@ -991,18 +991,24 @@ def _bisect_by_count(counter, post, lo, hi, j_lo) -> tuple[np.ndarray, np.ndarra
     return root, (hi - lo) / hi
 
 
+def _refine_on_chain(counter, plan, ps, idx, post, lo, hi, x, err, s_lo, mask, rtol):
+    """The brackets ``idx`` refined again on the link-by-link factorisation (where
+    ``counter`` refines on the assembled matrix), its work tallied in ``counter``; the roots
+    and their accuracy, shape (len(idx),) each."""
+    chain = Counter(plan, ps, dense=False)
+    out = _refine(chain, post[idx], lo[idx], hi[idx], x[idx], err[idx], s_lo[idx], mask[idx], rtol)
+    counter.batches += chain.batches
+    counter.frequencies += chain.frequencies
+    return out
+
+
 def _verified(counter, plan, ps, post, lo, hi, j_lo, roots, rel, x, err, s_lo, mask, rtol):
     """The refined roots, those the count rejects refined again on the link-by-link
     factorisation (where the first refinement used the assembled matrix), and those it still
     rejects found by bisection on the count (slow, but J is exact)."""
     bad = np.flatnonzero(_misplaced(counter, post, lo, hi, j_lo, roots, rel))
     if bad.size and counter.dense:
-        chain = Counter(plan, ps, dense=False)
-        r2, a2 = _refine(
-            chain, post[bad], lo[bad], hi[bad], x[bad], err[bad], s_lo[bad], mask[bad], rtol
-        )
-        counter.batches += chain.batches
-        counter.frequencies += chain.frequencies
+        r2, a2 = _refine_on_chain(counter, plan, ps, bad, post, lo, hi, x, err, s_lo, mask, rtol)
         roots, rel = roots.copy(), rel.copy()
         roots[bad], rel[bad] = r2, a2
         bad = bad[_misplaced(counter, post[bad], lo[bad], hi[bad], j_lo[bad], r2, a2)]
@@ -1240,20 +1246,7 @@ def _bounded(
     own = np.maximum(rel, measured)
     again = np.flatnonzero((own > FACTOR_SWITCH * chain_err) & (own > FACTOR_SWITCH_FLOOR))
     if again.size:
-        chain = Counter(plan, ps, dense=False)
-        r2, a2 = _refine(
-            chain,
-            post[again],
-            lo[again],
-            hi[again],
-            x[again],
-            err[again],
-            s_lo[again],
-            mask[again],
-            rtol,
-        )
-        counter.batches += chain.batches
-        counter.frequencies += chain.frequencies
+        r2, a2 = _refine_on_chain(counter, plan, ps, again, post, lo, hi, x, err, s_lo, mask, rtol)
         ok = ~_misplaced(counter, post[again], lo[again], hi[again], j_lo[again], r2, a2)
         sel, r2, a2 = again[ok], r2[ok], a2[ok]
         p2 = _probe(counter, plan, post[sel], r2, j_lo[sel], mask[sel], below[sel], above[sel])
@@ -1388,20 +1381,20 @@ def find_roots(
     x, err = _estimate(om, points.sign, points.logabs, points.near, mm, pp, simple)
     s_lo = jj[simple] - mm[simple].sum(axis=(1, 2))
     mask = points.near[simple] | points.near[simple + 1]
-    lo, hi, ps_simple = om[simple], om[simple + 1], pp[simple]
-    roots, rel = _refine(counter, ps_simple, lo, hi, x, err, s_lo, mask, rtol)
+    lo, hi, post_simple = om[simple], om[simple + 1], pp[simple]
+    roots, rel = _refine(counter, post_simple, lo, hi, x, err, s_lo, mask, rtol)
     roots, rel = _verified(
-        counter, plan, ps, ps_simple, lo, hi, jj[simple], roots, rel, x, err, s_lo, mask, rtol
+        counter, plan, ps, post_simple, lo, hi, jj[simple], roots, rel, x, err, s_lo, mask, rtol
     )
     measured = np.zeros(roots.size)
     if probe:
         below, above = _root_free(points, simple)
-        measured = _probe(counter, plan, ps_simple, roots, jj[simple], mask, below, above)
+        measured = _probe(counter, plan, post_simple, roots, jj[simple], mask, below, above)
         roots, rel, measured = _bounded(
             counter,
             plan,
             ps,
-            ps_simple,
+            post_simple,
             lo,
             hi,
             jj[simple],
