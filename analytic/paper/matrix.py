@@ -43,6 +43,7 @@ from analytic.member.constants import (
     member_table,
 )
 from analytic.member.wavenumbers import regime, regime_breakpoints
+from analytic.request import check_omega
 from flexmodes.model import Manipulator, check_theory
 
 __all__ = ["characteristic_matrix"]
@@ -383,5 +384,5 @@ def characteristic_matrix(manipulator: Manipulator, theory: str, omega) -> np.nd
         :func:`analytic.member.basis.member_states`, in the basis it chooses at each frequency.
     """
     plan = make_plan(manipulator, theory)
-    omega = np.atleast_1d(np.asarray(omega, dtype=float))
+    omega = check_omega(omega)
     return characteristic_from_states(plan, omega, link_end_states(plan, omega, None))

@@ -52,6 +52,14 @@ def _two_link(slenderness: float, angle: float) -> Manipulator:
 # --------------------------------------------------------------------------------------------
 
 
+@pytest.mark.parametrize("omega", [-1.0, math.inf, math.nan, [[1.0, 2.0]]])
+def test_characteristic_matrix_refuses_what_is_not_a_frequency(omega) -> None:
+    """The same check of omega as the dynamic-stiffness method's assembly."""
+    case = load_case(CASES / "two_link_paper.toml")
+    with pytest.raises(ValueError, match="omega must be finite circular frequencies >= 0"):
+        characteristic_matrix(case, "timoshenko", omega)
+
+
 def test_characteristic_matrix_is_block_bidiagonal_and_vectorised() -> None:
     """3 x 6 base block on link 1, 6 x 12 joint blocks on links i - 1, i, 3 x 6 end block on
     link n; one call over many frequencies equals calls one by one."""
