@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.random import default_rng  # imported with the solver, not in its clock
 
 from analytic.dynamic_stiffness.chain import chain_modes, factor
 from analytic.dynamic_stiffness.dofs import DofMap, apply_hat, assemble_hat
@@ -94,7 +95,7 @@ def _residual(dm: DofMap, local: np.ndarray, omega: np.ndarray, q_hat: np.ndarra
     assembling K_hat: ||K_hat||_2 is estimated from below by power iteration (so the
     residual errs on the large side)."""
     kq = apply_hat(dm, local, omega, q_hat)
-    v = np.random.default_rng(0).standard_normal(q_hat.shape)
+    v = default_rng(0).standard_normal(q_hat.shape)
     norm = np.zeros(omega.size)
     for _ in range(POWER_STEPS):
         v = v / np.linalg.norm(v, axis=1, keepdims=True)

@@ -32,6 +32,7 @@ from dataclasses import dataclass, replace
 from typing import Literal, overload
 
 import numpy as np
+from numpy.random import default_rng  # imported with the solver, not in its clock
 
 from analytic.dynamic_stiffness.chain import Chain, chain, factor
 from analytic.dynamic_stiffness.counting import Count, Determinant, concatenated, make_count
@@ -1156,7 +1157,7 @@ def _factorisation_error(
     shift = np.full(r, np.inf)
     if r == 0:
         return shift
-    rng = np.random.default_rng(FACTOR_SEED)
+    rng = default_rng(FACTOR_SEED)
     steps = SLOPE_STEPS
     plain = 1 + 2 * steps.size
     # per root: the root, then (1 -/+ h) for each step, then the perturbed roots

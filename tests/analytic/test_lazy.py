@@ -56,3 +56,41 @@ def test_scipy_is_imported_on_first_use_and_then_thread_limited() -> None:
     assert r["seconds"] > 0.0
     assert r["seconds_again"] == r["seconds"]  # the second call imports nothing
     assert r["after"] == r["now"]  # every BLAS loaded now, scipy's included
+
+
+_SOLVE_PROBE = textwrap.dedent(
+    """
+    import json, sys
+    import analytic
+    from analytic import linalg
+    from flexmodes import load_case
+    from validation.bundled import case_path
+
+    arm = load_case(case_path("two_link_paper"))
+    result = analytic.solve(arm, theory="timoshenko", modes=10)
+    print(json.dumps({
+        "source": linalg.dsytrf_source(),
+        "ldl_used": linalg._numpy_dsytrf.cache_info().currsize == 1,
+        "scipy_linalg": "scipy.linalg" in sys.modules,
+        "scipy": "scipy" in sys.modules,
+    }))
+    """
+)
+
+
+def test_a_bundled_solve_takes_ldl_from_numpys_lapack_without_scipy() -> None:
+    """The paper's two-link arm meets a member's pole in its first count, so its solve factors
+    a bordered pivot by LDL^T; with numpy's wheels that comes from the OpenBLAS numpy bundles,
+    and the process never imports scipy (about 160 ms of a 0.33 s ``flexmodes solve``)."""
+    out = subprocess.run(
+        [sys.executable, "-c", _SOLVE_PROBE],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=300,
+        check=True,
+    )
+    r = json.loads(out.stdout)
+    assert r["source"] == "numpy"
+    assert r["ldl_used"]
+    assert not r["scipy_linalg"] and not r["scipy"]

@@ -75,14 +75,22 @@ def loaded_packages(argv: list[str] | None) -> set[str]:
         pytest.param(
             ["check", str(CASES / "two_link_paper.toml")], ("scipy", "analytic", "fem"), id="check"
         ),
-        # the exact solver imports scipy.linalg on first use (LAPACK dsytrf, analytic.linalg):
-        # at a trial frequency near a member's pole, which the accuracy probes beside each
-        # root reach on most arms; it never needs fem
-        pytest.param(["solve", str(CASES / "two_link_paper.toml")], ("fem",), id="analytic"),
+        # the exact solver's pivots near a member's pole (which the root search meets on
+        # every bundled arm) take LAPACK dsytrf from numpy's own OpenBLAS (analytic.linalg):
+        # no scipy; it never needs fem
+        pytest.param(
+            ["solve", str(CASES / "two_link_paper.toml")], ("scipy", "fem"), id="analytic"
+        ),
         pytest.param(
             ["solve", str(CASES / "three_link_industrial.toml"), "--json", "--shapes"],
-            ("fem",),
+            ("scipy", "fem"),
             id="analytic-json",
+        ),
+        # the paper method's banded LU is scipy's (imported on first use)
+        pytest.param(
+            ["solve", str(CASES / "two_link_paper.toml"), "--method", "paper"],
+            ("fem",),
+            id="analytic-paper",
         ),
         pytest.param(
             ["solve", str(CASES / "two_link_paper.toml"), "--solver", "fem"],
@@ -99,7 +107,7 @@ def test_a_call_imports_only_what_it_needs(argv, also_absent) -> None:
 _CLOCK = textwrap.dedent(
     """
     import json, sys, time
-    solver, case_file = sys.argv[1:3]
+    solver, method, case_file = sys.argv[1:4]
     from flexmodes.cases import read_case
     from flexmodes.solvers import solve
 
@@ -113,7 +121,7 @@ _CLOCK = textwrap.dedent(
             return None
 
     sys.meta_path.insert(0, Recorder())
-    result = solve(manipulator, solver=solver, modes=10)
+    result = solve(manipulator, solver=solver, modes=10, method=method or None)
     end = time.perf_counter()
     print(json.dumps({"elapsed": result.elapsed_s, "end": end, "imports": seen}))
     """
@@ -121,29 +129,33 @@ _CLOCK = textwrap.dedent(
 
 
 @pytest.mark.parametrize(
-    ("solver", "case", "deferred"),
+    ("solver", "method", "case", "deferred"),
     [
-        # a pivot near a member's pole (the accuracy probes beside the roots reach one on
-        # both arms): scipy.linalg is imported inside the solve
-        ("analytic", "two_link_paper", True),
-        ("analytic", "cantilever_slender", True),
-        ("fem", "three_link_industrial", False),
+        # pivots near a member's pole (the root search meets them on both arms) factored by
+        # numpy's own LAPACK: nothing imported inside the solve
+        ("analytic", "", "two_link_paper", False),
+        ("analytic", "", "cantilever_slender", False),
+        # the paper method imports scipy.linalg inside the solve (its banded LU)
+        ("analytic", "paper", "two_link_paper", True),
+        ("fem", "", "three_link_industrial", False),
     ],
 )
-def test_first_solve_in_a_process_times_the_solve_without_imports(solver, case, deferred) -> None:
+def test_first_solve_in_a_process_times_the_solve_without_imports(
+    solver, method, case, deferred
+) -> None:
     """``elapsed_s`` of the first solve in a process leaves out the imports it makes.
 
     Each import starts with a ``find_spec`` call, recorded on the clock the solvers use.
     The imports a solve needs always are made before its clock starts, so the clock starts
     after the last of them began: elapsed <= end - (last such start). A module deferred to
-    first use (scipy.linalg in the exact solver; it comes last, and everything found after
+    first use (scipy.linalg in the paper method; it comes last, and everything found after
     its first module belongs to its import) is imported inside the clock and its import
     time subtracted, at least the span of its find_spec calls: elapsed <= end - (last
     start before it) - (its span). Before this was so, the first solve's elapsed_s included
     importing the solver's modules (0.1 to 1 s; 1069 ms was printed for a 79 ms solve).
     """
     out = subprocess.run(
-        [sys.executable, "-c", _CLOCK, solver, str(CASES / f"{case}.toml")],
+        [sys.executable, "-c", _CLOCK, solver, method, str(CASES / f"{case}.toml")],
         capture_output=True,
         text=True,
         cwd=ROOT,
