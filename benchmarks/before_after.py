@@ -6,10 +6,14 @@ theta = (45, 90) deg, Timoshenko, 10 modes) at 22 elements a link in at most 5 m
 theories, on repeated calls and on a new posture each call; fem's cost exponent at most 1.1
 above 1e4 DOFs. Times are medians after warm-up calls, on one BLAS thread.
 
-Two kinds of call are timed. *Repeated*: the same request again and again, what the targets
-name ("median warm"); fem and exudyn then answer their error estimate's comparison mesh from
+Three kinds of call are timed. *Repeated*: the same request again and again, one call of
+each tree in turn; fem and exudyn then answer their error estimate's comparison mesh from
 a cache (a pure function of the request: :func:`fem.modal._coarse_eigenvalues`,
-``fem.exudyn_model._second_eigenvalues``). *Distinct*: every call a posture of its own
+``fem.exudyn_model._second_eigenvalues``). *Back to back* (fem): the same, but a chunk of
+consecutive calls in one child before the other tree's chunk, so that the processor's caches
+hold the solver's code and data as in a loop of calls (the "median warm" the 5 ms target
+names; a call right after the other tree's call starts with its caches refilled by that tree);
+the median of the chunks' medians. *Distinct*: every call a posture of its own
 (theta_2 = 45 deg plus a thousandth of a degree a call), so that no cache keyed on the request
 answers: the cost of a new posture, as in a posture map (what does not depend on the posture,
 fem's matrices in relative coordinates and their factorisations, ``fem.assembly._posture_free``,
@@ -69,6 +73,9 @@ class BeforeAfterConfig:
         Timed rounds (one call of each tree a round) of each fixed-cost workload.
     warmup : int
         Untimed rounds before them.
+    chunks, chunk_calls : int
+        Back-to-back fem timing: rounds of one chunk of each tree (after one untimed round),
+        ``chunk_calls`` consecutive calls a chunk.
     fem_elements, exudyn_elements : int
         Elements a link of the fixed-cost workloads.
     exudyn_theories : tuple of str
@@ -82,6 +89,8 @@ class BeforeAfterConfig:
     before: str | None = None
     rounds: int = 15
     warmup: int = 2
+    chunks: int = 6
+    chunk_calls: int = 20
     fem_elements: int = 22
     exudyn_elements: int = 29
     exudyn_theories: tuple[str, ...] = ("timoshenko", "euler-bernoulli")
@@ -91,10 +100,11 @@ class BeforeAfterConfig:
 
 
 #: The child: serves one JSON request a line ({"solver", "theory", "modes", "elements",
-#: "angles"}) with one line {"s": wall seconds of the solve, "cpu": its CPU seconds (the
-#: process's, one BLAS thread), "f": frequencies in Hz}.
+#: "angles", optionally "repeat"}) with one line {"s": wall seconds of the solve, "cpu": its
+#: CPU seconds (the process's, one BLAS thread), "f": frequencies in Hz}; with "repeat" k,
+#: the medians of k consecutive solves.
 _CHILD = r"""
-import json, sys, time, warnings
+import json, statistics, sys, time, warnings
 tree = sys.argv[1]
 sys.path.insert(0, tree)
 warnings.simplefilter("ignore")
@@ -107,9 +117,13 @@ for line in sys.stdin:
     req = json.loads(line)
     solve = fem.solve if req["solver"] == "fem" else exudyn_model.solve
     case = arm.with_angles(req["angles"])
-    t0, c0 = time.perf_counter(), time.process_time()
-    res = solve(case, theory=req["theory"], modes=req["modes"], elements=req["elements"])
-    s, cpu = time.perf_counter() - t0, time.process_time() - c0
+    walls, cpus = [], []
+    for _ in range(req.get("repeat", 1)):
+        t0, c0 = time.perf_counter(), time.process_time()
+        res = solve(case, theory=req["theory"], modes=req["modes"], elements=req["elements"])
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    s, cpu = statistics.median(walls), statistics.median(cpus)
     print(json.dumps({"s": s, "cpu": cpu, "f": res.frequencies_hz.tolist()}), flush=True)
 """
 
@@ -156,10 +170,16 @@ class _Child:
 
 
 def _request(
-    solver: str, theory: str, elements: int, *, call: int | None, modes: int = 10
+    solver: str,
+    theory: str,
+    elements: int,
+    *,
+    call: int | None,
+    modes: int = 10,
+    repeat: int = 1,
 ) -> dict[str, Any]:
-    """A solve of the three-link arm; ``call`` None is the file's test posture (45, 90) deg,
-    an integer the distinct posture of that call."""
+    """A solve of the three-link arm (``repeat`` consecutive ones); ``call`` None is the
+    file's test posture (45, 90) deg, an integer the distinct posture of that call."""
     step = 0.0 if call is None else POSTURE_STEP_DEG * (call + 1)
     return {
         "solver": solver,
@@ -167,6 +187,7 @@ def _request(
         "modes": modes,
         "elements": elements,
         "angles": [45.0 + step, 90.0],
+        "repeat": repeat,
     }
 
 
@@ -236,6 +257,16 @@ def measure(config: BeforeAfterConfig) -> dict[str, Any]:
                 warmup=config.warmup,
                 distinct=kind == "distinct",
             )
+        out["fem"]["back_to_back"] = _interleaved(
+            children,
+            lambda call: _request(
+                "fem", "timoshenko", config.fem_elements, call=None, repeat=config.chunk_calls
+            ),
+            rounds=config.chunks,
+            warmup=1,
+            distinct=False,
+        )
+        out["fem"]["chunk_calls"] = config.chunk_calls
         out["fem"]["elements"] = config.fem_elements
         for theory in config.exudyn_theories:
             out["exudyn"][theory] = {"elements": config.exudyn_elements}
@@ -297,7 +328,11 @@ def summary_rows(ba: dict[str, Any]) -> list[tuple[str, str, str, str]]:
     rows = []
     compared = ba.get("before_commit")
     f = ba["fem"]
-    for kind in ("repeated", "distinct"):
+    # the target's "median warm": back to back where measured (older results: repeated)
+    judged = "back_to_back" if "back_to_back" in f else "repeated"
+    for kind in ("back_to_back", "repeated", "distinct"):
+        if kind not in f:
+            continue
         r = f[kind]
         cpu = _cpu(r, "after")["median_s"]
         measured = f"{_ms(cpu)} CPU, {_ms(r['after']['median_s'])} wall"
@@ -306,10 +341,11 @@ def summary_rows(ba: dict[str, Any]) -> list[tuple[str, str, str, str]]:
         target_ms = ba["targets"]["fem_ms"]
         rows.append(
             (
-                f"fem, {f['elements']} el/link, three-link arm, 10 modes, {kind} calls",
+                f"fem, {f['elements']} el/link, three-link arm, 10 modes, "
+                f"{kind.replace('_', ' ')} calls",
                 measured,
-                f"<= {target_ms:g} ms" if kind == "repeated" else "(to report)",
-                ("yes" if cpu <= target_ms * 1e-3 else "NO") if kind == "repeated" else "-",
+                f"<= {target_ms:g} ms" if kind == judged else "(to report)",
+                ("yes" if cpu <= target_ms * 1e-3 else "NO") if kind == judged else "-",
             )
         )
     for theory, e in ba["exudyn"].items():
@@ -370,8 +406,10 @@ def table(ba: dict[str, Any]) -> str:
         return f"| {label} | {kind} | " + " | ".join(cells) + f" | {up} | {diff} |"
 
     f = ba["fem"]
-    for kind in ("repeated", "distinct"):
-        lines.append(row(f"fem, {f['elements']} el/link, timoshenko", kind, f[kind]))
+    for kind in ("back_to_back", "repeated", "distinct"):
+        if kind in f:
+            label = kind.replace("_", " ")
+            lines.append(row(f"fem, {f['elements']} el/link, timoshenko", label, f[kind]))
     for theory, e in ba["exudyn"].items():
         for kind in ("repeated", "distinct"):
             lines.append(row(f"exudyn, {e['elements']} el/link, {theory}", kind, e[kind]))
@@ -409,10 +447,14 @@ def markdown(ba: dict[str, Any]) -> list[str]:
         f"The three-link arm at (45, 90) deg, 10 modes, one BLAS thread: {compared}; medians "
         f"of {ba['rounds']} rounds after {ba['warmup']} untimed ones. Repeated calls solve the "
         "same arm each time (the comparison meshes of the error estimates then come from "
-        "their caches); distinct calls move theta_2 by a thousandth of a degree each time, "
-        "so that no cache keyed on the request answers. Times faster: before / after, round "
-        "by round. Medians [min - max] of CPU and wall time; the targets are judged on the CPU "
-        f"medians (wall time on a shared machine includes waiting for a core).{loads}",
+        "their caches), one call of each tree in turn; back to back (fem): chunks of "
+        f"{ba['fem'].get('chunk_calls', '-')} consecutive calls, a chunk of each tree in turn, "
+        "so that the processor's caches are hot as in a loop of calls (the target's median "
+        "warm; the median of the chunks' medians); distinct calls move theta_2 by a "
+        "thousandth of a degree each time, so that no cache keyed on the request answers. "
+        "Times faster: before / after, round by round. Medians [min - max] of CPU and wall "
+        "time; the targets are judged on the CPU medians (wall time on a shared machine "
+        f"includes waiting for a core).{loads}",
         "",
         table(ba),
         "",

@@ -119,7 +119,12 @@ QUICK = SuiteConfig(
     profile=profiling.ProfileConfig(rounds=1),
     startup=startup.StartupConfig(runs=3),
     before_after=before_after.BeforeAfterConfig(
-        rounds=3, warmup=1, exponent_dofs=(1e4, 3e4), exponent_rounds=1
+        rounds=3,
+        warmup=1,
+        chunks=2,
+        chunk_calls=5,
+        exponent_dofs=(1e4, 3e4),
+        exponent_rounds=1,
     ),
 )
 

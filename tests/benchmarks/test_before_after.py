@@ -16,6 +16,8 @@ from benchmarks.workloads import ROOT
 TINY = before_after.BeforeAfterConfig(
     rounds=1,
     warmup=0,
+    chunks=1,
+    chunk_calls=2,
     fem_elements=4,
     exudyn_elements=4,
     exudyn_theories=("euler-bernoulli",),
@@ -29,11 +31,19 @@ def test_rows_of_this_tree_alone(tiny_run):
     results, out = tiny_run
     ba = results["before_after"]
     rows = before_after.summary_rows(ba)
-    assert [r[2] for r in rows] == ["<= 5 ms", "(to report)", ">= 2x", ">= 2x", "<= 1.1"]
+    assert [r[2] for r in rows] == [
+        "<= 5 ms",
+        "(to report)",
+        "(to report)",
+        ">= 2x",
+        ">= 2x",
+        "<= 1.1",
+    ]
+    assert "back to back" in rows[0][0]
     assert rows[0][3] in ("yes", "NO") and rows[-1][3] in ("yes", "NO")
-    assert "(no before tree)" in rows[2][1]
+    assert "(no before tree)" in rows[3][1]
     assert ba["exponent"]["after"] is not None and "before" not in ba["exponent"]
-    for kind in ("repeated", "distinct"):
+    for kind in ("back_to_back", "repeated", "distinct"):
         for timing in ("after", "after_cpu"):
             t = ba["fem"][kind][timing]
             assert 0.0 < t["min_s"] <= t["median_s"] <= t["max_s"]
@@ -50,7 +60,7 @@ def test_the_same_tree_on_both_sides_agrees_bit_for_bit():
         assert r["speed_up_cpu"]["rounds"] == 1 and r["speed_up_cpu"]["median"] > 0.0
     assert ba["exponent"]["before"] is not None
     rows = before_after.summary_rows(ba)
-    assert "x (" in rows[2][1] and rows[2][3] in ("yes", "NO")
+    assert "x (" in rows[3][1] and rows[3][3] in ("yes", "NO")
 
 
 def test_a_tree_that_imports_another_fem_is_refused(tmp_path):
