@@ -28,8 +28,9 @@ geometric ladder of counts and bisection.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, replace
-from typing import Literal, overload
+from typing import Literal, NamedTuple, overload
 
 import numpy as np
 from numpy.random import default_rng  # imported with the solver, not in its clock
@@ -217,43 +218,100 @@ class ChainPlan:
 
 
 def make_chain_plan(manipulator: Manipulator, theory: str) -> ChainPlan:
-    """The :class:`ChainPlan` of ``manipulator`` under ``theory``."""
+    """The :class:`ChainPlan` of ``manipulator`` under ``theory``.
+
+    Everything but the manipulator itself depends on its links and joint stiffnesses only
+    (not on its posture): that part is cached (:func:`_posture_free`), so that a repeated
+    solve, or every batch of a posture map, shares it.
+    """
     check_theory(theory)
-    table = member_table(manipulator.links, theory)
+    joint_k = tuple(None if j.is_rigid else float(j.stiffness) for j in manipulator.joints)
+    fixed = _posture_free(manipulator.links, joint_k, theory)
+    return ChainPlan(
+        manipulator=manipulator, theory=theory, zero=manipulator.n_pins, **fixed._asdict()
+    )
+
+
+#: Posture-free parts of this many (links, joint stiffnesses, theory) kept: a few kB each
+#: (the member table, the layout and two 6 x 6 matrices a member).
+PLAN_CACHE_SIZE = 32
+
+
+class PostureFree(NamedTuple):
+    """The fields of a :class:`ChainPlan` that no posture changes (all but ``manipulator``,
+    ``theory`` and ``zero``; the same meaning), their arrays read-only."""
+
+    table: MemberTable
+    spec: ChainSpec
+    lay: Layout
+    k0: np.ndarray
+    m1: np.ndarray
+    w_ref: float
+    breakpoints: np.ndarray
+    floor: float
+
+
+def _posture_free(links: tuple, joint_k: tuple, theory: str) -> PostureFree:
+    """The :class:`PostureFree` part of the plan of ``links`` with joint stiffnesses
+    ``joint_k`` (None rigid) under ``theory``, cached on these (frozen, hashable) inputs
+    where they hash."""
+    try:
+        return _posture_free_cached(links, joint_k, theory)
+    except TypeError:  # an unhashable link (a subclass with a mutable field): not cached
+        return _posture_free_part(links, joint_k, theory)
+
+
+def _posture_free_part(links: tuple, joint_k: tuple, theory: str) -> PostureFree:
+    """The :class:`PostureFree` part, computed (see :func:`_posture_free`)."""
+    table = member_table(links, theory)
     check_shear(
         table,
         MAX_SHEAR,
         "dynamic-stiffness",
         "model the link as a rigid joint body, or use the Euler-Bernoulli theory",
     )
-    joint_k = tuple(None if j.is_rigid else float(j.stiffness) for j in manipulator.joints)
     spec = ChainSpec(
         table=table,
-        tip_mass=np.array([link.tip_mass for link in manipulator.links]),
-        tip_inertia=np.array([link.tip_inertia for link in manipulator.links]),
+        tip_mass=np.array([link.tip_mass for link in links]),
+        tip_inertia=np.array([link.tip_inertia for link in links]),
         joint_k=joint_k,
     )
     k0, m1 = member_pencil(
         table.L, table.EI, table.ES, table.kGS, table.rhoS, table.rhoI, table.axially_rigid
     )
-    return ChainPlan(
-        manipulator=manipulator,
-        theory=theory,
+    lay = layout(table.n, table.axially_rigid, joint_k)
+    breakpoints = np.unique(
+        np.concatenate([[]] + [regime_breakpoints(table.member(i)) for i in range(table.n)])
+    )
+    for arr in (
+        spec.tip_mass,
+        spec.tip_inertia,
+        k0,
+        m1,
+        breakpoints,
+        lay.ext,
+        lay.defl,
+        lay.rot,
+        lay.joint,
+        lay.springs,
+    ):
+        arr.setflags(write=False)
+    return PostureFree(
         table=table,
         spec=spec,
-        lay=layout(table.n, table.axially_rigid, joint_k),
+        lay=lay,
         k0=k0,
         m1=m1,
         w_ref=static_reference_omega(table.L, table.EI, table.rhoS),
-        zero=manipulator.n_pins,
-        breakpoints=np.unique(
-            np.concatenate([[]] + [regime_breakpoints(table.member(i)) for i in range(table.n)])
-        ),
+        breakpoints=breakpoints,
         floor=max(
             ACCURACY_FLOOR,
             SHEAR_FLOOR * np.finfo(float).eps * float(np.max(shear_parameter(table))) ** 0.25,
         ),
     )
+
+
+_posture_free_cached = functools.lru_cache(maxsize=PLAN_CACHE_SIZE)(_posture_free_part)
 
 
 @dataclass(frozen=True)
