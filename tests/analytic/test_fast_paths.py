@@ -291,3 +291,32 @@ def test_a_root_the_count_rejects_is_found_again(broken: str, monkeypatch) -> No
     got = ds.natural_modes(arm, theory="timoshenko", modes=8).omega
     tol = LONG_RTOL if broken == "dense refinement" else 2 * solve_mod.VERIFY_RTOL
     np.testing.assert_allclose(got, right, rtol=tol)
+
+
+@pytest.mark.parametrize("theory", THEORIES)
+def test_the_cached_plan_is_the_plan_built_afresh(theory: str) -> None:
+    """make_chain_plan's posture-free part comes from a cache keyed on the links, the joint
+    stiffnesses and the theory: two postures of one arm share it (the same objects), it
+    equals the part built afresh field by field, bit for bit, its arrays are read-only, and
+    another joint stiffness is another plan."""
+    import analytic.dynamic_stiffness.roots as solve_mod
+
+    arm = load_case(CASES / "three_link_industrial.toml")
+    a = solve_mod.make_chain_plan(arm.with_angles([10.0, 20.0]), theory)
+    b = solve_mod.make_chain_plan(arm.with_angles([-30.0, 75.0]), theory)
+    assert a.table is b.table and a.breakpoints is b.breakpoints
+    assert b.manipulator.angles_deg[1:] == (-30.0, 75.0)
+    joint_k = tuple(None if j.is_rigid else float(j.stiffness) for j in arm.joints)
+    fresh = solve_mod._posture_free_part(arm.links, joint_k, theory)
+    for name, value in fresh._asdict().items():
+        cached = getattr(a, name)
+        if isinstance(value, np.ndarray):
+            assert not cached.flags.writeable, name
+            assert cached.tobytes() == value.tobytes(), name
+    for f in ("L", "EI", "ES", "kGS", "rhoS", "rhoI"):
+        assert getattr(a.table, f).tobytes() == getattr(fresh.table, f).tobytes(), f
+    assert (a.w_ref, a.floor, a.lay.labels) == (fresh.w_ref, fresh.floor, fresh.lay.labels)
+    softer = arm.with_joint_stiffness(2, 123.0)
+    c = solve_mod.make_chain_plan(softer, theory)
+    assert c.lay.springs.tobytes() != a.lay.springs.tobytes()
+    assert c.spec.joint_k[1] == 123.0
