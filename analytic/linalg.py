@@ -99,8 +99,23 @@ def _numpy_dsytrf() -> Callable[..., None] | None:
 
 
 def dsytrf_source() -> str:
-    """Which LAPACK :func:`ldl_inertia` calls: ``"numpy"`` (the OpenBLAS numpy's wheels bundle,
-    through ctypes) or ``"scipy"`` (``scipy.linalg.lapack``)."""
+    """Which LAPACK :func:`ldl_inertia` calls.
+
+    Returns
+    -------
+    str
+        ``"numpy"``: the OpenBLAS numpy's wheels bundle, through ctypes (no scipy import);
+        ``"scipy"``: ``scipy.linalg.lapack``, imported on first use.
+
+    Examples
+    --------
+    >>> from analytic.linalg import dsytrf_source, ldl_inertia
+    >>> dsytrf_source() in ("numpy", "scipy")
+    True
+    >>> neg, logabs = ldl_inertia(np.array([[[0.0, 2.0], [2.0, 0.0]]]))  # eigenvalues -2, 2
+    >>> int(neg[0]), round(float(np.exp(logabs[0])), 12)
+    (1, 4.0)
+    """
     return "numpy" if _numpy_dsytrf() is not None else "scipy"
 
 
