@@ -7,6 +7,7 @@ test, so every expected value is exact.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -17,10 +18,12 @@ from validation.bundled import cases_dir
 from validation.checks import FEM_REL_TOL
 from validation.studies.base import make_variant
 from validation.studies.convergence import (
+    NOISE_MARGIN,
     ConvergenceSpec,
     convergence,
     elements_needed,
     fit_slopes,
+    rounding_noise,
 )
 from validation.studies.convergence import checks as convergence_checks
 from validation.studies.joint_stiffness import SweepSpec, joint_stiffness_sweep
@@ -202,6 +205,67 @@ def test_convergence_slopes_and_elements_needed_from_a_power_law(closed_form_run
     # a second-order "exudyn" falls short of its fourth-order elements' promise
     assert not exu_check.passed
     assert exu_check.value == pytest.approx(2.0, abs=FIT_TOL)
+
+
+#: exudyn on the paper's two-link arm at 45 deg, Timoshenko, mode 3, at 2 ... 256 elements a
+#: link (measured at the commit that added NOISE_MARGIN): the relative error against the exact
+#: solver and the rounding noise exudyn states (details["frequency_noise"]); at 2 elements the
+#: solve fails (its tenth mode is not resolved): NaN, as in the report.
+MEASURED_ELEMENTS = (2, 4, 8, 16, 32, 64, 128, 256)
+MEASURED_ERROR = (math.nan, 4.18e-4, 2.68e-5, 1.68e-6, 9.02e-8, 3.91e-8, 4.43e-8, 4.11e-7)
+MEASURED_NOISE = (math.nan, 1.27e-9, 3.73e-9, 1.08e-8, 3.08e-8, 8.75e-8, 2.48e-7, 7.03e-7)
+
+
+def test_convergence_leaves_out_meshes_at_the_rounding_noise_a_solver_states(
+    closed_form_runner,
+):
+    """Past 32 elements exudyn's error is its own rounding (it states it): the step 32 -> 64
+    still falls at a local order of 1.2, so a fit blind to the noise took 4 ... 64 and gave
+    3.49 for an h^4 element (the default report's one failing check, >= 3.5); within
+    NOISE_MARGIN of the stated noise a mesh is left out, and the fit over 4 ... 16 gives 3.98
+    (local orders 3.96 and 4.00)."""
+    n = np.array(MEASURED_ELEMENTS, dtype=float)
+    err = np.array(MEASURED_ERROR)[:, None]
+    blind = fit_slopes(n, err, floor=1e-10, ceiling=1e-2)[0]
+    assert blind == pytest.approx(-3.49, abs=0.01)
+    floor = np.maximum(1e-10, NOISE_MARGIN * np.nan_to_num(MEASURED_NOISE))[:, None]
+    aware = fit_slopes(n, err, floor=floor, ceiling=1e-2)[0]
+    assert aware == pytest.approx(-3.98, abs=0.01)
+
+    # and through the study: the noise is read from each result's details
+    base = closed_form_runner(
+        lambda t: (
+            np.full(t.modes, 1.0)
+            + (MEASURED_ERROR[MEASURED_ELEMENTS.index(t.elements)] if t.elements else 0.0)
+        )
+    )
+
+    def run(tasks):
+        out = base(tasks)
+        return [
+            dataclasses.replace(
+                r,
+                details={
+                    "frequency_noise": [MEASURED_NOISE[MEASURED_ELEMENTS.index(t.elements)]]
+                    * t.modes
+                },
+            )
+            if t.elements and t.solver == "exudyn"
+            else r
+            for t, r in zip(tasks, out, strict=True)
+        ]
+
+    spec = ConvergenceSpec(
+        variants=(make_variant(TWO_LINK, 1.0, (45.0,)),),
+        elements=MEASURED_ELEMENTS,
+        modes=1,
+        theories=("timoshenko",),
+    )
+    data = convergence(spec, run=run)
+    # fem states no noise: its fit is the blind one; exudyn's leaves the plateau out
+    assert data.slopes[0, 0, 0, 0] == pytest.approx(blind, abs=FIT_TOL)
+    assert data.slopes[0, 1, 0, 0] == pytest.approx(aware, abs=FIT_TOL)
+    assert rounding_noise(None, 2).tolist() == [0.0, 0.0]  # a failure states none
 
 
 def test_drop_stiffness_converges_to_the_closed_form(closed_form_runner):

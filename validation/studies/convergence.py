@@ -14,9 +14,10 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from flexmodes.model import THEORIES, Theory
+from flexmodes.results import ModalResult
 from validation import plotting
 from validation.checks import MIN_ORDER, REASONS, Check, explain, worst
-from validation.runner import Failure, Runner, SolveTask, serial_runner
+from validation.runner import Failure, Outcome, Runner, SolveTask, serial_runner
 from validation.studies import FigurePlan, ParseContext, SectionPlan, Study
 from validation.studies.base import (
     StudyReader,
@@ -31,6 +32,16 @@ from validation.tables import Cell, Table, cell
 KEY = "convergence"
 TITLE = "Convergence"
 MESHED = ("fem", "exudyn")
+
+#: A mesh whose error is within this factor of the solver's own estimate of its rounding
+#: noise (``details["frequency_noise"]``, which exudyn states) is on the round-off plateau and
+#: left out of the fit. exudyn's noise grows with the mesh (its stiffness entries' rounding);
+#: its measured error / noise ratio reaches 3.3 on the slender two-link arm
+#: (fem/exudyn_model.py, NOISE_FACTOR), so a factor 10 leaves only meshes whose error is
+#: clearly truncation. Without it the paper arm's mode 3 at 45 deg (Timoshenko) was fitted
+#: over 2 ... 64 elements, the last step (32 -> 64: 9.0e-8 -> 3.9e-8, noise 3.1e-8 and 8.8e-8)
+#: at a local order of 1.2, which pulled the fitted order of an h^4 element to 3.49.
+NOISE_MARGIN = 10.0
 
 
 @dataclass(frozen=True)
@@ -48,7 +59,8 @@ class ConvergenceSpec:
     targets : tuple of float
         Relative errors for which the elements needed are reported.
     fit_floor : float
-        Errors below this are round-off of the reference or the solver, left out of the fit.
+        Errors below this are round-off of the reference or the solver, left out of the fit
+        (and so are those within :data:`NOISE_MARGIN` of the noise a solver states).
     fit_ceiling : float
         Errors above this are pre-asymptotic, left out of the fit.
     """
@@ -115,7 +127,9 @@ def fit_slopes(
     ----------
     elements : ndarray, shape (k,)
     errors : ndarray, shape (k, c)
-    floor, ceiling : float
+    floor : float or ndarray, shape (k, c)
+        Per mesh and column where an array (the round-off a solver states for each).
+    ceiling : float
     min_local_order : float
     min_span : float
 
@@ -152,6 +166,17 @@ def fit_slopes(
         slope = sxy / sxx
         span = np.exp(np.where(use, y, -np.inf).max(axis=0) - np.where(use, y, np.inf).min(axis=0))
     return np.where((n >= 3) & (span >= min_span), slope, np.nan)
+
+
+def rounding_noise(outcome: Outcome, modes: int) -> np.ndarray:
+    """The relative rounding noise a solver states for each frequency
+    (``details["frequency_noise"]``), padded with 0 to ``modes``: 0 where none is stated (fem,
+    a failure) or where it is undefined (NaN: a rigid-body mode)."""
+    out = np.zeros(modes)
+    if isinstance(outcome, ModalResult):
+        stated = np.asarray(outcome.details.get("frequency_noise", ()), dtype=float)[:modes]
+        out[: stated.size] = np.nan_to_num(stated, nan=0.0)
+    return out
 
 
 def elements_needed(elements: np.ndarray, errors: np.ndarray, target: float) -> np.ndarray:
@@ -210,6 +235,7 @@ def convergence(spec: ConvergenceSpec, *, run: Runner | None = None) -> Converge
     outcomes = run(ref_tasks + mesh_tasks)
     refs, meshes = outcomes[: len(ref_tasks)], outcomes[len(ref_tasks) :]
     exact = np.array([frequencies(o, spec.modes) for o in refs]).reshape(nv, nth, spec.modes)
+    noise = np.array([rounding_noise(o, spec.modes) for o in meshes])
     f = np.array([frequencies(o, spec.modes) for o in meshes]).reshape(nv, ns, nth, ne, spec.modes)
     ex = exact[:, None, :, None, :]
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -217,7 +243,9 @@ def convergence(spec: ConvergenceSpec, *, run: Runner | None = None) -> Converge
     el = np.asarray(spec.elements, dtype=float)
     # move the mesh axis first and flatten the rest into columns for the vectorised fits
     cols = np.moveaxis(err, 3, 0).reshape(ne, -1)
-    slopes = fit_slopes(el, cols, floor=spec.fit_floor, ceiling=spec.fit_ceiling)
+    noise_cols = np.moveaxis(noise.reshape(nv, ns, nth, ne, spec.modes), 3, 0).reshape(ne, -1)
+    floor = np.maximum(spec.fit_floor, NOISE_MARGIN * noise_cols)
+    slopes = fit_slopes(el, cols, floor=floor, ceiling=spec.fit_ceiling)
     needed = np.stack([elements_needed(el, cols, t) for t in spec.targets])
     return ConvergenceData(
         spec=spec,
