@@ -7,6 +7,8 @@ LAPACK, so the factors, pivots and the inertia taken from them agree bit for bit
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 from scipy.linalg import lapack
@@ -63,3 +65,31 @@ def test_inertia_is_the_same_through_scipy(monkeypatch: pytest.MonkeyPatch) -> N
     np.testing.assert_allclose(
         logabs[clear], np.log(np.abs(lam[clear])).sum(axis=1), rtol=1e-10, atol=1e-10
     )
+
+
+def test_a_blas_without_numpys_lapack_symbol_falls_back_to_scipy(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Only an OpenBLAS that exports the ILP64 ``scipy_dsytrf_64_`` (numpy's wheels) is
+    called through ctypes: an MKL, or an OpenBLAS built otherwise, leaves scipy's wrapper."""
+
+    class _NoSymbol:
+        def __getitem__(self, name: str) -> None:
+            raise AttributeError(name)
+
+    libs = [
+        SimpleNamespace(internal_api="mkl", dynlib=None),
+        SimpleNamespace(internal_api="openblas", dynlib=_NoSymbol()),
+    ]
+    linalg._numpy_dsytrf.cache_clear()
+    monkeypatch.setattr(linalg, "blas_controller", lambda: SimpleNamespace(lib_controllers=libs))
+    try:
+        assert linalg.dsytrf_source() == "scipy"
+        a = _symmetric_batch(3, 20, 5)
+        neg, _ = linalg.ldl_inertia(a)
+        regular = np.ones(20, dtype=bool)
+        regular[1::5] = False  # exactly singular (zero first row and column)
+        lam = np.linalg.eigvalsh(a[regular])
+        assert np.array_equal(neg[regular], np.count_nonzero(lam < 0, axis=1))
+    finally:
+        linalg._numpy_dsytrf.cache_clear()
