@@ -283,7 +283,14 @@ def _posture_free_part(links: tuple, joint_k: tuple, theory: str) -> PostureFree
     breakpoints = np.unique(
         np.concatenate([[]] + [regime_breakpoints(table.member(i)) for i in range(table.n)])
     )
+    # shared by every later solve of these links: nothing may write into them
     for arr in (
+        table.L,
+        table.EI,
+        table.ES,
+        table.kGS,
+        table.rhoS,
+        table.rhoI,
         spec.tip_mass,
         spec.tip_inertia,
         k0,
