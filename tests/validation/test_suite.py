@@ -41,9 +41,9 @@ def test_the_default_suite_declares_the_papers_studies():
     sv = s.spec("solvers")
     assert len(sv.variants) == 5 * 3 + 4
     assert {c.solver for c in sv.candidates} == {"fem", "exudyn", "analytic"}
-    # convergence 2 ... 256 elements a link, fem and exudyn, both theories
+    # convergence 4 ... 256 elements a link (2 cannot carry the tenth mode), fem and exudyn
     cv = s.spec("convergence")
-    assert cv.elements[0] == 2 and cv.elements[-1] == 256
+    assert cv.elements[0] == 4 and cv.elements[-1] == 256
     assert set(cv.solvers) == {"fem", "exudyn"}
     assert set(cv.theories) == {"timoshenko", "euler-bernoulli"}
     # Table 7: 1e2 ... 1e11 N m/rad, >= 4 points a decade, shoulder and elbow together
