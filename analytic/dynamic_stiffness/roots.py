@@ -29,8 +29,8 @@ geometric ladder of counts and bisection.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, replace
-from typing import Literal, NamedTuple, overload
+from dataclasses import dataclass, fields, replace
+from typing import Literal, overload
 
 import numpy as np
 from numpy.random import default_rng  # imported with the solver, not in its clock
@@ -178,13 +178,12 @@ FACTOR_SEED = 20261221
 
 
 @dataclass(frozen=True)
-class ChainPlan:
-    """The posture-independent data of one manipulator under one theory.
+class PostureFree:
+    """What a :class:`ChainPlan` holds that no posture changes: a function of the links, the
+    joint stiffnesses and the theory alone (cached, :func:`_posture_free`; arrays read-only).
 
     Attributes
     ----------
-    manipulator : Manipulator
-    theory : str
     table : MemberTable
     spec : ChainSpec
     lay : Layout
@@ -194,8 +193,6 @@ class ChainPlan:
         scaling.
     w_ref : float
         The links' smallest first clamped-free bending frequency, rad/s.
-    zero : int
-        Rigid-body modes (pins).
     breakpoints : ndarray
         Where some member's bending basis changes regime, rad/s (the determinant of the
         refinement jumps there by a positive factor).
@@ -204,17 +201,32 @@ class ChainPlan:
         link far shorter than its depth (SHEAR_FLOOR).
     """
 
-    manipulator: Manipulator
-    theory: str
     table: MemberTable
     spec: ChainSpec
     lay: Layout
     k0: np.ndarray
     m1: np.ndarray
     w_ref: float
-    zero: int
     breakpoints: np.ndarray
     floor: float
+
+
+@dataclass(frozen=True)
+class ChainPlan(PostureFree):
+    """The posture-independent data of one manipulator under one theory: the
+    :class:`PostureFree` part and
+
+    Attributes
+    ----------
+    manipulator : Manipulator
+    theory : str
+    zero : int
+        Rigid-body modes (pins).
+    """
+
+    manipulator: Manipulator
+    theory: str
+    zero: int
 
 
 def make_chain_plan(manipulator: Manipulator, theory: str) -> ChainPlan:
@@ -227,28 +239,13 @@ def make_chain_plan(manipulator: Manipulator, theory: str) -> ChainPlan:
     check_theory(theory)
     joint_k = tuple(None if j.is_rigid else float(j.stiffness) for j in manipulator.joints)
     fixed = _posture_free(manipulator.links, joint_k, theory)
-    return ChainPlan(
-        manipulator=manipulator, theory=theory, zero=manipulator.n_pins, **fixed._asdict()
-    )
+    shared = {f.name: getattr(fixed, f.name) for f in fields(PostureFree)}
+    return ChainPlan(manipulator=manipulator, theory=theory, zero=manipulator.n_pins, **shared)
 
 
 #: Posture-free parts of this many (links, joint stiffnesses, theory) kept: a few kB each
 #: (the member table, the layout and two 6 x 6 matrices a member).
 PLAN_CACHE_SIZE = 32
-
-
-class PostureFree(NamedTuple):
-    """The fields of a :class:`ChainPlan` that no posture changes (all but ``manipulator``,
-    ``theory`` and ``zero``; the same meaning), their arrays read-only."""
-
-    table: MemberTable
-    spec: ChainSpec
-    lay: Layout
-    k0: np.ndarray
-    m1: np.ndarray
-    w_ref: float
-    breakpoints: np.ndarray
-    floor: float
 
 
 def _posture_free(links: tuple, joint_k: tuple, theory: str) -> PostureFree:

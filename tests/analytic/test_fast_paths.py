@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -308,8 +309,8 @@ def test_the_cached_plan_is_the_plan_built_afresh(theory: str) -> None:
     assert b.manipulator.angles_deg[1:] == (-30.0, 75.0)
     joint_k = tuple(None if j.is_rigid else float(j.stiffness) for j in arm.joints)
     fresh = solve_mod._posture_free_part(arm.links, joint_k, theory)
-    for name, value in fresh._asdict().items():
-        cached = getattr(a, name)
+    for name in (f.name for f in dataclasses.fields(solve_mod.PostureFree)):
+        value, cached = getattr(fresh, name), getattr(a, name)
         if isinstance(value, np.ndarray):
             assert not cached.flags.writeable, name
             assert cached.tobytes() == value.tobytes(), name

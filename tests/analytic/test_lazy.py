@@ -38,19 +38,24 @@ _PROBE = textwrap.dedent(
 )
 
 
-def test_scipy_is_imported_on_first_use_and_then_thread_limited() -> None:
-    """``import analytic`` leaves scipy out; :func:`analytic.linalg.lapack` imports it once,
-    records the time it took, and the BLAS controller made afterwards sees the libraries
-    scipy brought (its own OpenBLAS in the wheels), so the one-thread limit covers them."""
+def _in_a_fresh_process(code: str) -> dict:
+    """What ``code`` prints (one JSON document) when run by a new interpreter."""
     out = subprocess.run(
-        [sys.executable, "-c", _PROBE],
+        [sys.executable, "-c", code],
         capture_output=True,
         text=True,
         cwd=ROOT,
         timeout=300,
         check=True,
     )
-    r = json.loads(out.stdout)
+    return json.loads(out.stdout)
+
+
+def test_scipy_is_imported_on_first_use_and_then_thread_limited() -> None:
+    """``import analytic`` leaves scipy out; :func:`analytic.linalg.lapack` imports it once,
+    records the time it took, and the BLAS controller made afterwards sees the libraries
+    scipy brought (its own OpenBLAS in the wheels), so the one-thread limit covers them."""
+    r = _in_a_fresh_process(_PROBE)
     assert not r["loaded_early"]
     assert r["is_lapack"] and r["again"]
     assert r["seconds"] > 0.0
@@ -82,15 +87,7 @@ def test_a_bundled_solve_takes_ldl_from_numpys_lapack_without_scipy() -> None:
     """The paper's two-link arm meets a member's pole in its first count, so its solve factors
     a bordered pivot by LDL^T; with numpy's wheels that comes from the OpenBLAS numpy bundles,
     and the process never imports scipy (about 160 ms of a 0.33 s ``flexmodes solve``)."""
-    out = subprocess.run(
-        [sys.executable, "-c", _SOLVE_PROBE],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=300,
-        check=True,
-    )
-    r = json.loads(out.stdout)
+    r = _in_a_fresh_process(_SOLVE_PROBE)
     assert r["source"] == "numpy"
     assert r["ldl_used"]
     assert not r["scipy_linalg"] and not r["scipy"]
