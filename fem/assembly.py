@@ -64,7 +64,6 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from fem.caching import pure_cache
 from fem.elements import (
     AXIAL_FIELDS,
     DEFORMATION_DOFS,
@@ -75,6 +74,7 @@ from fem.elements import (
     shear_parameter,
     used_dofs,
 )
+from flexmodes.caching import pure_cache
 from flexmodes.model import Link, Manipulator, check_theory
 
 #: Local slots of an element's nodal DOFs (u, v, psi at its first, then its second node).
@@ -770,7 +770,7 @@ def _posture_free(
     axial: str,
 ) -> PostureFree:
     """:func:`_posture_free_part`, a pure function of frozen inputs, cached
-    (:func:`fem.caching.pure_cache`): every posture of an arm (a posture map, a solve
+    (:func:`flexmodes.caching.pure_cache`): every posture of an arm (a posture map, a solve
     repeated) shares it."""
     return _posture_free_part(links, joints, counts, theory, axial, shared=True)
 
@@ -916,7 +916,7 @@ def _link_matrices(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The element stiffness, its axial part and the element mass (10 x 10 each) of ``link``
     cut into elements of length ``h``; read-only arrays, computed once for each distinct
-    (link, h, theory, axial) (:func:`fem.caching.pure_cache`)."""
+    (link, h, theory, axial) (:func:`flexmodes.caching.pure_cache`)."""
     em = element_matrices(link, np.array([h]), theory=theory, axial=axial)
     # Zero on the inextensible link's subspace anyway (no relative axial motion).
     extensible = theory != "inextensible"

@@ -160,8 +160,8 @@ from exudyn.itemInterface import (
     ObjectRigidBody2D,
 )
 
-from fem.caching import pure_cache
 from fem.spectrum import ScaledCholesky, onenorm_estimate
+from flexmodes.caching import pure_cache
 from flexmodes.errors import AccuracyWarning, OptionError, SolverError
 from flexmodes.formulas import largest_bending_wavenumber
 from flexmodes.model import STATIONS_PER_LINK, Manipulator, check_modes, check_theory, stations

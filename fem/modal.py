@@ -39,10 +39,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from fem.assembly import FemModel, assemble, check_elements
-from fem.caching import pure_cache
 from fem.elements import AXIAL_DOFS, BENDING_DOFS, axial_shapes, bending_shapes, used_dofs
 from fem.mesh import MESH_MARGIN, default_mesh, link_error_terms, resolution
 from fem.spectrum import DENSE_MAX_DOF, EigenSolution, eigen, eigenvalues
+from flexmodes.caching import pure_cache
 from flexmodes.errors import AccuracyWarning, SolverError
 from flexmodes.model import Manipulator, check_modes, check_theory, stations
 from flexmodes.results import Accuracy, ModalResult, make_result

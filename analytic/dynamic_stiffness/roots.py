@@ -28,9 +28,8 @@ geometric ladder of counts and bisection.
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass, fields, replace
-from typing import Literal, overload
+from typing import Literal, NamedTuple, overload
 
 import numpy as np
 from numpy.random import default_rng  # imported with the solver, not in its clock
@@ -57,6 +56,7 @@ from analytic.dynamic_stiffness.structure import (
 from analytic.member.constants import MemberTable, check_shear, member_table, shear_parameter
 from analytic.member.wavenumbers import regime_breakpoints
 from analytic.probes import measured, pairs, secant_distance
+from flexmodes.caching import pure_cache
 from flexmodes.errors import SolverError
 from flexmodes.model import Manipulator, check_theory
 
@@ -248,18 +248,11 @@ def make_chain_plan(manipulator: Manipulator, theory: str) -> ChainPlan:
 PLAN_CACHE_SIZE = 32
 
 
+@pure_cache(maxsize=PLAN_CACHE_SIZE)
 def _posture_free(links: tuple, joint_k: tuple, theory: str) -> PostureFree:
     """The :class:`PostureFree` part of the plan of ``links`` with joint stiffnesses
-    ``joint_k`` (None rigid) under ``theory``, cached on these (frozen, hashable) inputs
-    where they hash."""
-    try:
-        return _posture_free_cached(links, joint_k, theory)
-    except TypeError:  # an unhashable link (a subclass with a mutable field): not cached
-        return _posture_free_part(links, joint_k, theory)
-
-
-def _posture_free_part(links: tuple, joint_k: tuple, theory: str) -> PostureFree:
-    """The :class:`PostureFree` part, computed (see :func:`_posture_free`)."""
+    ``joint_k`` (None rigid) under ``theory``, cached on these frozen inputs
+    (:func:`flexmodes.caching.pure_cache`)."""
     table = member_table(links, theory)
     check_shear(
         table,
@@ -313,9 +306,6 @@ def _posture_free_part(links: tuple, joint_k: tuple, theory: str) -> PostureFree
             SHEAR_FLOOR * np.finfo(float).eps * float(np.max(shear_parameter(table))) ** 0.25,
         ),
     )
-
-
-_posture_free_cached = functools.lru_cache(maxsize=PLAN_CACHE_SIZE)(_posture_free_part)
 
 
 @dataclass(frozen=True)
@@ -861,17 +851,40 @@ def _estimate(om, sign, logabs, near, members, post, k):
     return x, err
 
 
-def _refine(
-    counter: Counter,
-    post: np.ndarray,
-    lo: np.ndarray,
-    hi: np.ndarray,
-    x: np.ndarray,
-    err: np.ndarray,
-    s_lo: np.ndarray,
-    mask: np.ndarray,
-    rtol: float,
-) -> tuple[np.ndarray, np.ndarray]:
+class Brackets(NamedTuple):
+    """The brackets of simple roots, one row each, shape (r,) (``mask`` (r, n, 2)).
+
+    Attributes
+    ----------
+    post : ndarray of int
+        Posture of each root.
+    lo, hi : ndarray
+        Brackets, rad/s.
+    j_lo : ndarray of int
+        The count J at lo (J at hi is j_lo + 1).
+    x, err : ndarray
+        First estimates of the roots and the size of their errors, rad/s.
+    s_lo : ndarray of int
+        s{K} at lo (its parity is the sign of det K left of the root).
+    mask : ndarray of bool
+        Blocks near a pole at either end of the bracket (bordered throughout).
+    """
+
+    post: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    j_lo: np.ndarray
+    x: np.ndarray
+    err: np.ndarray
+    s_lo: np.ndarray
+    mask: np.ndarray
+
+    def take(self, idx: np.ndarray) -> Brackets:
+        """The brackets ``idx``."""
+        return Brackets(*(a[idx] for a in self))
+
+
+def _refine(counter: Counter, brackets: Brackets, rtol: float) -> tuple[np.ndarray, np.ndarray]:
     """Refine the simple root in each bracket (lo, hi) to the relative tolerance ``rtol``.
 
     Formulation: docs/FORMULATION.md (R.6, W.6).
@@ -906,16 +919,7 @@ def _refine(
     Parameters
     ----------
     counter : Counter
-    post : ndarray of int, shape (r,)
-        Posture of each root.
-    lo, hi : ndarray, shape (r,)
-        Brackets, rad/s.
-    x, err : ndarray, shape (r,)
-        First estimates and the size of their errors.
-    s_lo : ndarray of int, shape (r,)
-        s{K} at lo (its parity is the sign of det K left of the root).
-    mask : ndarray of bool, shape (r, n, 2)
-        Blocks near a pole at either end of the bracket (bordered throughout).
+    brackets : Brackets
     rtol : float
 
     Returns
@@ -924,12 +928,15 @@ def _refine(
         The roots (rad/s) and their estimated relative accuracy: the final relative bracket
         width, or the error bound where that is smaller.
     """
-    r = lo.size
+    post, s_lo = brackets.post, brackets.s_lo
+    r = post.size
     if r == 0:
         return np.zeros(0), np.zeros(0)
     n = counter.plan.table.n
     eps = np.finfo(float).eps
-    lo, hi, x, err, mask = lo.copy(), hi.copy(), x.copy(), err.copy(), mask.copy()
+    lo, hi, x, err, mask = (
+        a.copy() for a in (brackets.lo, brackets.hi, brackets.x, brackets.err, brackets.mask)
+    )
     mask[:, :, 1] = True
     sign_lo = np.where(s_lo % 2 == 0, 1.0, -1.0)
     tol = max(rtol, REFINE_RTOL)
@@ -1022,7 +1029,7 @@ def _refine(
     return x, accuracy
 
 
-def _misplaced(counter, post, lo, hi, j_lo, roots, rel) -> np.ndarray:
+def _misplaced(counter, brackets: Brackets, roots, rel) -> np.ndarray:
     """Which refined roots the count does not confirm: J must be j_lo just below the root and
     j_lo + 1 just above it (within VERIFY_RTOL, or the claimed accuracy if looser).
 
@@ -1031,17 +1038,19 @@ def _misplaced(counter, post, lo, hi, j_lo, roots, rel) -> np.ndarray:
     if roots.size == 0:
         return np.zeros(0, dtype=bool)
     w = np.maximum(VERIFY_RTOL, 4.0 * rel) * roots
-    below = np.maximum(lo, roots - w)
-    above = np.minimum(hi, roots + w)
+    below = np.maximum(brackets.lo, roots - w)
+    above = np.minimum(brackets.hi, roots + w)
+    post = brackets.post
     ev = counter(np.concatenate([below, above]), np.concatenate([post, post]))
     j = ev.j
     n = roots.size
-    return (j[:n] != j_lo) | (j[n:] != j_lo + 1)
+    return (j[:n] != brackets.j_lo) | (j[n:] != brackets.j_lo + 1)
 
 
-def _bisect_by_count(counter, post, lo, hi, j_lo) -> tuple[np.ndarray, np.ndarray]:
+def _bisect_by_count(counter, brackets: Brackets) -> tuple[np.ndarray, np.ndarray]:
     """The root in each bracket (one count each) by bisection on J alone, to VERIFY_RTOL."""
-    lo, hi = lo.copy(), hi.copy()
+    post, j_lo = brackets.post, brackets.j_lo
+    lo, hi = brackets.lo.copy(), brackets.hi.copy()
     while True:
         todo = np.flatnonzero(hi - lo > VERIFY_RTOL * hi)
         if todo.size == 0:
@@ -1054,30 +1063,30 @@ def _bisect_by_count(counter, post, lo, hi, j_lo) -> tuple[np.ndarray, np.ndarra
     return root, (hi - lo) / hi
 
 
-def _refine_on_chain(counter, plan, ps, idx, post, lo, hi, x, err, s_lo, mask, rtol):
-    """The brackets ``idx`` refined again on the link-by-link factorisation (where
-    ``counter`` refines on the assembled matrix), its work tallied in ``counter``; the roots
-    and their accuracy, shape (len(idx),) each."""
+def _refine_on_chain(counter, plan, ps, brackets: Brackets, rtol):
+    """The ``brackets`` refined again on the link-by-link factorisation (where ``counter``
+    refines on the assembled matrix), its work tallied in ``counter``; the roots and their
+    accuracy, shape (r,) each."""
     chain = Counter(plan, ps, dense=False)
-    out = _refine(chain, post[idx], lo[idx], hi[idx], x[idx], err[idx], s_lo[idx], mask[idx], rtol)
+    out = _refine(chain, brackets, rtol)
     counter.batches += chain.batches
     counter.frequencies += chain.frequencies
     return out
 
 
-def _verified(counter, plan, ps, post, lo, hi, j_lo, roots, rel, x, err, s_lo, mask, rtol):
+def _verified(counter, plan, ps, brackets: Brackets, roots, rel, rtol):
     """The refined roots, those the count rejects refined again on the link-by-link
     factorisation (where the first refinement used the assembled matrix), and those it still
     rejects found by bisection on the count (slow, but J is exact)."""
-    bad = np.flatnonzero(_misplaced(counter, post, lo, hi, j_lo, roots, rel))
+    bad = np.flatnonzero(_misplaced(counter, brackets, roots, rel))
     if bad.size and counter.dense:
-        r2, a2 = _refine_on_chain(counter, plan, ps, bad, post, lo, hi, x, err, s_lo, mask, rtol)
+        r2, a2 = _refine_on_chain(counter, plan, ps, brackets.take(bad), rtol)
         roots, rel = roots.copy(), rel.copy()
         roots[bad], rel[bad] = r2, a2
-        bad = bad[_misplaced(counter, post[bad], lo[bad], hi[bad], j_lo[bad], r2, a2)]
+        bad = bad[_misplaced(counter, brackets.take(bad), r2, a2)]
     if bad.size:
         roots, rel = roots.copy(), rel.copy()
-        roots[bad], rel[bad] = _bisect_by_count(counter, post[bad], lo[bad], hi[bad], j_lo[bad])
+        roots[bad], rel[bad] = _bisect_by_count(counter, brackets.take(bad))
     return roots, rel
 
 
@@ -1093,7 +1102,7 @@ def _root_free(points: Points, cells: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return om[start[cells]], om[end[cells + 1]]
 
 
-def _probe(counter, plan, post, roots, j_lo, mask, below, above) -> np.ndarray:
+def _probe(counter, plan, brackets: Brackets, roots, below, above) -> np.ndarray:
     """The accuracy of refined roots measured around them (:mod:`analytic.probes`),
     relative, shape (r,).
 
@@ -1104,8 +1113,9 @@ def _probe(counter, plan, post, roots, j_lo, mask, below, above) -> np.ndarray:
     determinant may be the noisier one (its roots are then the count's, refined again on the
     chain by :func:`_verified`).
     """
+    post, j_lo = brackets.post, brackets.j_lo
     room = np.minimum(roots - below, above - roots) / roots
-    m = mask.copy()
+    m = brackets.mask.copy()
     m[:, :, 1] = True
 
     def probe(index: np.ndarray, steps: np.ndarray):
@@ -1270,25 +1280,7 @@ def _factorisation_error(
     return FACTOR_GRADING * shift
 
 
-def _bounded(
-    counter,
-    plan,
-    ps,
-    post,
-    lo,
-    hi,
-    j_lo,
-    roots,
-    rel,
-    measured,
-    x,
-    err,
-    s_lo,
-    mask,
-    below,
-    above,
-    rtol,
-):
+def _bounded(counter, plan, ps, brackets: Brackets, roots, rel, measured, below, above, rtol):
     """The roots, their refinement's accuracy and the measured accuracy, the latter at least
     the link-by-link factorisation's error (:func:`_factorisation_error`).
 
@@ -1300,7 +1292,8 @@ def _bounded(
     it states the better accuracy: on the bundled three-link arm (inextensible, mode 9) the
     LU's root was 9.9e-14 off (stated 2.9e-13), the chain's is 2e-16 off (stated 4.5e-15).
     """
-    m = mask.copy()
+    post = brackets.post
+    m = brackets.mask.copy()
     m[:, :, 1] = True
     gap = _gaps(post, roots)
     chain_err = _factorisation_error(plan, ps, post, roots, m, gap)
@@ -1309,10 +1302,10 @@ def _bounded(
     own = np.maximum(rel, measured)
     again = np.flatnonzero((own > FACTOR_SWITCH * chain_err) & (own > FACTOR_SWITCH_FLOOR))
     if again.size:
-        r2, a2 = _refine_on_chain(counter, plan, ps, again, post, lo, hi, x, err, s_lo, mask, rtol)
-        ok = ~_misplaced(counter, post[again], lo[again], hi[again], j_lo[again], r2, a2)
+        r2, a2 = _refine_on_chain(counter, plan, ps, brackets.take(again), rtol)
+        ok = ~_misplaced(counter, brackets.take(again), r2, a2)
         sel, r2, a2 = again[ok], r2[ok], a2[ok]
-        p2 = _probe(counter, plan, post[sel], r2, j_lo[sel], mask[sel], below[sel], above[sel])
+        p2 = _probe(counter, plan, brackets.take(sel), r2, below[sel], above[sel])
         c2 = _factorisation_error(plan, ps, post[sel], r2, m[sel], gap[sel])
         # kept where the chain's root states better than the assembled matrix's
         better = np.maximum.reduce([a2, p2, c2]) < np.maximum(own[sel], chain_err[sel])
@@ -1442,40 +1435,29 @@ def find_roots(
     simple = cell[((jj[cell + 1] - jj[cell]) == 1) & same]
     degenerate = np.setdiff1d(cell, simple)
     x, err = _estimate(om, points.sign, points.logabs, points.near, mm, pp, simple)
-    s_lo = jj[simple] - mm[simple].sum(axis=(1, 2))
-    mask = points.near[simple] | points.near[simple + 1]
-    lo, hi, post_simple = om[simple], om[simple + 1], pp[simple]
-    roots, rel = _refine(counter, post_simple, lo, hi, x, err, s_lo, mask, rtol)
-    roots, rel = _verified(
-        counter, plan, ps, post_simple, lo, hi, jj[simple], roots, rel, x, err, s_lo, mask, rtol
+    brackets = Brackets(
+        post=pp[simple],
+        lo=om[simple],
+        hi=om[simple + 1],
+        j_lo=jj[simple],
+        x=x,
+        err=err,
+        s_lo=jj[simple] - mm[simple].sum(axis=(1, 2)),
+        mask=points.near[simple] | points.near[simple + 1],
     )
+    roots, rel = _refine(counter, brackets, rtol)
+    roots, rel = _verified(counter, plan, ps, brackets, roots, rel, rtol)
     measured = np.zeros(roots.size)
     if probe:
         below, above = _root_free(points, simple)
-        measured = _probe(counter, plan, post_simple, roots, jj[simple], mask, below, above)
+        measured = _probe(counter, plan, brackets, roots, below, above)
         roots, rel, measured = _bounded(
-            counter,
-            plan,
-            ps,
-            post_simple,
-            lo,
-            hi,
-            jj[simple],
-            roots,
-            rel,
-            measured,
-            x,
-            err,
-            s_lo,
-            mask,
-            below,
-            above,
-            rtol,
+            counter, plan, ps, brackets, roots, rel, measured, below, above, rtol
         )
     limit = max(FAIL_RTOL, rtol)
     bad = ~(rel <= limit)
     if np.any(bad):
-        first = int(jj[simple][bad][0]) + 1
+        first = int(brackets.j_lo[bad][0]) + 1
         raise SolverError(
             "analytic",
             f"the root in its bracket could not be refined below a relative {limit:g} "

@@ -308,7 +308,7 @@ def test_the_cached_plan_is_the_plan_built_afresh(theory: str) -> None:
     assert a.table is b.table and a.breakpoints is b.breakpoints
     assert b.manipulator.angles_deg[1:] == (-30.0, 75.0)
     joint_k = tuple(None if j.is_rigid else float(j.stiffness) for j in arm.joints)
-    fresh = solve_mod._posture_free_part(arm.links, joint_k, theory)
+    fresh = solve_mod._posture_free.uncached(arm.links, joint_k, theory)
     for name in (f.name for f in dataclasses.fields(solve_mod.PostureFree)):
         value, cached = getattr(fresh, name), getattr(a, name)
         if isinstance(value, np.ndarray):

@@ -1,10 +1,10 @@
-"""One memoisation for fem's pure functions of frozen inputs.
+"""One memoisation for the solvers' pure functions of frozen inputs.
 
-Several fixed costs of a solve are pure functions of the (frozen, hashable) model inputs: the
-element matrices of a link, the comparison mesh of fem's error estimate, exudyn's second mesh.
-A repeated solve, or the same arm in several studies, answers them from a bounded cache. The
-cached results are read-only arrays (the functions make them so), so the cache holds no state a
-caller could change.
+Several fixed costs of a solve are pure functions of the (frozen, hashable) model inputs: fem's
+element matrices of a link and the comparison mesh of its error estimate, exudyn's second mesh,
+the exact solver's posture-free chain plan. A repeated solve, the postures of a map, or the
+same arm in several studies answer them from a bounded cache. The cached results are read-only
+arrays (the functions make them so), so the cache holds no state a caller could change.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ def pure_cache(maxsize: int) -> Callable[[F], F]:
 
     Examples
     --------
-    >>> from fem.caching import pure_cache
+    >>> from flexmodes.caching import pure_cache
     >>> @pure_cache(maxsize=4)
     ... def square(x):
     ...     return x * x
