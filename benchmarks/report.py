@@ -16,7 +16,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from benchmarks import before_after, startup
+from benchmarks import before_after, exact_costs, startup
 
 #: Errors at or below this are drawn on it (a log axis cannot show 0; the reference itself is
 #: only good to its cross-check, printed beside the figure).
@@ -274,6 +274,8 @@ def summary_rows(results: dict[str, Any]) -> list[tuple[str, str, str, str]]:
                     "-",
                 )
             )
+    if results.get("exact_costs"):
+        rows += exact_costs.summary_rows(results["exact_costs"], targets=TARGETS)
     sc = results.get("scaling")
     if sc:
         links, modes, fem = sc["links"], sc["modes"], sc["fem"]
@@ -836,6 +838,8 @@ def markdown(results: dict[str, Any]) -> str:
         out += [*before_after.markdown(results["before_after"]), ""]
     if results.get("work_precision"):
         out += [*_work_precision_md(results["work_precision"]), ""]
+    if results.get("exact_costs"):
+        out += [*exact_costs.markdown(results["exact_costs"], targets=TARGETS), ""]
     if results.get("scaling"):
         out += [*_scaling_md(results["scaling"]), ""]
     if results.get("sweeps"):

@@ -21,6 +21,7 @@ from typing import Any
 from benchmarks import (
     before_after,
     dask_sweeps,
+    exact_costs,
     profiling,
     scaling,
     startup,
@@ -34,6 +35,7 @@ SECTIONS: tuple[str, ...] = (
     "startup",
     "before_after",
     "work_precision",
+    "exact_costs",
     "scaling",
     "sweeps",
     "distributed",
@@ -67,6 +69,7 @@ class SuiteConfig:
         default_factory=dask_sweeps.DistributedConfig
     )
     profile: profiling.ProfileConfig = field(default_factory=profiling.ProfileConfig)
+    exact_costs: exact_costs.ExactCostsConfig = field(default_factory=exact_costs.ExactCostsConfig)
     startup: startup.StartupConfig = field(default_factory=startup.StartupConfig)
     before_after: before_after.BeforeAfterConfig = field(
         default_factory=before_after.BeforeAfterConfig
@@ -117,6 +120,9 @@ QUICK = SuiteConfig(
         empty_chunks=20,
     ),
     profile=profiling.ProfileConfig(rounds=1),
+    exact_costs=exact_costs.ExactCostsConfig(
+        theories=("timoshenko",), chain_modes=20, map_postures=16, repeats=3
+    ),
     startup=startup.StartupConfig(runs=3),
     before_after=before_after.BeforeAfterConfig(
         rounds=3,
@@ -275,6 +281,7 @@ def run(
     results: dict[str, Any] = {"meta": {"mode": config.mode, **machine()}}
     steps: dict[str, Callable[[], dict[str, Any]]] = {
         "work_precision": lambda: work_precision.measure(config.work_precision),
+        "exact_costs": lambda: exact_costs.measure(config.exact_costs),
         "scaling": lambda: scaling.measure(config.scaling),
         "sweeps": lambda: sweeps.measure(config.sweeps),
         "distributed": lambda: dask_sweeps.measure(config.distributed),

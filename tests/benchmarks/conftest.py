@@ -19,6 +19,7 @@ if str(ROOT) not in sys.path:
 
 from benchmarks import (  # noqa: E402
     before_after,
+    exact_costs,
     profiling,
     report,
     scaling,
@@ -58,6 +59,10 @@ TINY = suite.SuiteConfig(
     ),
     sweeps=sweeps.SweepConfig(angles_deg=(0.0, 90.0), rounds=1, chunks_per_job=1),
     profile=profiling.ProfileConfig(rounds=1, top=5, warmup_elements=4),
+    # one solve, a short chain and a four-posture map, two runs each
+    exact_costs=exact_costs.ExactCostsConfig(
+        theories=("euler-bernoulli",), chain_modes=12, map_postures=4, repeats=2
+    ),
     # one fresh process of the exact solver (plus the untimed one that compiles)
     startup=startup.StartupConfig(solvers=("analytic",), runs=1),
     # this tree only (no before tree), one round of tiny meshes, a two-point exponent
