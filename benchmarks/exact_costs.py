@@ -20,8 +20,9 @@ A posture map (``analytic.sweep``) has the first two and its own set-up. Each ca
 ``repeats`` times after a warm-up; the run whose total is the median is reported, so that its
 parts add up to its total. The wrappers cost about a microsecond a batch.
 
-What it shows: the time that would remain with the evaluations free, against the targets.
-Run with ``python -m benchmarks.exact_costs``.
+What it shows: the time that would remain with the evaluations free, against the targets,
+and what the smallest evaluation batches cost (a few trial frequencies: about the fixed cost
+every batch pays before its arithmetic). Run with ``python -m benchmarks.exact_costs``.
 """
 
 from __future__ import annotations
@@ -83,6 +84,8 @@ class _Clock:
         self.seconds = dict.fromkeys(("evaluations", "find_roots", "natural_modes"), 0.0)
         self.batches = 0
         self.frequencies = 0
+        #: (trial frequencies, seconds) of each evaluation batch
+        self.sizes: list[tuple[int, float]] = []
 
     def timed(self, name: str, function: Callable[..., Any], *, frequencies: int = -1):
         """``function`` wrapped to add its wall time to ``name`` (and, for an evaluation,
@@ -93,10 +96,13 @@ class _Clock:
             try:
                 return function(*args, **kwargs)
             finally:
-                self.seconds[name] += time.perf_counter() - start
+                spent = time.perf_counter() - start
+                self.seconds[name] += spent
                 if frequencies >= 0:
+                    size = int(np.size(args[frequencies]))
                     self.batches += 1
-                    self.frequencies += int(np.size(args[frequencies]))
+                    self.frequencies += size
+                    self.sizes.append((size, spent))
 
         return wrapper
 
@@ -166,15 +172,30 @@ def breakdown(call: Callable[[], Any], *, repeats: int) -> dict[str, Any]:
             start = time.perf_counter()
             call()
             total = time.perf_counter() - start
-            runs.append((split(clock, total), clock.batches, clock.frequencies))
+            runs.append((split(clock, total), clock.batches, clock.frequencies, clock.sizes))
     order = np.argsort([r[0]["total"] for r in runs], kind="stable")
-    parts, batches, frequencies = runs[int(order[len(order) // 2])]
+    parts, batches, frequencies, _ = runs[int(order[len(order) // 2])]
     return {
         "parts": parts,
         "batches": batches,
         "frequencies": frequencies,
+        "batch_cost": batch_cost([size for r in runs for size in r[3]]),
         "totals_s": [r[0]["total"] for r in runs],
     }
+
+
+def batch_cost(sizes: list[tuple[int, float]]) -> dict[str, Any] | None:
+    """What the smallest evaluation batches cost: their size (trial frequencies) and the
+    median of their times (s), from the (m, t) of every batch; None without batches.
+
+    A batch of a few frequencies costs about what any batch costs before its arithmetic:
+    numpy's calls on small arrays, the part a compiled evaluation engine removes first.
+    """
+    if not sizes:
+        return None
+    smallest = min(m for m, _ in sizes)
+    times = [t for m, t in sizes if m == smallest]
+    return {"frequencies": smallest, "median_s": float(np.median(times)), "batches": len(times)}
 
 
 def measure(config: ExactCostsConfig) -> dict[str, Any]:
@@ -337,6 +358,19 @@ def markdown(res: dict[str, Any], *, targets: dict[str, float]) -> list[str]:
             + " | ".join(_share(c, name) for name in PARTS)
             + f" | {c['batches']}, {c['frequencies']} | {_ms(without_evaluations(c))}{per} |"
         )
+    costs = [(c["label"], c["batch_cost"]) for c in res["cases"] if c.get("batch_cost")]
+    if costs:
+        out += [
+            "",
+            "The smallest evaluation batches, a few trial frequencies each, cost about what "
+            "every batch pays before its arithmetic (numpy's calls on small arrays): "
+            + "; ".join(
+                f"{label}: {bc['frequencies']} frequencies in {_ms(bc['median_s'])} (median "
+                f"of {bc['batches']})"
+                for label, bc in costs
+            )
+            + ".",
+        ]
     f = _floors(res)
     said = []
     if f["three"] is not None:
@@ -374,7 +408,9 @@ def main() -> None:
         )
         print(
             f"{case['label']}, {case['modes']} modes: {1e3 * p['total']:.2f} ms = {cells}; "
-            f"{case['batches']} batches, {case['frequencies']} frequencies"
+            f"{case['batches']} batches, {case['frequencies']} frequencies; the smallest "
+            f"batch {case['batch_cost']['frequencies']} frequencies in "
+            f"{1e3 * case['batch_cost']['median_s']:.2f} ms"
         )
 
 

@@ -40,6 +40,8 @@ def test_the_parts_of_a_solve_add_up_and_see_its_evaluations():
     assert got["batches"] > own.details["count_batches"]
     assert got["frequencies"] > own.details["count_evaluations"]
     assert len(got["totals_s"]) == 2
+    # the smallest batches of both runs: a few frequencies each, timed
+    assert got["batch_cost"]["batches"] >= 2 and got["batch_cost"]["median_s"] > 0.0
     assert parts["total"] in got["totals_s"]
 
 
@@ -120,3 +122,9 @@ def test_the_summary_speaks_of_the_slowest_three_link_case_and_the_map_per_postu
     text = "\n".join(exact_costs.markdown(res, targets=targets))
     assert "would still take 30 ms (target 1 ms)" in text
     assert text.count("| three-link arm") == 2
+
+
+def test_batch_cost_is_the_median_time_of_the_smallest_batches():
+    sizes = [(2, 1.0), (5, 30.0), (2, 2.0), (2, 4.0)]
+    assert exact_costs.batch_cost(sizes) == {"frequencies": 2, "median_s": 2.0, "batches": 3}
+    assert exact_costs.batch_cost([]) is None
