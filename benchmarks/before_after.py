@@ -46,7 +46,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from benchmarks.timing import Timing, fit_exponent, ratio
+from benchmarks.timing import Timing, fit_exponent, ms, ratio
 from benchmarks.workloads import ROOT
 from flexmodes.blas import BLAS_THREAD_VARIABLES
 
@@ -307,10 +307,6 @@ def measure(config: BeforeAfterConfig) -> dict[str, Any]:
     return out
 
 
-def _ms(seconds: float) -> str:
-    return f"{1e3 * seconds:.3g} ms"
-
-
 def _cpu(r: dict[str, Any], tree: str) -> dict[str, Any]:
     """CPU timing of ``tree`` in a result row (its wall timing in results made before the
     children reported CPU time)."""
@@ -335,9 +331,9 @@ def summary_rows(ba: dict[str, Any]) -> list[tuple[str, str, str, str]]:
             continue
         r = f[kind]
         cpu = _cpu(r, "after")["median_s"]
-        measured = f"{_ms(cpu)} CPU, {_ms(r['after']['median_s'])} wall"
+        measured = f"{ms(cpu)} CPU, {ms(r['after']['median_s'])} wall"
         if compared:
-            measured += f" (before {_ms(_cpu(r, 'before')['median_s'])} CPU, {_up(r):.2f}x faster)"
+            measured += f" (before {ms(_cpu(r, 'before')['median_s'])} CPU, {_up(r):.2f}x faster)"
         target_ms = ba["targets"]["fem_ms"]
         rows.append(
             (
@@ -351,11 +347,11 @@ def summary_rows(ba: dict[str, Any]) -> list[tuple[str, str, str, str]]:
     for theory, e in ba["exudyn"].items():
         for kind in ("repeated", "distinct"):
             r = e[kind]
-            after = _ms(_cpu(r, "after")["median_s"])
+            after = ms(_cpu(r, "after")["median_s"])
             if compared:
                 up = _up(r)
                 measured = (
-                    f"{up:.2f}x (CPU: {_ms(_cpu(r, 'before')['median_s'])} -> {after}; "
+                    f"{up:.2f}x (CPU: {ms(_cpu(r, 'before')['median_s'])} -> {after}; "
                     f"wall {r['speed_up']['median']:.2f}x)"
                 )
                 met = "yes" if up >= ba["targets"]["exudyn_speed_up"] else "NO"
@@ -397,7 +393,7 @@ def table(ba: dict[str, Any]) -> str:
     ]
 
     def cell(t: dict[str, Any]) -> str:
-        return f"{_ms(t['median_s'])} [{_ms(t['min_s'])} - {_ms(t['max_s'])}]"
+        return f"{ms(t['median_s'])} [{ms(t['min_s'])} - {ms(t['max_s'])}]"
 
     def row(label: str, kind: str, r: dict[str, Any]) -> str:
         cells = [f"{cell(_cpu(r, t))} | {cell(r[t])}" for t in trees]

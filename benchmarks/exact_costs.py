@@ -37,6 +37,7 @@ import numpy as np
 
 from benchmarks.analytic_speed import ten_link_chain
 from benchmarks.sweeps import grid
+from benchmarks.timing import ms
 from benchmarks.workloads import three_link
 from flexmodes.blas import one_blas_thread
 
@@ -82,10 +83,18 @@ class _Clock:
     def reset(self) -> None:
         """Back to nothing timed."""
         self.seconds = dict.fromkeys(("evaluations", "find_roots", "natural_modes"), 0.0)
-        self.batches = 0
-        self.frequencies = 0
         #: (trial frequencies, seconds) of each evaluation batch
         self.sizes: list[tuple[int, float]] = []
+
+    @property
+    def batches(self) -> int:
+        """Evaluation batches so far."""
+        return len(self.sizes)
+
+    @property
+    def frequencies(self) -> int:
+        """Trial frequencies evaluated so far."""
+        return sum(m for m, _ in self.sizes)
 
     def timed(self, name: str, function: Callable[..., Any], *, frequencies: int = -1):
         """``function`` wrapped to add its wall time to ``name`` (and, for an evaluation,
@@ -99,10 +108,7 @@ class _Clock:
                 spent = time.perf_counter() - start
                 self.seconds[name] += spent
                 if frequencies >= 0:
-                    size = int(np.size(args[frequencies]))
-                    self.batches += 1
-                    self.frequencies += size
-                    self.sizes.append((size, spent))
+                    self.sizes.append((int(np.size(args[frequencies])), spent))
 
         return wrapper
 
@@ -173,14 +179,14 @@ def breakdown(call: Callable[[], Any], *, repeats: int) -> dict[str, Any]:
             call()
             total = time.perf_counter() - start
             runs.append((split(clock, total), clock.batches, clock.frequencies, clock.sizes))
-    order = np.argsort([r[0]["total"] for r in runs], kind="stable")
-    parts, batches, frequencies, _ = runs[int(order[len(order) // 2])]
+    totals = [r[0]["total"] for r in runs]
+    parts, batches, frequencies, _ = runs[int(np.argsort(totals, kind="stable")[len(runs) // 2])]
     return {
         "parts": parts,
         "batches": batches,
         "frequencies": frequencies,
         "batch_cost": batch_cost([size for r in runs for size in r[3]]),
-        "totals_s": [r[0]["total"] for r in runs],
+        "totals_s": totals,
     }
 
 
@@ -204,8 +210,8 @@ def measure(config: ExactCostsConfig) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``cases``: a list of {``label``, ``kind`` ("solve" or "sweep"), ``modes``, ``count``
-        (postures of a sweep, else 1), and :func:`breakdown`'s keys}.
+        ``cases``: a list of {``label``, ``workload`` ("three_link", "chain" or "map"),
+        ``modes``, ``count`` (postures of the map, else 1), and :func:`breakdown`'s keys}.
     """
     import analytic
 
@@ -218,14 +224,14 @@ def measure(config: ExactCostsConfig) -> dict[str, Any]:
             def solve(arm=arm, theory=theory) -> Any:
                 return analytic.solve(arm, theory=theory, modes=config.modes)
 
-            cases.append((label, "solve", config.modes, 1, solve))
+            cases.append((label, "three_link", config.modes, 1, solve))
     if config.chain_modes:
         chain = ten_link_chain()
 
         def chain_solve() -> Any:
             return analytic.solve(chain, theory="timoshenko", modes=config.chain_modes)
 
-        cases.append(("ten-link chain, timoshenko", "solve", config.chain_modes, 1, chain_solve))
+        cases.append(("ten-link chain, timoshenko", "chain", config.chain_modes, 1, chain_solve))
     if config.map_postures:
         angles = grid(tuple(float(a) for a in range(-150, 151, 10)))[: config.map_postures]
         arm = three_link()
@@ -234,13 +240,13 @@ def measure(config: ExactCostsConfig) -> dict[str, Any]:
             return analytic.sweep(arm, angles, theory="timoshenko", modes=6)
 
         label = f"posture map, {angles.shape[0]} postures, timoshenko"
-        cases.append((label, "sweep", 6, int(angles.shape[0]), sweep))
+        cases.append((label, "map", 6, int(angles.shape[0]), sweep))
     out = []
-    for label, kind, modes, count, call in cases:
+    for label, workload, modes, count, call in cases:
         out.append(
             {
                 "label": label,
-                "kind": kind,
+                "workload": workload,
                 "modes": modes,
                 "count": count,
                 **breakdown(call, repeats=config.repeats),
@@ -265,21 +271,17 @@ HEADS = {
 }
 
 
-def _ms(seconds: float) -> str:
-    return f"{1e3 * seconds:.3g} ms"
-
-
 def _share(case: dict[str, Any], name: str) -> str:
     p = case["parts"]
-    return f"{_ms(p[name])} ({100.0 * p[name] / p['total']:.0f} %)"
+    return f"{ms(p[name])} ({100.0 * p[name] / p['total']:.0f} %)"
 
 
 def _floors(res: dict[str, Any]) -> dict[str, dict[str, Any] | None]:
     """The case each summary row speaks of: the slowest three-link solve, the chain, the
     map (or None)."""
-    three = [c for c in res["cases"] if c["kind"] == "solve" and c["label"].startswith("three")]
-    chain = [c for c in res["cases"] if c["label"].startswith("ten-link")]
-    sweep = [c for c in res["cases"] if c["kind"] == "sweep"]
+    three = [c for c in res["cases"] if c["workload"] == "three_link"]
+    chain = [c for c in res["cases"] if c["workload"] == "chain"]
+    sweep = [c for c in res["cases"] if c["workload"] == "map"]
     return {
         "three": max(three, key=lambda c: c["parts"]["total"]) if three else None,
         "chain": chain[0] if chain else None,
@@ -301,7 +303,7 @@ def summary_rows(
             (
                 f"exact, {c['modes']} modes, three-link arm, slowest case: outside the "
                 "evaluations (a compiled evaluation engine's floor)",
-                f"{_ms(without_evaluations(c))} of {_ms(c['parts']['total'])}",
+                f"{ms(without_evaluations(c))} of {ms(c['parts']['total'])}",
                 f"(to report; target of the whole <= {targets['exact_ms']:g} ms)",
                 "-",
             )
@@ -311,7 +313,7 @@ def summary_rows(
         rows.append(
             (
                 f"exact, {c['modes']} modes, ten-link chain: outside the evaluations",
-                f"{_ms(without_evaluations(c))} of {_ms(c['parts']['total'])}",
+                f"{ms(without_evaluations(c))} of {ms(c['parts']['total'])}",
                 f"(to report; target of the whole <= {targets['chain_200_modes_ms']:g} ms)",
                 "-",
             )
@@ -322,7 +324,7 @@ def summary_rows(
         rows.append(
             (
                 "posture map: outside the evaluations, a core",
-                f"{_ms(without_evaluations(c))} a posture ({rate:.4g} postures/s at most)",
+                f"{ms(without_evaluations(c))} a posture ({rate:.4g} postures/s at most)",
                 f"(to report; target >= {targets['parallel_postures_per_s']:g} postures/s "
                 "on two cores)",
                 "-",
@@ -352,11 +354,11 @@ def markdown(res: dict[str, Any], *, targets: dict[str, float]) -> list[str]:
         "|---|---|" + "---|" * len(PARTS) + "---|---|",
     ]
     for c in res["cases"]:
-        per = " a posture" if c["kind"] == "sweep" else ""
+        per = " a posture" if c["workload"] == "map" else ""
         out.append(
-            f"| {c['label']}, {c['modes']} modes | {_ms(c['parts']['total'])} | "
+            f"| {c['label']}, {c['modes']} modes | {ms(c['parts']['total'])} | "
             + " | ".join(_share(c, name) for name in PARTS)
-            + f" | {c['batches']}, {c['frequencies']} | {_ms(without_evaluations(c))}{per} |"
+            + f" | {c['batches']}, {c['frequencies']} | {ms(without_evaluations(c))}{per} |"
         )
     costs = [(c["label"], c["batch_cost"]) for c in res["cases"] if c.get("batch_cost")]
     if costs:
@@ -365,7 +367,7 @@ def markdown(res: dict[str, Any], *, targets: dict[str, float]) -> list[str]:
             "The smallest evaluation batches, a few trial frequencies each, cost about what "
             "every batch pays before its arithmetic (numpy's calls on small arrays): "
             + "; ".join(
-                f"{label}: {bc['frequencies']} frequencies in {_ms(bc['median_s'])} (median "
+                f"{label}: {bc['frequencies']} frequencies in {ms(bc['median_s'])} (median "
                 f"of {bc['batches']})"
                 for label, bc in costs
             )
@@ -375,12 +377,12 @@ def markdown(res: dict[str, Any], *, targets: dict[str, float]) -> list[str]:
     said = []
     if f["three"] is not None:
         said.append(
-            f"the slowest 10-mode solve would still take {_ms(without_evaluations(f['three']))}"
+            f"the slowest 10-mode solve would still take {ms(without_evaluations(f['three']))}"
             f" (target {targets['exact_ms']:g} ms)"
         )
     if f["chain"] is not None:
         said.append(
-            f"the 200-mode chain {_ms(without_evaluations(f['chain']))} (target "
+            f"the 200-mode chain {ms(without_evaluations(f['chain']))} (target "
             f"{targets['chain_200_modes_ms']:g} ms)"
         )
     if f["map"] is not None:

@@ -17,6 +17,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from benchmarks import before_after, exact_costs, startup
+from benchmarks.timing import ms
 
 #: Errors at or below this are drawn on it (a log axis cannot show 0; the reference itself is
 #: only good to its cross-check, printed beside the figure).
@@ -219,13 +220,9 @@ def profile_figure(pr: dict[str, Any]) -> Figure | None:
 # numbers for the summary
 
 
-def _ms(seconds: float) -> str:
-    return f"{1e3 * seconds:.3g} ms"
-
-
 def _s(seconds: float) -> str:
     if seconds < 1.0:
-        return _ms(seconds)
+        return ms(seconds)
     return f"{seconds:.3g} s"
 
 
@@ -255,7 +252,7 @@ def summary_rows(results: dict[str, Any]) -> list[tuple[str, str, str, str]]:
         rows.append(
             (
                 f"exact, {wp['modes']} modes, three-link arm (slowest case)",
-                f"{_ms(worst)} (cases {', '.join(_ms(t) for t in times)})",
+                f"{ms(worst)} (cases {', '.join(ms(t) for t in times)})",
                 f"<= {TARGETS['exact_ms']:g} ms",
                 _yes(worst <= TARGETS["exact_ms"] * 1e-3),
             )
@@ -293,7 +290,7 @@ def summary_rows(results: dict[str, Any]) -> list[tuple[str, str, str, str]]:
             rows.append(
                 (
                     f"exact, 200 modes, {modes['links']}-link chain",
-                    _ms(t200),
+                    ms(t200),
                     f"<= {TARGETS['chain_200_modes_ms']:g} ms",
                     _yes(t200 <= TARGETS["chain_200_modes_ms"] * 1e-3),
                 )
@@ -388,8 +385,8 @@ def distributed_rows(dd: dict[str, Any] | None) -> list[tuple[str, str, str, str
     rows.append(
         (
             "dask: cost a task (batch) / a lone task / a chunk of run_grid",
-            f"{_ms(dd['task']['per_task_s'])} / {_ms(dd['task']['latency_s'])} / "
-            f"{_ms(dd['chunk']['per_chunk_s'])}",
+            f"{ms(dd['task']['per_task_s'])} / {ms(dd['task']['latency_s'])} / "
+            f"{ms(dd['chunk']['per_chunk_s'])}",
             "(to report)",
             "-",
         )
@@ -689,15 +686,15 @@ def distributed_markdown(dd: dict[str, Any]) -> list[str]:
     out += [
         "",
         "What dask costs (2-worker cluster): a no-op task "
-        f"{_ms(task['per_task_s'])} each in a batch (scheduler, transfer and bookkeeping, "
-        f"tasks kept queued), {_ms(task['latency_s'])} for one alone (round trip); "
-        f"`run_grid` {_ms(chunk['per_chunk_s'])} a chunk besides its solves ({chunk['chunks']} "
+        f"{ms(task['per_task_s'])} each in a batch (scheduler, transfer and bookkeeping, "
+        f"tasks kept queued), {ms(task['latency_s'])} for one alone (round trip); "
+        f"`run_grid` {ms(chunk['per_chunk_s'])} a chunk besides its solves ({chunk['chunks']} "
         "chunks returning zeros at once).",
         "",
         "**On a cluster.** A worker's throughput is a core's "
         f"({note['rate_per_core']:.4g} postures/s here) times solves / (solves + dask's cost a "
         f"chunk): a chunk of {dd['chunk_size']} postures is {_s(note['chunk_solve_s'])} of "
-        f"solves against {_ms(chunk['per_chunk_s'])}, {100 * note['efficiency']:.1f} %; "
+        f"solves against {ms(chunk['per_chunk_s'])}, {100 * note['efficiency']:.1f} %; "
         f"chunks of {note['chunk_for_99_percent']} postures keep dask at 1 %. The client and "
         "scheduler serve one chunk at a time, so W workers scale linearly while W x the cost "
         f"a chunk stays below a chunk's solves: up to about "

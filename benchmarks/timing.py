@@ -214,3 +214,8 @@ def fit_exponent(x: np.ndarray | list[float], t: np.ndarray | list[float]) -> fl
 def _check_count(name: str, value: int, least: int) -> None:
     if isinstance(value, bool) or not isinstance(value, int) or value < least:
         raise ValueError(f"{name} must be an integer >= {least}; got {value!r}")
+
+
+def ms(seconds: float) -> str:
+    """``seconds`` as milliseconds for the report, three significant digits (``"12.3 ms"``)."""
+    return f"{1e3 * seconds:.3g} ms"

@@ -84,7 +84,7 @@ def test_split_subtracts_each_part_from_the_one_around_it():
     assert exact_costs.split(clock, 10.0)["plan_and_vectors"] == 5.0
 
 
-def _case(label, kind, total, evaluations, count=1):
+def _case(label, workload, total, evaluations, count=1):
     rest = total - evaluations
     parts = {
         "evaluations": evaluations,
@@ -95,7 +95,7 @@ def _case(label, kind, total, evaluations, count=1):
     }
     return {
         "label": label,
-        "kind": kind,
+        "workload": workload,
         "modes": 10,
         "count": count,
         "parts": parts,
@@ -108,9 +108,9 @@ def _case(label, kind, total, evaluations, count=1):
 def test_the_summary_speaks_of_the_slowest_three_link_case_and_the_map_per_posture():
     res = {
         "cases": [
-            _case("three-link arm a", "solve", 0.030, 0.020),
-            _case("three-link arm b", "solve", 0.040, 0.010),
-            _case("posture map, 8 postures", "sweep", 0.016, 0.012, count=8),
+            _case("three-link arm a", "three_link", 0.030, 0.020),
+            _case("three-link arm b", "three_link", 0.040, 0.010),
+            _case("posture map, 8 postures", "map", 0.016, 0.012, count=8),
         ]
     }
     targets = {"exact_ms": 1.0, "chain_200_modes_ms": 100.0, "parallel_postures_per_s": 1e4}
