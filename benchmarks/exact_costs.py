@@ -377,12 +377,13 @@ def markdown(res: dict[str, Any], *, targets: dict[str, float]) -> list[str]:
     said = []
     if f["three"] is not None:
         said.append(
-            f"the slowest 10-mode solve would still take {ms(without_evaluations(f['three']))}"
+            f"the slowest {f['three']['modes']}-mode solve would still take "
+            f"{ms(without_evaluations(f['three']))}"
             f" (target {targets['exact_ms']:g} ms)"
         )
     if f["chain"] is not None:
         said.append(
-            f"the 200-mode chain {ms(without_evaluations(f['chain']))} (target "
+            f"the {f['chain']['modes']}-mode chain {ms(without_evaluations(f['chain']))} (target "
             f"{targets['chain_200_modes_ms']:g} ms)"
         )
     if f["map"] is not None:

@@ -273,25 +273,9 @@ def _posture_free(links: tuple, joint_k: tuple, theory: str) -> PostureFree:
     breakpoints = np.unique(
         np.concatenate([[]] + [regime_breakpoints(table.member(i)) for i in range(table.n)])
     )
-    # shared by every later solve of these links: nothing may write into them
-    for arr in (
-        table.L,
-        table.EI,
-        table.ES,
-        table.kGS,
-        table.rhoS,
-        table.rhoI,
-        spec.tip_mass,
-        spec.tip_inertia,
-        k0,
-        m1,
-        breakpoints,
-        lay.ext,
-        lay.defl,
-        lay.rot,
-        lay.joint,
-        lay.springs,
-    ):
+    # shared by every later solve of these links: nothing may write into them (member_table
+    # and layout make their own arrays read-only)
+    for arr in (spec.tip_mass, spec.tip_inertia, k0, m1, breakpoints):
         arr.setflags(write=False)
     return PostureFree(
         table=table,

@@ -316,6 +316,10 @@ def test_the_cached_plan_is_the_plan_built_afresh(theory: str) -> None:
             assert cached.tobytes() == value.tobytes(), name
     for f in ("L", "EI", "ES", "kGS", "rhoS", "rhoI"):
         assert getattr(a.table, f).tobytes() == getattr(fresh.table, f).tobytes(), f
+    nested = [getattr(a.table, f) for f in ("L", "EI", "ES", "kGS", "rhoS", "rhoI")]
+    nested += [getattr(a.lay, f) for f in ("ext", "defl", "rot", "joint", "springs")]
+    nested += [a.spec.tip_mass, a.spec.tip_inertia]
+    assert not any(arr.flags.writeable for arr in nested)
     assert (a.w_ref, a.floor, a.lay.labels) == (fresh.w_ref, fresh.floor, fresh.lay.labels)
     softer = arm.with_joint_stiffness(2, 123.0)
     c = solve_mod.make_chain_plan(softer, theory)

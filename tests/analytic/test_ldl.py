@@ -15,6 +15,12 @@ from scipy.linalg import lapack
 
 from analytic import linalg
 
+#: log |det| from LDL^T against the eigenvalues': both are backward stable, so they differ
+#: by at most about sum_i |d lambda_i| / |lambda_i| <= n cond(A) eps = 9 * 9.1e3 * 2.2e-16 =
+#: 1.8e-11 on the matrices of test_inertia_is_the_same_through_scipy (largest condition
+#: number 9.1e3); measured 4.9e-13. Absolute and relative alike (log |det| is O(1) here).
+LOGDET_TOL = 1e-10
+
 
 def _symmetric_batch(seed: int, m: int, size: int) -> np.ndarray:
     """Random symmetric matrices (m, size, size), half of them with a zero trailing block
@@ -63,7 +69,7 @@ def test_inertia_is_the_same_through_scipy(monkeypatch: pytest.MonkeyPatch) -> N
     assert clear.sum() >= 150
     assert np.array_equal(neg[clear], np.count_nonzero(lam < 0, axis=1)[clear])
     np.testing.assert_allclose(
-        logabs[clear], np.log(np.abs(lam[clear])).sum(axis=1), rtol=1e-10, atol=1e-10
+        logabs[clear], np.log(np.abs(lam[clear])).sum(axis=1), rtol=LOGDET_TOL, atol=LOGDET_TOL
     )
 
 

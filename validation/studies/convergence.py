@@ -235,16 +235,20 @@ def convergence(spec: ConvergenceSpec, *, run: Runner | None = None) -> Converge
     outcomes = run(ref_tasks + mesh_tasks)
     refs, meshes = outcomes[: len(ref_tasks)], outcomes[len(ref_tasks) :]
     exact = np.array([frequencies(o, spec.modes) for o in refs]).reshape(nv, nth, spec.modes)
-    noise = np.array([rounding_noise(o, spec.modes) for o in meshes])
-    f = np.array([frequencies(o, spec.modes) for o in meshes]).reshape(nv, ns, nth, ne, spec.modes)
+    shape = (nv, ns, nth, ne, spec.modes)
+    noise = np.array([rounding_noise(o, spec.modes) for o in meshes]).reshape(shape)
+    f = np.array([frequencies(o, spec.modes) for o in meshes]).reshape(shape)
     ex = exact[:, None, :, None, :]
     with np.errstate(invalid="ignore", divide="ignore"):
         err = np.where(ex == 0.0, np.abs(f - ex), np.abs(f - ex) / ex)
     el = np.asarray(spec.elements, dtype=float)
-    # move the mesh axis first and flatten the rest into columns for the vectorised fits
-    cols = np.moveaxis(err, 3, 0).reshape(ne, -1)
-    noise_cols = np.moveaxis(noise.reshape(nv, ns, nth, ne, spec.modes), 3, 0).reshape(ne, -1)
-    floor = np.maximum(spec.fit_floor, NOISE_MARGIN * noise_cols)
+
+    def columns(a: np.ndarray) -> np.ndarray:
+        # the mesh axis first, the rest flattened into columns for the vectorised fits
+        return np.moveaxis(a, 3, 0).reshape(ne, -1)
+
+    cols = columns(err)
+    floor = np.maximum(spec.fit_floor, NOISE_MARGIN * columns(noise))
     slopes = fit_slopes(el, cols, floor=floor, ceiling=spec.fit_ceiling)
     needed = np.stack([elements_needed(el, cols, t) for t in spec.targets])
     return ConvergenceData(
